@@ -1,0 +1,14 @@
+# The `clap` command line. Every apps/*_commands.cpp registers its own
+# subcommands (command_registry.h); it links every subsystem library.
+file(GLOB CLAP_COMMAND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_commands.cpp)
+add_executable(clap main.cpp ${CLAP_COMMAND_SOURCES})
+set(CLAP_ALL_LIBS clap_common clap_pressure clap_kinematics clap_render clap_viz clap_sim
+    clap_robot clap_data clap_policy clap_runtime clap_eval clap_bridge)
+foreach(lib IN LISTS CLAP_ALL_LIBS)
+  if(TARGET ${lib})
+    target_link_libraries(clap PRIVATE ${lib})
+  endif()
+endforeach()
+target_link_libraries(clap PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json clap_warnings)
+target_include_directories(clap PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+set_target_properties(clap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -1,0 +1,1 @@
+# Pressure-board firmware (ATmega328P): not built yet.

@@ -1,0 +1,1 @@
+# clap_bridge: not built yet.

@@ -1,0 +1,1 @@
+# clap_data: not built yet.

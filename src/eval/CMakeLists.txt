@@ -1,0 +1,1 @@
+# clap_eval: not built yet.

@@ -1,0 +1,1 @@
+# clap_kinematics: not built yet.

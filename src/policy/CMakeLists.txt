@@ -1,0 +1,1 @@
+# clap_policy: not built yet.

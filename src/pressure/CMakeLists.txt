@@ -1,0 +1,1 @@
+# clap_pressure: not built yet.

@@ -1,0 +1,1 @@
+# clap_render: not built yet.

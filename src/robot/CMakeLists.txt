@@ -1,0 +1,1 @@
+# clap_robot: not built yet.

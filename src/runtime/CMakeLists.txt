@@ -1,0 +1,1 @@
+# clap_runtime: not built yet.

@@ -1,0 +1,1 @@
+# clap_sim: not built yet.

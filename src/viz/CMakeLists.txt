@@ -1,0 +1,1 @@
+# clap_viz: not built yet.
