@@ -2,8 +2,8 @@
 # subcommands (command_registry.h); it links every subsystem library.
 file(GLOB CLAP_COMMAND_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_commands.cpp)
 add_executable(clap main.cpp ${CLAP_COMMAND_SOURCES})
-set(CLAP_ALL_LIBS clap_common clap_pressure clap_kinematics clap_render clap_viz clap_sim
-    clap_robot clap_data clap_policy clap_runtime clap_eval clap_bridge)
+set(CLAP_ALL_LIBS clap_common clap_pressure clap_kinematics clap_render clap_viz clap_sim clap_tasks
+    clap_robot clap_data clap_collect clap_policy clap_runtime clap_eval clap_bridge)
 foreach(lib IN LISTS CLAP_ALL_LIBS)
   if(TARGET ${lib})
     target_link_libraries(clap PRIVATE ${lib})

@@ -62,6 +62,10 @@ struct Episode {
   std::vector<float> u;                              // T, u_t = 1 - h_t (eq. 2)
   std::map<std::string, ImageSequence> images;       // camera name -> T frames
   PressureStream pressure;
+  // Simulation only (empty for real recordings): per-frame ground truth for
+  // analyses and for pretraining an image encoder on privileged labels.
+  // Row t: cup tip xyz (m), then the pad x, y, yaw, then per block x, y, z, yaw.
+  std::vector<std::vector<float>> privileged_state;  // T x (3 + 3 + 4 * blocks)
 
   std::size_t length() const { return qpos.size(); }
 };

@@ -1,0 +1,1 @@
+# clap_collect: not built yet.

@@ -1,0 +1,1 @@
+# clap_tasks: not built yet.
