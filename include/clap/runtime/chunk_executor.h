@@ -1,0 +1,99 @@
+// Executes action chunks on a robot with the paper's real-time abort
+// (Sec. III-C, eq. 9). This is the only place the abort rule lives.
+//
+// A policy predicts K = 50 actions; the executor runs the first K/2 = 25 at
+// 30 Hz (0.83 s open loop) and then asks for a new chunk. With abort on,
+//   d_k = number of consecutive steps up to k on which the cup holds nothing
+//         (h = 0, or the pressure state is unknown) while the EXECUTED
+//         suction command is "suck";
+//   k*  = min{ k <= K/2 : d_k = N },  N = 4,
+// execution stops after step k*, a fresh observation is taken and a new
+// chunk inferred. If no such k exists the half-chunk runs in full.
+//
+// The executor drives robot::Robot only, so the same code runs the simulated
+// and the real arm. Nothing here throws inside the loop; faults are reported
+// as ChunkEnd::kRobotFault.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "clap/policy/policy.h"
+#include "clap/robot/robot.h"
+
+namespace clap::runtime {
+
+struct ExecutorConfig {
+  int executed_steps = policy::kExecutedSteps;  // K/2: steps run open loop before re-inferring
+  bool abort_enabled = true;                    // false for `no-interrupt` and `no-feedback`
+  int abort_after_steps = 4;                    // N of eq. (9): 0.13 s at 30 Hz
+};
+
+// eq. (9)'s counter, as a value type so it can be tested on exact sequences.
+class AbortMonitor {
+ public:
+  explicit AbortMonitor(int n) : n_(n) {}
+  void reset() { consecutive_ = 0; }
+  // Feeds the step just executed; returns true when d_k reaches N.
+  bool update(SuctionCode executed, ContactRegime regime) {
+    const bool unheld_under_suck = executed == SuctionCode::kSuck && !is_held(regime);
+    consecutive_ = unheld_under_suck ? consecutive_ + 1 : 0;
+    return consecutive_ >= n_;
+  }
+  int consecutive() const { return consecutive_; }
+
+ private:
+  int n_;
+  int consecutive_ = 0;
+};
+
+enum class ChunkEnd { kCompleted, kAborted, kRobotFault };
+std::string_view to_string(ChunkEnd end);
+
+// What happened to one chunk, for logs and the reaction-time figures.
+struct ChunkReport {
+  int steps_executed = 0;
+  ChunkEnd end = ChunkEnd::kCompleted;
+  double inference_ms = 0.0;
+  int clipped_steps = 0;
+  // Step index (1-based within the chunk) at which the current run of
+  // unheld-under-suck steps began; 0 if none. With an abort it is k* - N + 1.
+  int unheld_run_start = 0;
+};
+
+// Called after every executed step with the action applied and the
+// observation that followed it (the recorder and the judge's trace hook here).
+using StepCallback =
+    std::function<void(const robot::Action& applied, const robot::Observation& after)>;
+
+class ChunkExecutor {
+ public:
+  ChunkExecutor(policy::Policy& policy, robot::Robot& robot, ExecutorConfig config);
+
+  // Observes, infers one chunk and executes it (with abort). `observation`
+  // is the fresh observation to infer from; on return it holds the latest
+  // observation, ready for the next call.
+  ChunkReport run_chunk(robot::Observation& observation);
+
+  void set_step_callback(StepCallback cb) { on_step_ = std::move(cb); }
+  const ExecutorConfig& config() const { return config_; }
+
+ private:
+  policy::Policy& policy_;
+  robot::Robot& robot_;
+  ExecutorConfig config_;
+  StepCallback on_step_;
+};
+
+// Totals over an episode of chunks.
+struct RunStats {
+  int chunks = 0;
+  int aborts = 0;
+  int steps = 0;
+  double inference_ms_total = 0.0;
+  double inference_ms_max = 0.0;
+  void add(const ChunkReport& r);
+};
+
+}  // namespace clap::runtime

@@ -1,0 +1,140 @@
+// eq. (9) on exact step sequences. The robot here is a scripted test double
+// whose only job is to replay a contact-regime sequence step by step; the
+// closed-loop behaviour on the MuJoCo arm is tested in src/eval/tests.
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "clap/runtime/chunk_executor.h"
+
+namespace clap::runtime {
+namespace {
+
+class ReplayRobot final : public robot::Robot {
+ public:
+  explicit ReplayRobot(std::vector<ContactRegime> regimes) : regimes_(std::move(regimes)) {}
+  robot::RobotSchema schema() const override { return {}; }
+  robot::Observation observe() override {
+    robot::Observation o;
+    o.contact.regime = step_ == 0 ? ContactRegime::kOpen
+                                  : regimes_[std::min<size_t>(step_ - 1, regimes_.size() - 1)];
+    return o;
+  }
+  robot::StepResult step(const robot::Action& a) override {
+    ++step_;
+    applied.push_back(a);
+    return {robot::StepStatus::kOk, a};
+  }
+  std::vector<robot::Action> applied;
+
+ private:
+  std::vector<ContactRegime> regimes_;
+  size_t step_ = 0;
+};
+
+class ConstantPolicy final : public policy::Policy {
+ public:
+  explicit ConstantPolicy(SuctionCode code) : code_(code) {}
+  policy::PolicyInfo info() const override { return {"constant", "", {}, 50}; }
+  policy::ActionChunk infer(const robot::Observation&) override {
+    ++calls;
+    policy::ActionChunk c;
+    c.actions.assign(policy::kChunkSize, robot::Action{{}, code_});
+    return c;
+  }
+  int calls = 0;
+
+ private:
+  SuctionCode code_;
+};
+
+std::vector<ContactRegime> sealed_then_lost(int sealed_steps) {
+  std::vector<ContactRegime> r(sealed_steps, ContactRegime::kSealed);
+  r.resize(60, ContactRegime::kLeaking);
+  return r;
+}
+
+TEST(AbortMonitor, CountsOnlyUnheldUnderSuck) {
+  AbortMonitor m(4);
+  EXPECT_FALSE(m.update(SuctionCode::kSuck, ContactRegime::kOpen));
+  EXPECT_FALSE(m.update(SuctionCode::kSuck, ContactRegime::kLeaking));
+  EXPECT_FALSE(m.update(SuctionCode::kSuck, ContactRegime::kSealed));  // run broken
+  EXPECT_EQ(m.consecutive(), 0);
+  EXPECT_FALSE(m.update(SuctionCode::kSuck, ContactRegime::kOpen));
+  EXPECT_FALSE(m.update(SuctionCode::kSuck, ContactRegime::kUnknown));  // unknown is unheld
+  EXPECT_FALSE(m.update(SuctionCode::kSuck, ContactRegime::kOpen));
+  EXPECT_TRUE(m.update(SuctionCode::kSuck, ContactRegime::kOpen));
+  m.reset();
+  for (int i = 0; i < 10; ++i) EXPECT_FALSE(m.update(SuctionCode::kRelease, ContactRegime::kOpen));
+}
+
+TEST(ChunkExecutor, AbortsExactlyAtTheNthUnheldStep) {
+  // Sealed for steps 1..6, lost from step 7: d_k reaches 4 at k* = 10.
+  ReplayRobot robot(sealed_then_lost(6));
+  ConstantPolicy policy(SuctionCode::kSuck);
+  ChunkExecutor exec(policy, robot, {});
+  robot::Observation obs = robot.observe();
+  const ChunkReport r = exec.run_chunk(obs);
+  EXPECT_EQ(r.end, ChunkEnd::kAborted);
+  EXPECT_EQ(r.steps_executed, 10);
+  EXPECT_EQ(r.unheld_run_start, 7);
+  EXPECT_EQ(robot.applied.size(), 10u);
+}
+
+TEST(ChunkExecutor, NeverAbortsUnderRelease) {
+  ReplayRobot robot(std::vector<ContactRegime>(60, ContactRegime::kOpen));
+  ConstantPolicy policy(SuctionCode::kRelease);
+  ChunkExecutor exec(policy, robot, {});
+  robot::Observation obs = robot.observe();
+  const ChunkReport r = exec.run_chunk(obs);
+  EXPECT_EQ(r.end, ChunkEnd::kCompleted);
+  EXPECT_EQ(r.steps_executed, 25);
+}
+
+TEST(ChunkExecutor, TreatsUnknownAsUnheld) {
+  ReplayRobot robot(std::vector<ContactRegime>(60, ContactRegime::kUnknown));
+  ConstantPolicy policy(SuctionCode::kSuck);
+  ChunkExecutor exec(policy, robot, {});
+  robot::Observation obs = robot.observe();
+  const ChunkReport r = exec.run_chunk(obs);
+  EXPECT_EQ(r.end, ChunkEnd::kAborted);
+  EXPECT_EQ(r.steps_executed, 4);
+}
+
+TEST(ChunkExecutor, RunsTheHalfChunkWhenNothingHappens) {
+  ReplayRobot robot(std::vector<ContactRegime>(60, ContactRegime::kSealed));
+  ConstantPolicy policy(SuctionCode::kSuck);
+  ChunkExecutor exec(policy, robot, {});
+  robot::Observation obs = robot.observe();
+  const ChunkReport r = exec.run_chunk(obs);
+  EXPECT_EQ(r.end, ChunkEnd::kCompleted);
+  EXPECT_EQ(r.steps_executed, 25);
+  EXPECT_EQ(policy.calls, 1);
+}
+
+TEST(ChunkExecutor, NoInterruptRunsThroughALostSeal) {
+  ReplayRobot robot(sealed_then_lost(3));
+  ConstantPolicy policy(SuctionCode::kSuck);
+  ExecutorConfig cfg;
+  cfg.abort_enabled = false;  // `no-interrupt`: correction waits for the chunk to end
+  ChunkExecutor exec(policy, robot, cfg);
+  robot::Observation obs = robot.observe();
+  const ChunkReport r = exec.run_chunk(obs);
+  EXPECT_EQ(r.end, ChunkEnd::kCompleted);
+  EXPECT_EQ(r.steps_executed, 25);
+}
+
+TEST(ChunkExecutor, ASealThatFormsWithinTwoStepsDoesNotAbort) {
+  // Suck pressed on a face: leaking for 2 steps, then sealed (the physics
+  // behind N = 4: a seal that will form does so within one or two steps).
+  std::vector<ContactRegime> r = {ContactRegime::kLeaking, ContactRegime::kLeaking};
+  r.resize(60, ContactRegime::kSealed);
+  ReplayRobot robot(r);
+  ConstantPolicy policy(SuctionCode::kSuck);
+  ChunkExecutor exec(policy, robot, {});
+  robot::Observation obs = robot.observe();
+  EXPECT_EQ(exec.run_chunk(obs).end, ChunkEnd::kCompleted);
+}
+
+}  // namespace
+}  // namespace clap::runtime
