@@ -1,0 +1,56 @@
+// Statistics of the paper's evaluation protocol (Sec. IV-A, IV-C): success
+// rates, alignment error over successes, failure classes, and the two-sided
+// Fisher exact test between variants over pooled trials.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace clap::eval {
+
+// Failure classes of Sec. IV-D for a failed trial.
+//   C: a block over a boundary or noticeably rotated   W: stacked in the wrong order
+//   E: a placed block knocked out of position           N: finished empty-handed after a missed grasp
+//   F: wandering without localising a target
+inline constexpr const char* kFailureClasses = "CWENF";
+
+// One trial as the report stores it (one JSON line each).
+struct TrialResult {
+  std::string method;        // e.g. "clap-full", "no-all", "expert"
+  std::string regime;        // "single" or "multi"
+  std::string task;          // "P1", "P2", "P4"
+  std::string colours;       // "mono" or "poly"
+  unsigned long long scene_seed = 0;
+  bool success = false;
+  double error_mm = 0.0;     // largest corner-pair distance (Sec. IV-A)
+  char failure_class = '-';  // one of kFailureClasses, '-' on success
+  int aborts = 0;
+  int chunks = 0;
+  int steps = 0;
+  double sim_seconds = 0.0;
+};
+
+// The paper reports alignment error only at or above this success rate (Table I).
+inline constexpr double kMinSuccessRateForError = 0.25;
+
+struct SettingSummary {
+  int trials = 0;
+  int successes = 0;
+  double success_rate = 0.0;            // in [0, 1]
+  std::optional<double> error_mm_mean;  // over successes; empty below 25 % SR
+  std::optional<double> error_mm_std;   // population std over successes
+  std::map<char, int> failures;         // class -> count
+  int aborts = 0;
+};
+
+SettingSummary summarise(const std::vector<TrialResult>& trials);
+
+// Two-sided Fisher exact test on the 2x2 table (successes / failures of A and
+// B): the sum of the probabilities of every table with the same margins that
+// is no more likely than the observed one. Throws std::invalid_argument on
+// counts outside [0, n].
+double fisher_exact_two_sided(int successes_a, int trials_a, int successes_b, int trials_b);
+
+}  // namespace clap::eval
