@@ -1,7 +1,24 @@
 // Headless rendering of a MuJoCo scene from its named cameras (the two D435s).
 // EGL on surfaceless Mesa first, OSMesa as the fallback (FACTS §7).
 // One Renderer owns one GL context and one mjrContext for one mjModel; it is
-// not thread-safe and must be used from the thread that created it.
+// not thread-safe and must be used from the thread that created it. Several
+// Renderers may live in one thread: each call makes its own context current.
+//
+// Backend choice: the environment variable CLAP_GL = "egl" | "osmesa" forces
+// one backend (and fails if it cannot be made); unset, EGL is tried first and
+// OSMesa second.
+//
+// Offscreen buffer: MuJoCo sizes its offscreen framebuffer from the model's
+// <visual><global offwidth offheight/> (defaults 640 x 480) and its
+// multisampling from offsamples. When the model's values already fit the
+// requested size (and offsamples is 0 with multisampling off), the model is
+// used as it is; otherwise a temporary copy with adjusted values is given to
+// mjr_makeContext only (it is deleted right after). Scene generators that
+// want to avoid that copy write e.g.
+//   <visual><global offwidth="224" offheight="224"/><quality offsamples="0"/></visual>
+// Rendering itself always reads the caller's model, so geom colours or poses
+// changed in it between calls are seen. Textures and meshes are uploaded once,
+// at construction.
 #pragma once
 
 #include <memory>
@@ -16,10 +33,10 @@ struct mjData_;
 namespace clap::render {
 
 struct RenderOptions {
-  int width = 96;
+  int width = 96;             // pixels, 1..8192
   int height = 96;
   bool shadows = false;       // shadows cost most (FACTS §7)
-  bool multisample = false;
+  bool multisample = false;   // 4x MSAA on the offscreen buffer when true
 };
 
 struct DepthImage {
@@ -27,20 +44,35 @@ struct DepthImage {
   std::vector<float> metres;  // top row first, distance along the camera axis
 };
 
+// What GL context a Renderer runs on, for diagnostics (`clap render-info`).
+struct GlInfo {
+  std::string backend;   // "egl" or "osmesa"
+  std::string version;   // GL_VERSION
+  std::string renderer;  // GL_RENDERER, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"
+  std::string vendor;    // GL_VENDOR
+};
+
 class Renderer final {
  public:
-  // Throws std::runtime_error if no headless GL context can be made.
+  // Throws std::runtime_error if no headless GL context can be made, and
+  // std::invalid_argument on a null model or a size outside 1..8192.
   Renderer(const mjModel_* model, RenderOptions options);
   ~Renderer();
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
 
-  // RGB from the named camera, top row first. Throws on an unknown camera.
+  // RGB from the named camera, top row first. Throws std::invalid_argument on
+  // an unknown camera (the message lists the model's cameras). `data` must
+  // belong to the model given at construction; it is only read.
   robot::Image rgb(const mjData_* data, const std::string& camera);
-  // RGB and depth in one pass.
+  // RGB and depth in one pass. Depth is metric: the depth buffer linearised
+  // with the model's clip planes znear/zfar (times stat.extent). Pixels that
+  // see nothing read zfar.
   robot::Image rgbd(const mjData_* data, const std::string& camera, DepthImage* depth);
   // Which backend made the context: "egl" or "osmesa".
   std::string backend() const;
+  GlInfo gl_info() const;
+  const RenderOptions& options() const;
 
  private:
   struct Impl;
