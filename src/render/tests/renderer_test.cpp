@@ -170,7 +170,9 @@ TEST_F(RendererTest, GlInfoNamesTheBackend) {
   const GlInfo info = renderer.gl_info();
   EXPECT_TRUE(info.backend == "egl" || info.backend == "osmesa");
   EXPECT_EQ(info.backend, renderer.backend());
-  if (const char* forced = std::getenv("CLAP_GL")) EXPECT_EQ(info.backend, forced);
+  if (const char* forced = std::getenv("CLAP_GL")) {
+    EXPECT_EQ(info.backend, forced);
+  }
   EXPECT_NE(info.version, "?");
   EXPECT_NE(info.renderer, "?");
 }
