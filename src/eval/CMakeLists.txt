@@ -1,5 +1,11 @@
-# clap_eval: the evaluation protocol's statistics and the paper's tables.
-add_library(clap_eval statistics.cpp tables.cpp paper_reference.cpp)
-target_link_libraries(clap_eval PUBLIC clap_common PRIVATE clap_warnings)
+# clap_eval: the evaluation protocol: closed-loop trials in simulation, the
+# statistics (Fisher exact test), the paper's tables and the study pipeline.
+add_library(clap_eval statistics.cpp tables.cpp paper_reference.cpp study.cpp)
+target_link_libraries(clap_eval PUBLIC clap_common clap_runtime nlohmann_json::nlohmann_json
+                      PRIVATE clap_warnings)
+if(TARGET clap_sim AND TARGET clap_tasks)
+  target_sources(clap_eval PRIVATE trial.cpp)
+  target_link_libraries(clap_eval PUBLIC clap_sim clap_tasks)
+endif()
 
 clap_add_test(clap_eval_tests SOURCES tests/statistics_test.cpp LIBS clap_eval)

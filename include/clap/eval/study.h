@@ -1,0 +1,53 @@
+// `clap reproduce`: the whole study of the paper in simulation, as a
+// pipeline of named stages (collect -> train every variant -> evaluate every
+// setting -> report). Each stage writes its outputs and then a marker
+// `stages/<name>.json` holding the configuration it ran with; a re-run skips
+// every stage whose marker matches its configuration, so an interrupted
+// study resumes from the first unfinished stage, and any stage can be re-run
+// alone (`--only STAGE`, `--force`).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace clap::eval {
+
+// What a preset runs (DESIGN.md §5). Every field is written to config.json.
+struct StudyPreset {
+  std::string name;                 // smoke | quick | paper
+  std::string collect_preset;       // corpus size (clap collect --preset)
+  std::string train_preset;         // clap train --preset
+  std::string model_preset;         // model size
+  std::vector<std::string> variants;          // Table II rows trained and evaluated (multi-task)
+  std::vector<std::string> single_task_variants;  // Table I single-task rows (trained per task)
+  std::vector<std::string> tasks;   // P1, P2, P4
+  std::vector<std::string> colours; // mono, poly
+  int trials = 20;                  // per setting (Sec. IV-A)
+  std::uint64_t seed = 0;           // root seed of the whole study
+  int image_size = 96;
+  double budget_scale = 1.0;        // scales trial_budget_s (smoke runs shorter trials)
+};
+
+// Throws std::invalid_argument naming the closest preset on a typo.
+StudyPreset study_preset(const std::string& name);
+nlohmann::json to_json(const StudyPreset& preset);
+
+// One stage's bookkeeping.
+class StageLedger {
+ public:
+  explicit StageLedger(std::filesystem::path study_dir);
+  // True if `stage` finished with exactly this configuration.
+  bool done(const std::string& stage, const nlohmann::json& config) const;
+  void mark_done(const std::string& stage, const nlohmann::json& config,
+                 const nlohmann::json& summary = {});
+  void invalidate(const std::string& stage);
+
+ private:
+  std::filesystem::path dir_;
+};
+
+}  // namespace clap::eval

@@ -1,0 +1,113 @@
+#include "clap/eval/trial.h"
+
+#include <cmath>
+
+#include "clap/sim/sim_robot.h"
+#include "clap/tasks/task_layout.h"
+
+namespace clap::eval {
+
+double trial_budget_s(sim::Task task) {
+  switch (task) {
+    case sim::Task::kP1: return 30.0;
+    case sim::Task::kP2: return 50.0;
+    case sim::Task::kP4: return 95.0;
+  }
+  return 60.0;
+}
+
+namespace {
+double distance(const Vec3& a, const Vec3& b) {
+  return std::sqrt((a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y) + (a.z - b.z) * (a.z - b.z));
+}
+}  // namespace
+
+bool structure_complete_and_withdrawn(const sim::SimRobot& robot) {
+  if (robot.held_block() >= 0 || robot.last_applied().suction == SuctionCode::kSuck) return false;
+  const sim::SceneSpec& scene = robot.scene();
+  const std::vector<Pose> goals = tasks::goal_poses(scene);
+  const std::vector<Pose> blocks = robot.block_poses();
+  double top = 0.0;
+  for (size_t slot = 0; slot < goals.size(); ++slot) {
+    bool occupied = false;
+    for (size_t b = 0; b < blocks.size(); ++b) {
+      if (scene.colours == sim::Colours::kPoly && b != slot) continue;
+      if (distance(blocks[b].position, goals[slot].position) < tasks::kSlotCaptureM) occupied = true;
+    }
+    if (!occupied) return false;
+    top = std::max(top, goals[slot].position.z + tasks::kHalfEdgeM);
+  }
+  return robot.tool_pose().position.z > top + 0.03;
+}
+
+TrialOutcome run_trial(policy::Policy& policy, const sim::SceneSpec& scene,
+                       const TrialOptions& options, const TrialFrameHook& on_frame) {
+  sim::SimConfig sim_config = options.sim;
+  sim_config.seed = options.sim_seed;
+  sim::SimRobot robot(scene, sim_config);
+  robot.reset();
+  policy.reset();
+
+  TrialOutcome out;
+  out.record.scene = scene;
+  const double budget = options.max_seconds > 0 ? options.max_seconds : trial_budget_s(scene.task);
+
+  runtime::ChunkExecutor executor(policy, robot, options.executor);
+  executor.set_step_callback([&](const robot::Action& applied, const robot::Observation& after) {
+    tasks::TrialStep step;
+    step.time_s = robot.time_s();
+    step.blocks = robot.block_poses();
+    step.tool = robot.tool_pose();
+    step.suction = applied.suction;
+    step.regime = after.contact.regime;
+    step.held_block = robot.held_block();
+    out.record.steps.push_back(std::move(step));
+    TraceSample tick{robot.time_s(), after.contact.voltage_v, after.contact.regime,
+                     applied.suction, false};
+    out.trace.push_back(tick);
+    if (on_frame) on_frame(robot, tick);
+  });
+
+  robot::Observation observation = robot.observe();
+  int pending_abort_start = -1;  // global step index where the unheld run began
+  while (robot.time_s() < budget) {
+    const int steps_before = static_cast<int>(out.record.steps.size());
+    const runtime::ChunkReport report = executor.run_chunk(observation);
+    out.stats.add(report);
+    if (pending_abort_start >= 0) {
+      // The first action of this chunk was executed at index steps_before.
+      out.abort_reaction_steps.push_back(steps_before + 1 - pending_abort_start);
+      pending_abort_start = -1;
+    }
+    if (report.end == runtime::ChunkEnd::kRobotFault) break;
+    if (report.end == runtime::ChunkEnd::kAborted) {
+      if (!out.trace.empty()) out.trace.back().aborted_here = true;
+      pending_abort_start = steps_before + report.unheld_run_start;
+    }
+    if (structure_complete_and_withdrawn(robot)) break;
+  }
+
+  out.record.withdrawn = robot.block_poses();
+  robot.settle(tasks::kSettleSeconds);
+  out.record.settled = robot.block_poses();
+  out.record.sim_seconds = robot.time_s();
+  out.verdict = tasks::judge_structure(scene, out.record.withdrawn, out.record.settled);
+  const tasks::FailureClass failure = tasks::classify_failure(out.record, out.verdict);
+
+  TrialResult& r = out.result;
+  const policy::PolicyInfo info = policy.info();
+  r.method = info.variant.empty() ? info.name : info.variant;
+  r.task = sim::to_string(scene.task);
+  r.colours = sim::to_string(scene.colours);
+  r.scene_seed = scene.seed;
+  r.success = out.verdict.success;
+  r.error_mm = out.verdict.error_mm;
+  r.failure_class = out.verdict.success ? '-' : tasks::to_string(failure)[0];
+  r.aborts = out.stats.aborts;
+  r.chunks = out.stats.chunks;
+  r.steps = out.stats.steps;
+  r.sim_seconds = out.record.sim_seconds;
+  return out;
+}
+
+}  // namespace clap::eval
