@@ -1,7 +1,11 @@
 # clap_data: episodes on disk (HDF5), reversal (eq. 8), subsampling, manifests,
 # and the dwell / coverage analyses of Sec. III-D and IV-A.
-add_library(clap_data episode_io.cpp conversion.cpp)
-target_link_libraries(clap_data PUBLIC clap_common clap_headers PRIVATE hdf5::hdf5 clap_warnings)
+add_library(clap_data episode_io.cpp conversion.cpp manifest.cpp analysis.cpp)
+target_link_libraries(clap_data PUBLIC clap_common clap_headers
+                      PRIVATE hdf5::hdf5 nlohmann_json::nlohmann_json clap_warnings)
 
-clap_add_test(clap_data_tests SOURCES tests/episode_io_test.cpp tests/conversion_test.cpp tests/test_episodes.cpp
+clap_add_test(clap_data_tests
+              SOURCES tests/episode_io_test.cpp tests/conversion_test.cpp tests/manifest_test.cpp
+                      tests/analysis_test.cpp
+                      tests/test_episodes.cpp
               LIBS clap_data hdf5::hdf5)

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "clap/common/files.h"
+#include "clap/data/manifest.h"
 
 namespace clap::data {
 namespace fs = std::filesystem;
@@ -134,19 +135,6 @@ class Writer {
   }
 };
 
-std::string direction_name(Direction d) { return d == Direction::kForward ? "forward" : "reverse"; }
-std::string segment_name(SegmentKind s) {
-  switch (s) {
-    case SegmentKind::kFull: return "full";
-    case SegmentKind::kPick: return "pick";
-    case SegmentKind::kPlace: return "place";
-  }
-  return "full";
-}
-std::string placement_name(ContactPlacement p) {
-  return p == ContactPlacement::kCentred ? "centred" : "off_centre";
-}
-
 // Lengths that must agree before anything touches the disk.
 void validate_for_write(const Episode& e) {
   const std::size_t T = e.length();
@@ -230,9 +218,9 @@ void write_file(const fs::path& tmp, const Episode& e) {
   w.attr_scalar("format_version", H5T_NATIVE_INT32, std::int32_t(kFormatVersion));
   w.attr_string("task", m.task);
   w.attr_string("instruction", m.instruction);
-  w.attr_string("direction", direction_name(m.direction));
-  w.attr_string("segment", segment_name(m.segment));
-  w.attr_string("placement", placement_name(m.placement));
+  w.attr_string("direction", to_string(m.direction));
+  w.attr_string("segment", to_string(m.segment));
+  w.attr_string("placement", to_string(m.placement));
   w.attr_scalar("seed", H5T_NATIVE_UINT64, std::uint64_t(m.seed));
   w.attr_string("colours", m.colours);
   // ALOHA writes `sim` as a boolean; h5py reads this uint8 as 0/1.
@@ -459,7 +447,9 @@ void write_episode(const fs::path& path, const Episode& episode) {
   write_atomically(path, [&](const fs::path& tmp) { write_file(tmp, episode); });
 }
 
-Episode read_episode(const fs::path& path) {
+Episode read_episode(const fs::path& path) { return read_episode(path, ReadOptions{}); }
+
+Episode read_episode(const fs::path& path, const ReadOptions& options) {
   std::lock_guard lock(hdf5_mutex());
   silence_hdf5();
   Reader r(path);
@@ -498,6 +488,11 @@ Episode read_episode(const fs::path& path) {
     const std::string name = "/observations/images/" + cam;
     std::vector<hsize_t> d;
     ImageSequence seq;
+    if (!options.images) {
+      d = r.dims_of(name, kU8);
+      if (d.size() != 4 || d[0] != T || d[3] != 3) r.fail("dataset " + name + " is not (T, H, W, 3)");
+      continue;
+    }
     seq.frames = r.read<std::uint8_t>(name, kU8, H5T_NATIVE_UINT8, {T, 0, 0, 3}, &d);
     seq.height = int(d[1]);
     seq.width = int(d[2]);

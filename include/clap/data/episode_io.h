@@ -27,6 +27,13 @@ void write_episode(const std::filesystem::path& path, const Episode& episode);
 // Validates shapes, dtypes and lengths; throws EpisodeFormatError.
 Episode read_episode(const std::filesystem::path& path);
 
+// What to load: analyses that need no pixels skip the images (their shapes
+// are still validated).
+struct ReadOptions {
+  bool images = true;
+};
+Episode read_episode(const std::filesystem::path& path, const ReadOptions& options);
+
 // Metadata and length only (no images), for listing and statistics.
 EpisodeMeta read_episode_meta(const std::filesystem::path& path, std::size_t* length = nullptr);
 
