@@ -1,0 +1,117 @@
+// The judge of Sec. IV-A and IV-D: success, the corner-pair error and the
+// failure class of a trial, as pure functions of poses. No MuJoCo: the caller
+// (a trial runner) settles the simulation and passes the poses.
+//
+// Success (Sec. IV-A), all three:
+//  1. no first-layer block overhangs its pad: the 4 lowest corners of every
+//     layer-0 block lie inside the pad rectangle (pad frame, kOverhangToleranceM);
+//  2. the structure stands 5 s after the arm withdraws: between the poses at
+//     withdrawal and 5 s later no block moved more than kStandShiftM or turned
+//     more than kStandTurnRad;
+//  3. the largest distance between corner pairs that should coincide is within
+//     20 mm (P2) or 40 mm (P4).
+//
+// Corner pairs (each a set of 4 corners against 4; the pairing is the
+// bijection that minimises the largest distance, so a square face may
+// coincide in any of its symmetric orientations):
+//  - vertical: the 4 lowest corners of an upper block vs the 4 highest corners
+//    of the block it rests on (P2: 1 set; P4: both stacks, 2 sets);
+//  - side by side (P4): the 4 corners of the left block that lie furthest
+//    towards the right one (along the pad's x axis) vs the 4 corners of the
+//    right block furthest towards the left, in both layers (2 sets);
+//  - P1 has no corner pair in the paper (success rate only); for information
+//    the judge reports the block's 4 lowest corners vs the corners of its goal
+//    footprint (the pad inset by 10 mm on every side), which is also what the
+//    first layer of P2 and P4 is compared with in `pad_corner_error_mm`.
+// Block identity: in the poly setting the blocks are told apart, so slot i
+// must hold block i. In the mono setting they are not, and the judge uses the
+// assignment of blocks to slots with the smallest error (W cannot occur).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "clap/common/types.h"
+#include "clap/sim/scene_spec.h"
+
+namespace clap::tasks {
+
+inline constexpr double kOverhangToleranceM = 0.0005;  // numeric slack on the pad edge
+inline constexpr double kStandShiftM = 0.005;           // "stands": moved < 5 mm in 5 s
+inline constexpr double kStandTurnRad = 0.0873;          // and turned < 5 deg
+inline constexpr double kSettleSeconds = 5.0;            // Sec. IV-A
+inline constexpr double kSlotCaptureM = 0.040;           // a block within half an edge "occupies" a slot
+inline constexpr double kRotatedRad = 0.1745;            // "noticeably rotated": 10 deg residual or tilt
+inline constexpr double kKnockedM = 0.010;               // a released block moved 10 mm while not held
+inline constexpr double kNearBlockM = 0.030;             // the cup "came near" a block's top face
+
+// The corner-pair tolerance of Sec. IV-A (metres); P1 has none (returns +inf).
+double corner_tolerance_m(sim::Task task);
+
+struct Verdict {
+  bool success = false;
+  bool no_overhang = false;
+  bool stands = false;
+  bool within_tolerance = false;
+  bool order_correct = true;        // poly: slot i holds block i (false = W)
+  double error_mm = 0.0;            // largest corner-pair distance (P1: vs the goal footprint)
+  double pad_corner_error_mm = 0.0; // first layer vs its goal footprint (information)
+  double max_overhang_mm = 0.0;     // how far the worst first-layer corner leaves the pad (0 if none)
+  double max_settle_shift_mm = 0.0; // worst block displacement over the 5 s settle
+  std::vector<int> assignment;      // assignment[slot] = block index used by the judge
+  std::string reason;               // which criterion failed, for people
+};
+
+// `withdrawn`: block poses when the arm has withdrawn; `settled`: the same
+// blocks kSettleSeconds later. Both sized scene.blocks.size(), else throws
+// std::invalid_argument.
+Verdict judge_structure(const sim::SceneSpec& scene, const std::vector<Pose>& withdrawn,
+                        const std::vector<Pose>& settled);
+
+// The largest corner-pair distance of `blocks` under a given slot assignment.
+double corner_pair_error_m(const sim::SceneSpec& scene, const std::vector<Pose>& blocks,
+                           const std::vector<int>& assignment);
+
+// ---- failure classes (Sec. IV-D) ----
+enum class FailureClass { kNone, kC, kW, kE, kN, kF };
+const char* to_string(FailureClass c);  // "none", "C", "W", "E", "N", "F"
+
+// One control tick of a trial as the runtime records it.
+struct TrialStep {
+  double time_s = 0.0;
+  std::vector<Pose> blocks;          // every block's pose, world frame
+  Pose tool;                         // cup lip centre, world frame
+  SuctionCode suction = SuctionCode::kRelease;  // command in force this tick
+  ContactRegime regime = ContactRegime::kUnknown;  // decoded pressure (eq. 1)
+  int held_block = -1;               // privileged: which block the cup holds, -1 none
+};
+
+struct TrialRecord {
+  sim::SceneSpec scene;
+  std::vector<TrialStep> steps;
+  std::vector<Pose> withdrawn;       // block poses when the arm withdrew
+  std::vector<Pose> settled;         // kSettleSeconds later
+  double sim_seconds = 0.0;
+};
+
+// Classifies a failed trial (returns kNone if `verdict.success`). Rules, in
+// this order:
+//  W  poly, two or more blocks: every slot is occupied (a block within
+//     kSlotCaptureM of it) but not by the block the order asks for;
+//  E  a block released within kSlotCaptureM of its slot later moved more than
+//     kKnockedM while no block of it was held (knocked by the arm or a
+//     neighbour), and is no longer within tolerance;
+//  C  every slot is occupied but the structure fails: a first-layer block
+//     overhangs, a block is rotated (yaw residual or tilt > kRotatedRad), the
+//     corner pairs exceed the tolerance, or it fell during the settle;
+//  N  a missed grasp: suction was commanded with the cup near a block and no
+//     seal followed before the cup moved away, and the trial finished with a
+//     slot empty;
+//  F  otherwise: the trial never sealed on a block or never came near one
+//     (wandering without localising a target); also the remaining cases of
+//     an unfinished structure.
+// A failed attempt followed by a successful one is a success (Sec. IV-D):
+// only the final state decides whether to classify at all.
+FailureClass classify_failure(const TrialRecord& record, const Verdict& verdict);
+
+}  // namespace clap::tasks

@@ -1,0 +1,291 @@
+#include "clap/tasks/judge.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include "clap/tasks/task_layout.h"
+#include "geometry.h"
+
+namespace clap::tasks {
+namespace {
+
+using Quad = std::array<Vec3, 4>;
+
+// The 4 of a cube's 8 corners that lie furthest along `dir` (a face's corners
+// when the cube is upright; the most advanced ones otherwise).
+Quad extreme_corners(const Pose& pose, const Vec3& dir) {
+  auto c = cube_corners(pose);
+  std::sort(c.begin(), c.end(),
+            [&](const Vec3& a, const Vec3& b) { return geom::dot(a, dir) > geom::dot(b, dir); });
+  return {c[0], c[1], c[2], c[3]};
+}
+
+// Bottleneck matching of two corner quads: the bijection with the smallest
+// largest distance (24 permutations).
+double quad_distance(const Quad& a, const Quad& b) {
+  std::array<int, 4> p{0, 1, 2, 3};
+  double best = std::numeric_limits<double>::infinity();
+  do {
+    double worst = 0;
+    for (int i = 0; i < 4; ++i) worst = std::max(worst, geom::dist(a[i], b[p[i]]));
+    best = std::min(best, worst);
+  } while (std::next_permutation(p.begin(), p.end()));
+  return best;
+}
+
+Vec3 pad_axis_x(const sim::SceneSpec& s) { return {std::cos(s.pad.yaw), std::sin(s.pad.yaw), 0}; }
+
+// The goal footprint of a first-layer slot: the 4 bottom corners of the
+// block's goal pose (the pad inset by 10 mm around P1's and P2's block).
+Quad goal_bottom(const Pose& goal) { return extreme_corners(goal, {0, 0, -1}); }
+
+// Point in the pad frame (x along the pad's first size entry).
+std::array<double, 2> in_pad_frame(const sim::SceneSpec& s, const Vec3& p) {
+  const double dx = p.x - s.pad.position[0], dy = p.y - s.pad.position[1];
+  const double c = std::cos(s.pad.yaw), sn = std::sin(s.pad.yaw);
+  return {c * dx + sn * dy, -sn * dx + c * dy};
+}
+
+double overhang_m(const sim::SceneSpec& s, const Pose& block) {
+  double worst = 0;
+  for (const Vec3& c : extreme_corners(block, {0, 0, -1})) {
+    const auto p = in_pad_frame(s, c);
+    worst = std::max({worst, std::fabs(p[0]) - s.pad.size[0] / 2,
+                      std::fabs(p[1]) - s.pad.size[1] / 2});
+  }
+  return worst;
+}
+
+double slot_distance(const Pose& block, const Pose& goal) {
+  return geom::dist(block.position, goal.position);
+}
+
+// Every slot has some block within kSlotCaptureM of it (identity ignored).
+bool all_slots_occupied(const std::vector<Pose>& blocks, const std::vector<Pose>& goals) {
+  for (const Pose& g : goals) {
+    bool hit = false;
+    for (const Pose& b : blocks) hit = hit || slot_distance(b, g) < kSlotCaptureM;
+    if (!hit) return false;
+  }
+  return true;
+}
+
+double pad_error_m(const sim::SceneSpec& s, const std::vector<Pose>& blocks,
+                   const std::vector<int>& assignment) {
+  const auto slots = goal_slots(s.task);
+  const auto goals = goal_poses(s);
+  double worst = 0;
+  for (std::size_t k = 0; k < slots.size(); ++k) {
+    if (slots[k].layer != 0) continue;
+    worst = std::max(worst, quad_distance(extreme_corners(blocks[assignment[k]], {0, 0, -1}),
+                                          goal_bottom(goals[k])));
+  }
+  return worst;
+}
+
+}  // namespace
+
+double corner_tolerance_m(sim::Task task) {
+  switch (task) {
+    case sim::Task::kP1: return std::numeric_limits<double>::infinity();
+    case sim::Task::kP2: return 0.020;  // a quarter of a block edge
+    case sim::Task::kP4: return 0.040;  // half a block edge
+  }
+  return 0.0;
+}
+
+double corner_pair_error_m(const sim::SceneSpec& s, const std::vector<Pose>& blocks,
+                           const std::vector<int>& assignment) {
+  const auto slots = goal_slots(s.task);
+  if (s.task == sim::Task::kP1) return pad_error_m(s, blocks, assignment);
+  const Vec3 up{0, 0, 1}, down{0, 0, -1};
+  const Vec3 ax = pad_axis_x(s);
+  double worst = 0;
+  for (std::size_t k = 0; k < slots.size(); ++k) {
+    const Pose& b = blocks[assignment[k]];
+    if (slots[k].support >= 0) {  // vertical pair: my bottom vs my support's top
+      const Pose& under = blocks[assignment[slots[k].support]];
+      worst = std::max(worst, quad_distance(extreme_corners(b, down), extreme_corners(under, up)));
+    }
+    const int nb = slots[k].side_neighbour;
+    if (nb > static_cast<int>(k)) {  // side-by-side pair, counted once (left = lower index)
+      const Pose& right = blocks[assignment[nb]];
+      worst = std::max(worst, quad_distance(extreme_corners(b, ax),
+                                            extreme_corners(right, geom::scale(ax, -1))));
+    }
+  }
+  return worst;
+}
+
+Verdict judge_structure(const sim::SceneSpec& s, const std::vector<Pose>& withdrawn,
+                        const std::vector<Pose>& settled) {
+  const std::size_t n = s.blocks.size();
+  if (withdrawn.size() != n || settled.size() != n)
+    throw std::invalid_argument("judge_structure: expected " + std::to_string(n) +
+                                " block poses before and after the settle, got " +
+                                std::to_string(withdrawn.size()) + " and " +
+                                std::to_string(settled.size()));
+  const auto slots = goal_slots(s.task);
+  if (slots.size() != n)
+    throw std::invalid_argument("judge_structure: scene has " + std::to_string(n) +
+                                " blocks but task " + sim::to_string(s.task) + " has " +
+                                std::to_string(slots.size()) + " slots");
+  Verdict v;
+  std::vector<int> identity(n);
+  std::iota(identity.begin(), identity.end(), 0);
+
+  // The structure is judged on the settled poses (it must still stand).
+  auto score = [&](const std::vector<int>& a) {
+    return std::max(corner_pair_error_m(s, settled, a), pad_error_m(s, settled, a) * 1e-3);
+  };
+  // Best assignment: mono = any; poly = identity (but remember whether a
+  // permutation fits, which is the W class).
+  std::vector<int> best = identity, perm = identity;
+  double best_score = score(identity);
+  do {
+    // Slot centres must be near their blocks for a permutation to count.
+    const double sc = score(perm);
+    if (sc < best_score - 1e-12) {
+      best_score = sc;
+      best = perm;
+    }
+  } while (std::next_permutation(perm.begin(), perm.end()));
+  v.assignment = s.colours == sim::Colours::kMono ? best : identity;
+
+  const auto goals = goal_poses(s);
+  if (s.colours == sim::Colours::kPoly && n >= 2 && best != identity) {
+    // W only if the permuted blocks really sit in the slots (not a heap).
+    bool permuted_in_slots = true;
+    for (std::size_t k = 0; k < n; ++k)
+      permuted_in_slots = permuted_in_slots && slot_distance(settled[best[k]], goals[k]) < kSlotCaptureM;
+    bool identity_in_slots = true;
+    for (std::size_t k = 0; k < n; ++k)
+      identity_in_slots = identity_in_slots && slot_distance(settled[k], goals[k]) < kSlotCaptureM;
+    v.order_correct = identity_in_slots || !permuted_in_slots;
+  }
+
+  v.error_mm = corner_pair_error_m(s, settled, v.assignment) * 1000.0;
+  v.pad_corner_error_mm = pad_error_m(s, settled, v.assignment) * 1000.0;
+  double over = 0;
+  for (std::size_t k = 0; k < n; ++k)
+    if (slots[k].layer == 0) over = std::max(over, overhang_m(s, settled[v.assignment[k]]));
+  v.max_overhang_mm = std::max(0.0, over) * 1000.0;
+  v.no_overhang = over <= kOverhangToleranceM;
+  // Every layer-0 block must actually rest on the pad (not beside it on the table).
+  for (std::size_t k = 0; k < n; ++k)
+    if (slots[k].layer == 0 &&
+        std::fabs(settled[v.assignment[k]].position.z - goals[k].position.z) > 0.01)
+      v.no_overhang = false;
+
+  double shift = 0, turn = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    shift = std::max(shift, geom::dist(withdrawn[i].position, settled[i].position));
+    turn = std::max(turn, geom::rotation_angle_between(withdrawn[i].quat_wxyz, settled[i].quat_wxyz));
+  }
+  v.max_settle_shift_mm = shift * 1000.0;
+  v.stands = shift < kStandShiftM && turn < kStandTurnRad;
+  // All slots must be occupied: a P1 block left on the table is no success.
+  const bool occupied = all_slots_occupied(settled, goals);
+  v.within_tolerance = occupied && v.error_mm <= corner_tolerance_m(s.task) * 1000.0;
+  v.success = v.no_overhang && v.stands && v.within_tolerance && v.order_correct;
+  if (!occupied) v.reason = "a slot of the structure is empty";
+  else if (!v.order_correct) v.reason = "blocks stacked in the wrong order";
+  else if (!v.no_overhang) v.reason = "a first-layer block overhangs the pad or is off it";
+  else if (!v.stands) v.reason = "the structure moved during the settle";
+  else if (!v.within_tolerance) v.reason = "corner-pair distance beyond the tolerance";
+  return v;
+}
+
+const char* to_string(FailureClass c) {
+  switch (c) {
+    case FailureClass::kNone: return "none";
+    case FailureClass::kC: return "C";
+    case FailureClass::kW: return "W";
+    case FailureClass::kE: return "E";
+    case FailureClass::kN: return "N";
+    case FailureClass::kF: return "F";
+  }
+  return "?";
+}
+
+FailureClass classify_failure(const TrialRecord& r, const Verdict& v) {
+  if (v.success) return FailureClass::kNone;
+  const sim::SceneSpec& s = r.scene;
+  const auto goals = goal_poses(s);
+  const std::size_t n = s.blocks.size();
+  const std::vector<Pose>& final_poses = !r.settled.empty() ? r.settled
+                                         : !r.steps.empty() ? r.steps.back().blocks
+                                                            : std::vector<Pose>{};
+  if (final_poses.size() != n) return FailureClass::kF;
+  const bool occupied = all_slots_occupied(final_poses, goals);
+
+  // W: the structure is there but in the wrong order.
+  if (occupied && !v.order_correct) return FailureClass::kW;
+
+  // E: a block let go at its slot later moved while nothing held it.
+  {
+    std::vector<int> placed_at(n, -1);  // step index of the release at the slot
+    for (std::size_t t = 1; t < r.steps.size(); ++t) {
+      const TrialStep& prev = r.steps[t - 1];
+      const TrialStep& cur = r.steps[t];
+      if (prev.held_block >= 0 && cur.held_block != prev.held_block) {
+        const int b = prev.held_block;
+        const bool at_slot = slot_distance(cur.blocks[b], goals[b]) < kSlotCaptureM ||
+                             (s.colours == sim::Colours::kMono &&
+                              std::any_of(goals.begin(), goals.end(), [&](const Pose& g) {
+                                return slot_distance(cur.blocks[b], g) < kSlotCaptureM;
+                              }));
+        placed_at[b] = at_slot ? static_cast<int>(t) : -1;
+      }
+      if (cur.held_block >= 0) placed_at[cur.held_block] = -1;  // picked up again: not a knock
+    }
+    for (std::size_t b = 0; b < n; ++b) {
+      if (placed_at[b] < 0) continue;
+      const Pose& at_release = r.steps[placed_at[b]].blocks[b];
+      if (geom::dist(at_release.position, final_poses[b].position) > kKnockedM)
+        return FailureClass::kE;
+    }
+  }
+
+  // C: everything in its slot, but misaligned, rotated, overhanging or fallen.
+  if (occupied) return FailureClass::kC;
+  // Blocks released near a slot but rotated or over a boundary also count as C.
+  for (std::size_t b = 0; b < n; ++b) {
+    const double residual = std::fabs(
+        symmetric_yaw_residual(yaw_of(final_poses[b]), s.pad.yaw, 4));
+    const bool near_slot = std::any_of(goals.begin(), goals.end(), [&](const Pose& g) {
+      return slot_distance(final_poses[b], g) < sim::kBlockEdgeM;
+    });
+    if (near_slot && (residual > kRotatedRad || tilt_of(final_poses[b]) > kRotatedRad))
+      return FailureClass::kC;
+  }
+
+  // N / F need the trajectory: did the cup press on a block, and did it seal?
+  bool ever_sealed = false, ever_near = false, missed_then_moved_on = false;
+  int suck_near_unsealed_since = -1;
+  for (std::size_t t = 0; t < r.steps.size(); ++t) {
+    const TrialStep& st = r.steps[t];
+    const bool sealed = st.regime == ContactRegime::kSealed;
+    ever_sealed = ever_sealed || sealed;
+    bool near = false;
+    for (const Pose& b : st.blocks) {
+      const Vec3 top{b.position.x, b.position.y, b.position.z + kHalfEdgeM};
+      near = near || geom::dist(st.tool.position, top) < kNearBlockM;
+    }
+    ever_near = ever_near || near;
+    if (st.suction == SuctionCode::kSuck && near && !sealed && suck_near_unsealed_since < 0)
+      suck_near_unsealed_since = static_cast<int>(t);
+    if (sealed) suck_near_unsealed_since = -1;
+    // The cup left the block (no seal) with suction still commanded: carried on on nothing.
+    if (suck_near_unsealed_since >= 0 && !near && st.suction == SuctionCode::kSuck && !sealed)
+      missed_then_moved_on = true;
+  }
+  if (missed_then_moved_on && ever_near) return FailureClass::kN;
+  if (!ever_sealed || !ever_near) return FailureClass::kF;
+  return FailureClass::kF;
+}
+
+}  // namespace clap::tasks

@@ -1,0 +1,244 @@
+// The judge on hand-made poses: exact geometry, no simulator.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "clap/tasks/judge.h"
+#include "clap/tasks/scene_random.h"
+#include "clap/tasks/task_layout.h"
+
+namespace clap::tasks {
+namespace {
+
+using sim::Colours;
+using sim::Task;
+
+sim::SceneSpec scene_with_pad(Task task, Colours colours, double x, double y, double yaw) {
+  sim::SceneSpec s = random_scene(task, colours, 21).spec;
+  s.pad.position = {x, y};
+  s.pad.yaw = yaw;
+  return s;
+}
+
+Pose shifted(Pose p, double dx, double dy, double dz = 0) {
+  p.position.x += dx;
+  p.position.y += dy;
+  p.position.z += dz;
+  return p;
+}
+
+TEST(Judge, PerfectP2StackSucceedsWithZeroError) {
+  const auto s = scene_with_pad(Task::kP2, Colours::kPoly, 0.35, -0.05, 0.4);
+  const auto goals = goal_poses(s);
+  const Verdict v = judge_structure(s, goals, goals);
+  EXPECT_TRUE(v.success) << v.reason;
+  EXPECT_NEAR(v.error_mm, 0.0, 1e-9);
+  EXPECT_NEAR(v.max_overhang_mm, 0.0, 1e-9);
+}
+
+TEST(Judge, StackErrorIsTheTopBlockShift) {
+  const auto s = scene_with_pad(Task::kP2, Colours::kPoly, 0.35, 0.0, 0.0);
+  auto blocks = goal_poses(s);
+  blocks[1] = shifted(blocks[1], 0.012, 0.0);
+  const Verdict v = judge_structure(s, blocks, blocks);
+  EXPECT_NEAR(v.error_mm, 12.0, 1e-6);
+  EXPECT_TRUE(v.success) << v.reason;
+}
+
+TEST(Judge, TopBlockShifted25mmFailsAsC) {
+  const auto s = scene_with_pad(Task::kP2, Colours::kPoly, 0.35, 0.1, -1.0);
+  auto blocks = goal_poses(s);
+  blocks[1] = shifted(blocks[1], 0.025 * std::cos(-1.0), 0.025 * std::sin(-1.0));
+  const Verdict v = judge_structure(s, blocks, blocks);
+  EXPECT_FALSE(v.success);
+  EXPECT_GT(v.error_mm, 20.0);
+  EXPECT_NEAR(v.error_mm, 25.0, 1e-6);
+  TrialRecord r;
+  r.scene = s;
+  r.withdrawn = blocks;
+  r.settled = blocks;
+  EXPECT_EQ(classify_failure(r, v), FailureClass::kC);
+}
+
+TEST(Judge, RotatedTopBlockErrorIsTheCornerArc) {
+  const auto s = scene_with_pad(Task::kP2, Colours::kMono, 0.35, 0.0, 0.0);
+  auto blocks = goal_poses(s);
+  const double a = 10.0 * M_PI / 180.0;
+  blocks[1] = pose_from_xyz_yaw(blocks[1].position.x, blocks[1].position.y,
+                                blocks[1].position.z, a);
+  const Verdict v = judge_structure(s, blocks, blocks);
+  // A corner at radius 40*sqrt(2) mm turned by a: chord 2 r sin(a/2).
+  EXPECT_NEAR(v.error_mm, 2 * 40 * std::sqrt(2.0) * std::sin(a / 2), 1e-6);
+  // 90 degrees is the same square: no error (four-fold symmetry).
+  blocks[1] = pose_from_xyz_yaw(blocks[1].position.x, blocks[1].position.y,
+                                blocks[1].position.z, M_PI / 2);
+  EXPECT_NEAR(judge_structure(s, blocks, blocks).error_mm, 0.0, 1e-6);
+}
+
+TEST(Judge, OverhangDetected) {
+  const auto s = scene_with_pad(Task::kP1, Colours::kMono, 0.30, 0.0, 0.7);
+  auto blocks = goal_poses(s);
+  // 8 mm along the pad's x: still inside (10 mm margin).
+  auto inside = blocks;
+  inside[0] = shifted(inside[0], 0.008 * std::cos(0.7), 0.008 * std::sin(0.7));
+  Verdict v = judge_structure(s, inside, inside);
+  EXPECT_TRUE(v.no_overhang);
+  EXPECT_TRUE(v.success) << v.reason;
+  EXPECT_NEAR(v.error_mm, 8.0, 1e-6);  // P1: against the goal footprint, for information
+  // 13 mm: 3 mm over the edge.
+  auto over = blocks;
+  over[0] = shifted(over[0], 0.013 * std::cos(0.7), 0.013 * std::sin(0.7));
+  v = judge_structure(s, over, over);
+  EXPECT_FALSE(v.no_overhang);
+  EXPECT_FALSE(v.success);
+  EXPECT_NEAR(v.max_overhang_mm, 3.0, 1e-6);
+  // A 45-degree turn puts the corners 56.6 mm out on a 50 mm half-pad.
+  auto turned = blocks;
+  turned[0] = pose_from_xyz_yaw(turned[0].position.x, turned[0].position.y,
+                                turned[0].position.z, 0.7 + M_PI / 4);
+  v = judge_structure(s, turned, turned);
+  EXPECT_FALSE(v.no_overhang);
+  EXPECT_NEAR(v.max_overhang_mm, 40 * std::sqrt(2.0) - 50.0, 1e-6);
+}
+
+TEST(Judge, WrongOrderIsWInPolyAndNotAFailureInMono) {
+  for (Colours c : {Colours::kPoly, Colours::kMono}) {
+    const auto s = scene_with_pad(Task::kP2, c, 0.32, 0.08, 1.2);
+    auto goals = goal_poses(s);
+    std::vector<Pose> swapped = {goals[1], goals[0]};  // block1 below, block0 on top
+    const Verdict v = judge_structure(s, swapped, swapped);
+    TrialRecord r;
+    r.scene = s;
+    r.settled = swapped;
+    if (c == Colours::kPoly) {
+      EXPECT_FALSE(v.success);
+      EXPECT_FALSE(v.order_correct);
+      EXPECT_EQ(classify_failure(r, v), FailureClass::kW);
+    } else {
+      EXPECT_TRUE(v.success) << v.reason;  // identical blocks: no order to get wrong
+    }
+  }
+}
+
+TEST(Judge, P4SideBySidePairsCount) {
+  const auto s = scene_with_pad(Task::kP4, Colours::kPoly, 0.36, -0.1, 2.0);
+  auto blocks = goal_poses(s);
+  Verdict v = judge_structure(s, blocks, blocks);
+  EXPECT_TRUE(v.success) << v.reason;
+  EXPECT_NEAR(v.error_mm, 0.0, 1e-9);
+  // Right stack pulled 30 mm apart along the pad: both layers' side pairs open
+  // by 30 mm, its bottom block now 20 mm over the pad end.
+  const double ax = std::cos(2.0), ay = std::sin(2.0);
+  blocks[1] = shifted(blocks[1], 0.030 * ax, 0.030 * ay);
+  blocks[3] = shifted(blocks[3], 0.030 * ax, 0.030 * ay);
+  v = judge_structure(s, blocks, blocks);
+  EXPECT_NEAR(v.error_mm, 30.0, 1e-6);
+  EXPECT_TRUE(v.within_tolerance);  // 40 mm for P4
+  EXPECT_FALSE(v.no_overhang);
+  EXPECT_NEAR(v.max_overhang_mm, 20.0, 1e-6);
+  EXPECT_FALSE(v.success);
+  // Only the top-right block shifted sideways 45 mm: beyond the P4 tolerance.
+  blocks = goal_poses(s);
+  blocks[3] = shifted(blocks[3], -0.045 * ay, 0.045 * ax);
+  v = judge_structure(s, blocks, blocks);
+  EXPECT_GT(v.error_mm, 40.0);
+  EXPECT_FALSE(v.within_tolerance);
+}
+
+TEST(Judge, FallingDuringTheSettleFails) {
+  const auto s = scene_with_pad(Task::kP2, Colours::kPoly, 0.35, 0.0, 0.0);
+  const auto goals = goal_poses(s);
+  auto after = goals;
+  after[1] = shifted(after[1], 0.0, 0.0, -0.006);
+  const Verdict v = judge_structure(s, goals, after);
+  EXPECT_FALSE(v.stands);
+  EXPECT_FALSE(v.success);
+}
+
+TEST(Judge, BlockLeftOnTheTableIsNoSuccess) {
+  const auto s = scene_with_pad(Task::kP1, Colours::kMono, 0.35, 0.0, 0.0);
+  std::vector<Pose> blocks = {pose_from_xyz_yaw(0.30, 0.2, kHalfEdgeM, 0.0)};
+  const Verdict v = judge_structure(s, blocks, blocks);
+  EXPECT_FALSE(v.success);
+}
+
+TEST(Judge, WrongPoseCountThrows) {
+  const auto s = scene_with_pad(Task::kP2, Colours::kPoly, 0.35, 0.0, 0.0);
+  EXPECT_THROW(judge_structure(s, {}, {}), std::invalid_argument);
+}
+
+// A trajectory for the failure classes: the cup visits block0, presses with
+// suction on, then either seals (and the block is knocked later) or not.
+TrialRecord trial(const sim::SceneSpec& s, bool seals, bool keeps_sucking) {
+  TrialRecord r;
+  r.scene = s;
+  std::vector<Pose> blocks;
+  for (const auto& b : s.blocks)
+    blocks.push_back(pose_from_xyz_yaw(b.position[0], b.position[1], b.position[2], b.yaw));
+  const Vec3 top{blocks[0].position.x, blocks[0].position.y, blocks[0].position.z + kHalfEdgeM};
+  for (int t = 0; t < 60; ++t) {
+    TrialStep st;
+    st.time_s = t / 30.0;
+    st.blocks = blocks;
+    st.tool.position = {top.x, top.y, top.z + (t < 20 ? 0.1 - 0.005 * t : 0.005 * (t - 20))};
+    st.suction = t >= 15 && (t < 25 || keeps_sucking) ? SuctionCode::kSuck : SuctionCode::kRelease;
+    st.regime = st.suction == SuctionCode::kSuck
+                    ? (seals && t >= 20 ? ContactRegime::kSealed : ContactRegime::kLeaking)
+                    : ContactRegime::kOpen;
+    r.steps.push_back(st);
+  }
+  r.withdrawn = blocks;
+  r.settled = blocks;
+  return r;
+}
+
+TEST(FailureClass, MissedGraspCarriedOnIsN) {
+  const auto s = random_scene(Task::kP1, Colours::kMono, 4).spec;
+  const auto r = trial(s, /*seals=*/false, /*keeps_sucking=*/true);
+  const Verdict v = judge_structure(s, r.withdrawn, r.settled);
+  ASSERT_FALSE(v.success);
+  EXPECT_EQ(classify_failure(r, v), FailureClass::kN);
+}
+
+TEST(FailureClass, NeverNearABlockIsF) {
+  const auto s = random_scene(Task::kP1, Colours::kMono, 4).spec;
+  auto r = trial(s, false, true);
+  for (auto& st : r.steps) st.tool.position.z += 0.3;  // always far above
+  const Verdict v = judge_structure(s, r.withdrawn, r.settled);
+  EXPECT_EQ(classify_failure(r, v), FailureClass::kF);
+}
+
+TEST(FailureClass, PlacedBlockKnockedIsE) {
+  auto s = scene_with_pad(Task::kP2, Colours::kPoly, 0.35, 0.0, 0.0);
+  const auto goals = goal_poses(s);
+  TrialRecord r;
+  r.scene = s;
+  std::vector<Pose> blocks = {goals[0],
+                              pose_from_xyz_yaw(0.3, 0.25, kHalfEdgeM, 0.0)};
+  for (int t = 0; t < 40; ++t) {
+    TrialStep st;
+    st.blocks = blocks;
+    st.held_block = t < 10 ? 0 : -1;  // block0 released on its slot at t = 10
+    st.regime = t < 10 ? ContactRegime::kSealed : ContactRegime::kOpen;
+    if (t >= 30) st.blocks[0] = shifted(goals[0], 0.03, 0.0);  // then pushed 30 mm
+    st.tool.position = {0.3, 0.0, 0.3};
+    r.steps.push_back(st);
+  }
+  r.settled = r.steps.back().blocks;
+  r.withdrawn = r.settled;
+  const Verdict v = judge_structure(s, r.withdrawn, r.settled);
+  ASSERT_FALSE(v.success);
+  EXPECT_EQ(classify_failure(r, v), FailureClass::kE);
+}
+
+TEST(FailureClass, SuccessIsNone) {
+  const auto s = scene_with_pad(Task::kP1, Colours::kMono, 0.35, 0.0, 0.0);
+  const auto goals = goal_poses(s);
+  TrialRecord r;
+  r.scene = s;
+  r.settled = r.withdrawn = goals;
+  EXPECT_EQ(classify_failure(r, judge_structure(s, goals, goals)), FailureClass::kNone);
+}
+
+}  // namespace
+}  // namespace clap::tasks
