@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kFormatVersion = 1;
-constexpr int kDeflateLevel = 4;  // renders compress well; level 4 costs little time
+constexpr int kDeflateLevel = 1;  // renders compress well already at the fastest level
 
 // HDF5 prints its own error stack to stderr by default; our errors name the
 // problem instead. Done once per process.
