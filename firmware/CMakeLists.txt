@@ -20,14 +20,15 @@ if(NOT AVR_GCC OR NOT AVR_OBJCOPY)
 endif()
 
 set(FW_DIR ${CMAKE_CURRENT_SOURCE_DIR}/pressure_board)
+get_filename_component(CLAP_FW_INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/../include ABSOLUTE)
 set(FW_OUT ${CMAKE_CURRENT_BINARY_DIR})
 set(FW_ELF ${FW_OUT}/pressure_board.elf)
 set(FW_HEX ${FW_OUT}/pressure_board.hex)
 set(FW_SOURCES ${FW_DIR}/src/board.c)
-set(FW_HEADERS ${FW_DIR}/src/board.h ${PROJECT_SOURCE_DIR}/include/clap/pressure/regime.h
-    ${PROJECT_SOURCE_DIR}/include/clap/pressure/frame.h)
+set(FW_HEADERS ${FW_DIR}/src/board.h ${CLAP_FW_INCLUDE}/clap/pressure/regime.h
+    ${CLAP_FW_INCLUDE}/clap/pressure/frame.h)
 set(FW_FLAGS -mmcu=atmega328p -DF_CPU=16000000UL -Os -std=c99 -Wall -Wextra -Werror
-    -ffunction-sections -fdata-sections -Wl,--gc-sections -I${PROJECT_SOURCE_DIR}/include)
+    -ffunction-sections -fdata-sections -Wl,--gc-sections -I${CLAP_FW_INCLUDE})
 
 add_custom_command(
   OUTPUT ${FW_ELF}
@@ -48,8 +49,8 @@ add_custom_target(pressure_board_sketch
   COMMAND ${CMAKE_COMMAND} -E make_directory ${SKETCH}/src/clap/pressure
   COMMAND ${CMAKE_COMMAND} -E copy ${FW_DIR}/pressure_board.ino ${SKETCH}/
   COMMAND ${CMAKE_COMMAND} -E copy ${FW_DIR}/src/board.c ${FW_DIR}/src/board.h ${SKETCH}/src/
-  COMMAND ${CMAKE_COMMAND} -E copy ${PROJECT_SOURCE_DIR}/include/clap/pressure/regime.h
-          ${PROJECT_SOURCE_DIR}/include/clap/pressure/frame.h ${SKETCH}/src/clap/pressure/
+  COMMAND ${CMAKE_COMMAND} -E copy ${CLAP_FW_INCLUDE}/clap/pressure/regime.h
+          ${CLAP_FW_INCLUDE}/clap/pressure/frame.h ${SKETCH}/src/clap/pressure/
   COMMENT "Arduino IDE sketch folder: ${SKETCH}"
   VERBATIM)
 

@@ -4,7 +4,8 @@
 # CSV/HDF5 recordings, and the simavr harness that runs the real firmware.
 pkg_check_modules(SIMAVR IMPORTED_TARGET simavr)
 
-add_library(clap_pressure decoder.cpp serial_reader.cpp contact_state.cpp source.cpp recording.cpp)
+add_library(clap_pressure decoder.cpp serial_reader.cpp contact_state.cpp source.cpp recording.cpp
+            characterise.cpp)
 target_link_libraries(clap_pressure PUBLIC clap_headers clap_common Threads::Threads
                       PRIVATE hdf5::hdf5 clap_warnings)
 if(NOT TARGET hdf5::hdf5)
@@ -26,7 +27,7 @@ endif()
 
 clap_add_test(clap_pressure_tests TIMEOUT 120
   SOURCES tests/decoder_test.cpp tests/contact_state_test.cpp tests/serial_pty_test.cpp
-          tests/recording_test.cpp tests/sensor_model_test.cpp
+          tests/recording_test.cpp tests/sensor_model_test.cpp tests/characterise_test.cpp
   LIBS clap_pressure util)
 
 if(SIMAVR_FOUND)
@@ -36,7 +37,7 @@ if(SIMAVR_FOUND)
   endif()
 endif()
 
-clap_add_bench(pressure_bench SOURCES ${PROJECT_SOURCE_DIR}/bench/pressure_bench.cpp LIBS clap_pressure util)
+clap_add_bench(pressure_bench SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/../../bench/pressure_bench.cpp LIBS clap_pressure util)
 
 if(CLAP_BUILD_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
