@@ -42,10 +42,17 @@ bool structure_complete_and_withdrawn(const sim::SimRobot& robot) {
 
 TrialOutcome run_trial(policy::Policy& policy, const sim::SceneSpec& scene,
                        const TrialOptions& options, const TrialFrameHook& on_frame) {
+  return run_trial([&](const sim::SimRobot&) -> policy::Policy& { return policy; }, scene, options,
+                   on_frame);
+}
+
+TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& scene,
+                       const TrialOptions& options, const TrialFrameHook& on_frame) {
   sim::SimConfig sim_config = options.sim;
   sim_config.seed = options.sim_seed;
   sim::SimRobot robot(scene, sim_config);
   robot.reset();
+  policy::Policy& policy = provider(robot);
   policy.reset();
 
   TrialOutcome out;

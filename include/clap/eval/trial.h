@@ -58,8 +58,14 @@ struct TrialOutcome {
 // e.g. to render video frames.
 using TrialFrameHook = std::function<void(const sim::SimRobot& robot, const TraceSample& tick)>;
 
-// Runs one trial. `method`/`regime` label the result. Never throws in the
-// loop; throws std::invalid_argument for a bad scene.
+// Gives the policy for a trial once its robot exists: a learned policy
+// ignores the robot; the scripted expert reads its privileged state.
+using PolicyProvider = std::function<policy::Policy&(const sim::SimRobot& robot)>;
+
+// Runs one trial. Never throws in the loop; throws std::invalid_argument for
+// a bad scene.
+TrialOutcome run_trial(const PolicyProvider& policy, const sim::SceneSpec& scene,
+                       const TrialOptions& options, const TrialFrameHook& on_frame = {});
 TrialOutcome run_trial(policy::Policy& policy, const sim::SceneSpec& scene,
                        const TrialOptions& options, const TrialFrameHook& on_frame = {});
 

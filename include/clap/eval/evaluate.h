@@ -1,0 +1,82 @@
+// Evaluating one setting (task x colours) of the protocol (Sec. IV-A): N
+// scenes from the evaluation-pose generator, one closed-loop trial each, and
+// the artefacts a person looks at. Shared by `clap eval`, `clap reproduce`
+// and `clap demo`.
+//
+// Artefacts under `out_dir` (when set):
+//   trials.jsonl                     one JSON object per trial (appended)
+//   trace_<method>_<task>_<i>.png    decoded contact state over a trial (Fig. 3b)
+//   trial_<method>_<task>_<i>.mp4    head | wrist video with the regime overlaid
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "clap/eval/statistics.h"
+#include "clap/eval/trial.h"
+
+namespace clap::eval {
+
+// Where the actions come from.
+struct PolicySource {
+  std::filesystem::path checkpoint;  // a NativePolicy checkpoint, or
+  bool expert = false;               // the scripted expert (privileged state)
+  // Runtime variant on top of the checkpoint's own (only `no-interrupt` over
+  // a model trained as `full` differs at run time; see policy/config.h).
+  std::string variant_override;
+  int threads = 2;
+  std::uint64_t seed = 0;            // flow-noise stream
+};
+
+struct SettingSpec {
+  sim::Task task = sim::Task::kP1;
+  sim::Colours colours = sim::Colours::kMono;
+  int trials = 20;
+  std::uint64_t seed = 0;       // evaluation scenes and simulator noise
+  std::string regime = "multi"; // "single" or "multi": the label in Table I
+  double budget_scale = 1.0;    // scales the task's time budget
+  int image_size = 96;          // camera resolution given to the policy
+};
+
+struct ArtefactOptions {
+  std::filesystem::path out_dir;  // empty: write nothing
+  int video_trials = 0;           // first N trials get an MP4
+  int trace_trials = 1;           // first N trials get a contact-trace PNG
+  int video_width = 320;          // per camera
+  int video_height = 240;
+  bool progress = true;           // clap::Progress on stderr
+};
+
+struct SettingResult {
+  std::vector<TrialResult> trials;
+  SettingSummary summary;
+  std::vector<int> abort_reaction_steps;  // over every abort of every trial
+  double mean_inference_ms = 0.0;
+  double max_inference_ms = 0.0;
+  std::vector<std::filesystem::path> videos, traces;
+};
+
+// The executor configuration a variant implies (abort on/off).
+runtime::ExecutorConfig executor_for_variant(const std::string& variant);
+
+// Runs the setting. Throws std::runtime_error / CheckpointError for a bad
+// source; never in the middle of the loop.
+SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& setting,
+                               const ArtefactOptions& artefacts = {});
+
+nlohmann::json to_json(const TrialResult& trial);
+TrialResult trial_from_json(const nlohmann::json& j);
+// The summary `clap eval --json` prints: success_rate, error_mm_mean,
+// error_mm_std, failures by class, aborts.
+nlohmann::json summary_json(const SettingResult& result);
+
+// Fig. 3b: the decoded regime and the board voltage over one trial, with tau_l
+// and tau_h, suction command and abort marks.
+void write_contact_trace_png(const std::filesystem::path& path, const std::vector<TraceSample>& trace,
+                             const std::string& title);
+
+}  // namespace clap::eval

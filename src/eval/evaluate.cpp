@@ -1,0 +1,253 @@
+#include "clap/eval/evaluate.h"
+
+#include <algorithm>
+#include <fstream>
+#include <memory>
+#include <stdexcept>
+
+#include "clap/common/progress.h"
+#include "clap/common/rng.h"
+#include "clap/policy/config.h"
+#include "clap/policy/native_policy.h"
+#include "clap/render/renderer.h"
+#include "clap/sim/scene_mjcf.h"
+#include "clap/sim/sim_robot.h"
+#include "clap/tasks/expert.h"
+#include "clap/tasks/scene_random.h"
+#include "clap/viz/canvas.h"
+#include "clap/viz/image_io.h"
+#include "clap/viz/overlay.h"
+#include "clap/viz/plot.h"
+
+namespace clap::eval {
+
+namespace fs = std::filesystem;
+
+runtime::ExecutorConfig executor_for_variant(const std::string& variant) {
+  runtime::ExecutorConfig cfg;
+  cfg.abort_enabled = policy::variant_by_name(variant).abort_on_release;
+  return cfg;
+}
+
+nlohmann::json to_json(const TrialResult& t) {
+  return {{"method", t.method},         {"regime", t.regime},   {"task", t.task},
+          {"colours", t.colours},       {"scene_seed", t.scene_seed},
+          {"success", t.success},       {"error_mm", t.error_mm},
+          {"failure_class", std::string(1, t.failure_class)},
+          {"aborts", t.aborts},         {"chunks", t.chunks},   {"steps", t.steps},
+          {"sim_seconds", t.sim_seconds}};
+}
+
+TrialResult trial_from_json(const nlohmann::json& j) {
+  TrialResult t;
+  t.method = j.at("method");
+  t.regime = j.at("regime");
+  t.task = j.at("task");
+  t.colours = j.at("colours");
+  t.scene_seed = j.at("scene_seed");
+  t.success = j.at("success");
+  t.error_mm = j.at("error_mm");
+  const std::string cls = j.at("failure_class");
+  t.failure_class = cls.empty() ? '-' : cls[0];
+  t.aborts = j.value("aborts", 0);
+  t.chunks = j.value("chunks", 0);
+  t.steps = j.value("steps", 0);
+  t.sim_seconds = j.value("sim_seconds", 0.0);
+  return t;
+}
+
+nlohmann::json summary_json(const SettingResult& r) {
+  nlohmann::json failures = nlohmann::json::object();
+  for (const char* c = kFailureClasses; *c; ++c) failures[std::string(1, *c)] = 0;
+  for (const auto& [cls, n] : r.summary.failures) failures[std::string(1, cls)] = n;
+  nlohmann::json j = {{"trials", r.summary.trials},
+                      {"successes", r.summary.successes},
+                      {"success_rate", r.summary.success_rate},
+                      {"error_mm_mean", nullptr},
+                      {"error_mm_std", nullptr},
+                      {"failures", failures},
+                      {"aborts", r.summary.aborts},
+                      {"mean_inference_ms", r.mean_inference_ms},
+                      {"max_inference_ms", r.max_inference_ms}};
+  if (r.summary.error_mm_mean) j["error_mm_mean"] = *r.summary.error_mm_mean;
+  if (r.summary.error_mm_std) j["error_mm_std"] = *r.summary.error_mm_std;
+  if (!r.abort_reaction_steps.empty()) {
+    j["abort_reaction_steps_max"] =
+        *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());
+  }
+  return j;
+}
+
+void write_contact_trace_png(const fs::path& path, const std::vector<TraceSample>& trace,
+                             const std::string& title) {
+  std::vector<double> t, v, regime, command;
+  std::vector<double> abort_t;
+  for (const auto& s : trace) {
+    t.push_back(s.time_s);
+    v.push_back(s.voltage_v);
+    // Plot order bottom-up: unknown (-1), sealed 0 ... open 2 reads badly; use
+    // the physical order of line vacuum: open (0), leaking (1), sealed (2).
+    double level = -1;
+    if (s.regime == ContactRegime::kOpen) level = 0;
+    if (s.regime == ContactRegime::kLeaking) level = 1;
+    if (s.regime == ContactRegime::kSealed) level = 2;
+    regime.push_back(level);
+    command.push_back(s.command == SuctionCode::kSuck ? 2.35 : -0.35);
+    if (s.aborted_here) abort_t.push_back(s.time_s);
+  }
+  if (t.empty()) return;
+  const clap_thresholds tau = clap_default_thresholds();
+  viz::LinePlot volts(900, 300);
+  volts.title(title + ": board signal").x_label("time (s)").y_label("volts");
+  volts.add_series("v_t", t, v, viz::colours::kBlue, 1.5);
+  volts.add_hline(tau.tau_low_uv * 1e-6, "tau_l", viz::colours::kGreen);
+  volts.add_hline(tau.tau_high_uv * 1e-6, "tau_h", viz::colours::kOrange);
+  viz::LinePlot states(900, 300);
+  states.title("decoded contact state (eq. 1) and suction command").x_label("time (s)");
+  states.y_range(-1.5, 2.6);
+  states.y_ticks({{-1, "unknown"}, {0, "open"}, {1, "leaking"}, {2, "sealed"}});
+  states.add_step_series("regime", t, regime, viz::colours::kGreen);
+  states.add_step_series("suck (top) / release (bottom)", t, command, viz::colours::kPurple, 1.0);
+  for (double a : abort_t)
+    states.add_series("", {a, a}, {-1.4, 2.5}, viz::colours::kRed, 1.0);
+  viz::Canvas top = volts.render();
+  viz::Canvas bottom = states.render();
+  viz::Canvas both(900, 600);
+  both.blit(top.take(), 0, 0);
+  both.blit(bottom.take(), 0, 300);
+  if (!abort_t.empty()) both.text(700, 310, "red: chunk aborted (eq. 9)", viz::colours::kRed);
+  both.save_png(path);
+}
+
+namespace {
+
+// Owns whichever policy a trial uses.
+class PolicyFactory {
+ public:
+  explicit PolicyFactory(const PolicySource& source) : source_(source) {
+    if (!source.expert) {
+      policy::NativePolicy::Options opt;
+      opt.threads = source.threads;
+      opt.seed = source.seed;
+      native_ = policy::NativePolicy::load(source.checkpoint, opt);
+      variant_ = native_->variant().name;
+      if (!source.variant_override.empty() && source.variant_override != variant_) {
+        const auto& over = policy::variant_by_name(source.variant_override);
+        const auto& own = native_->variant();
+        // Only a runtime difference can be switched on a trained model.
+        if (over.semantics != own.semantics || over.fusion != own.fusion)
+          throw std::invalid_argument("variant '" + over.name + "' needs its own model; '" +
+                                      source.checkpoint.string() + "' was trained as '" +
+                                      own.name + "'");
+        variant_ = over.name;
+      }
+    } else {
+      variant_ = source.variant_override.empty() ? "full" : source.variant_override;
+    }
+  }
+
+  const std::string& variant() const { return variant_; }
+  std::string method() const { return source_.expert ? "expert" : variant_; }
+
+  policy::Policy& for_robot(const sim::SimRobot& robot) {
+    if (native_) return *native_;
+    tasks::ExpertConfig cfg;
+    cfg.seed = source_.seed;
+    expert_ = std::make_unique<tasks::ScriptedExpert>(robot, cfg);
+    return *expert_;
+  }
+
+ private:
+  PolicySource source_;
+  std::string variant_;
+  std::unique_ptr<policy::NativePolicy> native_;
+  std::unique_ptr<tasks::ScriptedExpert> expert_;
+};
+
+}  // namespace
+
+SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& setting,
+                               const ArtefactOptions& artefacts) {
+  if (setting.trials < 1) throw std::invalid_argument("trials must be >= 1");
+  PolicyFactory factory(source);
+  const auto scenes = tasks::evaluation_scenes(setting.task, setting.colours, setting.trials,
+                                               setting.seed);
+  SettingResult out;
+  const bool write = !artefacts.out_dir.empty();
+  if (write) fs::create_directories(artefacts.out_dir);
+  std::ofstream jsonl;
+  if (write) jsonl.open(artefacts.out_dir / "trials.jsonl", std::ios::app);
+
+  std::unique_ptr<Progress> progress;
+  const std::string label = factory.method() + " " + sim::to_string(setting.task) + " " +
+                            sim::to_string(setting.colours);
+  if (artefacts.progress) progress = std::make_unique<Progress>(label, setting.trials);
+
+  double inference_total = 0;
+  int chunks_total = 0;
+  for (int i = 0; i < setting.trials; ++i) {
+    TrialOptions options;
+    options.executor = executor_for_variant(factory.variant());
+    options.max_seconds = trial_budget_s(setting.task) * setting.budget_scale;
+    options.sim.image_width = options.sim.image_height = setting.image_size;
+    options.sim_seed = derive_seed(setting.seed, "trial-" + std::to_string(i));
+
+    const std::string stem = factory.method() + "_" + sim::to_string(setting.task) + "_" +
+                             sim::to_string(setting.colours) + "_" + std::to_string(i);
+    std::unique_ptr<render::Renderer> renderer;
+    std::unique_ptr<viz::VideoWriter> video;
+    TrialFrameHook hook;
+    if (write && i < artefacts.video_trials) {
+      const fs::path path = artefacts.out_dir / ("trial_" + stem + ".mp4");
+      hook = [&, path](const sim::SimRobot& robot, const TraceSample& tick) {
+        if (!renderer) {
+          render::RenderOptions ro;
+          ro.width = artefacts.video_width;
+          ro.height = artefacts.video_height;
+          renderer = std::make_unique<render::Renderer>(robot.model(), ro);
+          video = std::make_unique<viz::VideoWriter>(path, 2 * ro.width + 4, ro.height, 30);
+        }
+        robot::Image frame = viz::side_by_side(renderer->rgb(robot.data(), sim::kHeadCamera),
+                                               renderer->rgb(robot.data(), sim::kWristCamera), 4);
+        viz::overlay_regime(frame, tick.time_s, tick.regime, 2);
+        viz::draw_label(frame, 4, frame.height - 24,
+                        std::string(to_string(tick.command)) + (tick.aborted_here ? "  ABORT" : ""),
+                        tick.aborted_here ? viz::colours::kRed : viz::colours::kWhite,
+                        viz::colours::kBlack, 0.6f, 2);
+        video->write(frame);
+      };
+      out.videos.push_back(path);
+    }
+
+    TrialOutcome trial = run_trial(
+        [&](const sim::SimRobot& robot) -> policy::Policy& { return factory.for_robot(robot); },
+        scenes[i].spec, options, hook);
+    if (video) video->close();
+    trial.result.method = factory.method();
+    trial.result.regime = setting.regime;
+    if (write && i < artefacts.trace_trials) {
+      const fs::path path = artefacts.out_dir / ("trace_" + stem + ".png");
+      write_contact_trace_png(path, trial.trace,
+                              factory.method() + " " + sim::to_string(setting.task) + " trial " +
+                                  std::to_string(i));
+      out.traces.push_back(path);
+    }
+    for (int s : trial.abort_reaction_steps) out.abort_reaction_steps.push_back(s);
+    inference_total += trial.stats.inference_ms_total;
+    chunks_total += trial.stats.chunks;
+    out.max_inference_ms = std::max(out.max_inference_ms, trial.stats.inference_ms_max);
+    if (jsonl.is_open()) jsonl << to_json(trial.result).dump() << "\n" << std::flush;
+    out.trials.push_back(trial.result);
+    if (progress) {
+      const auto s = summarise(out.trials);
+      progress->update(i + 1, "SR " + std::to_string(s.successes) + "/" +
+                                  std::to_string(s.trials));
+    }
+  }
+  if (progress) progress->finish();
+  out.summary = summarise(out.trials);
+  out.mean_inference_ms = chunks_total ? inference_total / chunks_total : 0.0;
+  return out;
+}
+
+}  // namespace clap::eval
