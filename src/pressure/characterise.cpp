@@ -60,9 +60,16 @@ Characterisation characterise(const std::vector<double>& sealed_v, const std::ve
 
 Characterisation characterise_sweep(const std::vector<double>& voltages) {
   if (voltages.size() < 60) throw std::invalid_argument("recording too short to hold both endpoints");
-  const double split = 0.5 * (percentile(voltages, 0.05) + percentile(voltages, 0.95));
+  // The 5th and 95th percentiles stand for the two endpoints; samples within
+  // a quarter of the range of either belong to it, the rest (leaks and the
+  // transients between) are neither endpoint and are left out.
+  const double lo = percentile(voltages, 0.05), hi = percentile(voltages, 0.95);
+  const double band = 0.25 * (hi - lo);
   std::vector<double> sealed, ambient;
-  for (double v : voltages) (v < split ? sealed : ambient).push_back(v);
+  for (double v : voltages) {
+    if (v <= lo + band) sealed.push_back(v);
+    else if (v >= hi - band) ambient.push_back(v);
+  }
   return characterise(sealed, ambient);
 }
 

@@ -38,8 +38,9 @@ std::vector<double> usable_voltages(const std::vector<TimedSample>& samples);
 // leaking regime between them.
 Characterisation characterise(const std::vector<double>& sealed_v, const std::vector<double>& ambient_v);
 
-// One recording holding both endpoints (a sweep: sealed, then released):
-// splits its voltages at the midpoint of the 5th and 95th percentiles.
+// One recording holding both endpoints (e.g. sealed, leaking, released):
+// the 5th/95th percentiles locate the endpoints; samples within a quarter of
+// the range of one are taken as that endpoint, those between are dropped.
 Characterisation characterise_sweep(const std::vector<double>& voltages);
 
 }  // namespace clap::pressure

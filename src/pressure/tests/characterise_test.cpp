@@ -36,7 +36,10 @@ TEST(Characterise, ASweepSplitsIntoItsTwoEndpoints) {
   auto v = endpoint_samples(1.0, 300, 4);
   const auto a = endpoint_samples(0.0, 300, 5);
   v.insert(v.end(), a.begin(), a.end());
+  const auto leak = endpoint_samples(0.5, 300, 8);  // a leak between the ends is neither endpoint
+  v.insert(v.end(), leak.begin(), leak.end());
   const auto c = characterise_sweep(v);
+  EXPECT_NEAR(c.thresholds.tau_low_uv, 10000, 5000);
   EXPECT_EQ(c.sealed.samples, 300u);
   EXPECT_EQ(c.ambient.samples, 300u);
 }
