@@ -14,3 +14,6 @@ if(CLAP_BUILD_TESTS)
   set_tests_properties(clap_render_tests_osmesa PROPERTIES ENVIRONMENT CLAP_GL=osmesa
                        TIMEOUT 300 WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 endif()
+
+clap_add_bench(clap_render_bench SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/../../bench/render_bench.cpp
+               LIBS clap_render mujoco::mujoco)

@@ -156,7 +156,7 @@ LinePlot& LinePlot::add_hline(double y, std::string label, Colour colour) {
 }
 
 Canvas LinePlot::render() const {
-  const int s = std::min(width_, height_) >= 360 ? 2 : 1;  // text scale
+  const int s = width_ >= 560 && height_ >= 240 ? 2 : 1;  // text scale
   const auto ty = [&](double y) {
     if (!log_y_) return y;
     return y > 0 ? std::log10(y) : std::numeric_limits<double>::quiet_NaN();
@@ -301,13 +301,13 @@ Canvas LinePlot::render() const {
     c.fill_rect(left - 4 * s, yi, 4 * s, 1, colours::kBlack);
     c.text(left - 6 * s - text_width(label, s), yi - 4 * s, label, colours::kBlack, s);
   }
-  // Reference-line labels, right-aligned just above their line.
+  // Reference-line labels just above their line at the left end (the
+  // legend sits top-right).
   for (const HLine& h : hlines_) {
     if (h.label.empty()) continue;
     const double y = py(ty(h.y));
     if (!(y >= top && y <= top + ph)) continue;
-    c.text(left + pw - 4 * s - text_width(h.label, s), static_cast<int>(y) - 10 * s, h.label,
-           h.colour, s);
+    c.text(left + 4 * s, static_cast<int>(y) - 10 * s, h.label, h.colour, s);
   }
   // Title and axis labels.
   if (!title_.empty()) {

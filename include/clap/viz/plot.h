@@ -54,7 +54,7 @@ class LinePlot {
   // A shaded band between lo[i] and hi[i]; named bands appear in the legend.
   LinePlot& add_band(std::vector<double> xs, std::vector<double> lo, std::vector<double> hi,
                      Colour colour, float alpha = 0.25f, std::string name = "");
-  // A dashed horizontal line at y with its label at the right end.
+  // A dashed horizontal line at y with its label above its left end.
   LinePlot& add_hline(double y, std::string label, Colour colour = colours::kGrey);
 
   Canvas render() const;
