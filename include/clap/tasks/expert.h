@@ -1,0 +1,179 @@
+// The scripted expert: an IK-based pick-and-place operator that implements
+// policy::Policy. It is the simulated stand-in for a person who can see: it
+// reads block poses from the simulator (privileged state), but it learns
+// whether a grasp sealed only from the Observation's decoded pressure
+// (eq. 1), as the policy would, and retries a press that did not seal (lift,
+// re-approach, press again) or a block lost in transit.
+//
+// Output: chunks of policy::kChunkSize absolute joint targets at 30 Hz built
+// from minimum-jerk segments (approach above, descend, press + suck, wait for
+// the seal, lift, transport, hover, descend, release, retreat, home). Paths
+// are interpolated in cylindrical coordinates about the base (radius,
+// azimuth, height) with the cup yaw measured from the azimuth, and every tick
+// is solved by inverse kinematics seeded with the previous tick, so the cup
+// stays top-down and the path stays inside the reachable regions.
+//
+// Yaw: the cup is axisymmetric, so a block is picked at the arm's natural yaw;
+// at the goal the cup turns by the residual of the block's yaw to the pad's
+// modulo the block's four-fold symmetry (|residual| <= 45 deg, Sec. IV-A). The
+// P4 pad's two-fold symmetry needs no choice: the slots follow the pad's long
+// axis (task_layout.h).
+//
+// Timing is closed-loop on the observation clock: infer() drops the actions
+// the executor has run since the last chunk (from obs.time_s), so it works
+// with any executed horizon (25 of 50, or all 50).
+//
+// The seam for a "human-like operator": every segment passes through
+// ExpertPerturbation::on_segment before it is solved (change its end pose,
+// duration, add a dwell), and every tick through on_tick (tremor, latency);
+// phase() and plan() expose where the expert is and what it will do.
+#pragma once
+
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "clap/common/rng.h"
+#include "clap/policy/policy.h"
+#include "clap/sim/scene_spec.h"
+#include "clap/tasks/task_layout.h"
+
+namespace clap::sim {
+class SimRobot;
+}
+
+namespace clap::tasks {
+
+enum class ExpertPhase {
+  kApproach,      // empty cup to above the block
+  kDescend,       // down to the top face
+  kPress,         // press with suction on
+  kWaitSeal,      // hold the press until the pressure reads sealed (gate)
+  kRetryLift,     // suction released, cup lifted clear of the face to re-press
+  kLift,          // sealed: lift the block
+  kTransport,     // carry it to above its goal (via detours around tall stacks)
+  kHover,         // above the goal; the placement is corrected from the block's pose (gate)
+  kPlaceDescend,  // lower it onto its support
+  kRelease,       // suction released, wait for the vacuum to break
+  kRetreat,       // cup up and clear
+  kHome,          // back to the home pose after the last block
+  kDone,          // finished: hold still
+};
+const char* to_string(ExpertPhase phase);
+
+// A waypoint of the cup in cylindrical coordinates about the arm's base.
+struct CupWaypoint {
+  double r = 0.3;         // m, horizontal distance of the lip centre from the base axis
+  double azimuth = 0.0;   // rad, atan2(y, x)
+  double z = 0.2;         // m, lip centre height
+  double yaw_offset = 0;  // rad, cup yaw minus azimuth (the wrist's own turn)
+  Vec3 position() const;
+  double yaw() const { return azimuth + yaw_offset; }
+  static CupWaypoint at(double x, double y, double z, double yaw);
+};
+
+// One minimum-jerk segment of the plan.
+struct ExpertSegment {
+  ExpertPhase phase = ExpertPhase::kApproach;
+  int block = -1;                 // the block this segment serves
+  CupWaypoint from, to;           // Cartesian segments; unused for joint-space ones
+  bool joint_space = false;       // true: interpolate q_from -> q_to (kHome)
+  JointVector q_to{};
+  int ticks = 1;                  // duration in control periods (1/30 s)
+  SuctionCode suction = SuctionCode::kRelease;
+  bool gate = false;              // the plan stops here until infer() decides what follows
+};
+
+// What a human-like operator may change; the default changes nothing.
+class ExpertPerturbation {
+ public:
+  virtual ~ExpertPerturbation() = default;
+  // Before a segment is solved: move its end point, stretch it, etc.
+  virtual void on_segment(ExpertSegment& /*segment*/, Rng& /*rng*/) {}
+  // Every tick's action after IK (e.g. tremor on the joint targets).
+  virtual void on_tick(robot::Action& /*action*/, ExpertPhase /*phase*/, Rng& /*rng*/) {}
+};
+
+enum class ExpertMode {
+  kAssemble,     // build the task's structure in stacking order
+  kDisassemble,  // take a built structure apart in strict reverse order onto free table poses
+};
+
+struct ExpertConfig {
+  ExpertMode mode = ExpertMode::kAssemble;
+  double speed_m_s = 0.25;            // cruise speed of the cup (sets segment durations)
+  double min_segment_s = 0.4;         // no segment shorter than this
+  double press_depth_m = 0.004;       // commanded lip target below the top face
+  double wait_seal_s = 0.35;          // press time before the seal is checked
+  double release_s = 0.35;            // time for the vacuum to break before retreating
+  int max_grasp_attempts = 5;         // presses per block before giving up
+  double detour_clearance_m = 0.11;   // carried paths stay this far (xy) from two-block stacks
+  std::uint64_t seed = 0;             // disassembly targets and perturbations
+};
+
+class ScriptedExpert final : public policy::Policy {
+ public:
+  // `robot` is read for privileged state (block poses, tool pose) and must
+  // outlive the expert. `perturbation` may be null.
+  ScriptedExpert(const sim::SimRobot& robot, ExpertConfig config = {},
+                 std::shared_ptr<ExpertPerturbation> perturbation = nullptr);
+  ~ScriptedExpert() override;
+
+  policy::PolicyInfo info() const override;
+  void reset() override;
+  policy::ActionChunk infer(const robot::Observation& observation) override;
+
+  bool done() const { return phase() == ExpertPhase::kDone; }
+  bool gave_up() const { return gave_up_; }    // a block could not be grasped
+  ExpertPhase phase() const;                   // phase of the next action to run
+  int current_block() const;                   // block being served, -1 when none
+  int grasp_attempts() const { return attempts_total_; }
+  // The planned segments not yet fully executed (front = running now).
+  std::vector<ExpertSegment> plan() const;
+  // Disassembly targets chosen so far (block index -> table pose).
+  const std::vector<Pose>& disassembly_targets() const { return table_targets_; }
+
+ private:
+  struct Tick {
+    robot::Action action;
+    ExpertPhase phase;
+    int block;
+    int segment_id;
+  };
+
+  void start_block(int block, const JointVector& q_now);
+  void plan_pick(int block, const CupWaypoint& from, bool first_attempt);
+  void plan_after_seal(int block);
+  void plan_place(int block, const robot::Observation& obs);
+  void plan_next_or_home(const JointVector& q_now);
+  void push(ExpertSegment segment);
+  void solve_segment(const ExpertSegment& segment, int id);
+  void refill();
+  CupWaypoint last_waypoint() const;
+  Pose goal_of(int block) const;
+  std::vector<int> order() const;
+  double seg_ticks(const CupWaypoint& a, const CupWaypoint& b) const;
+
+  const sim::SimRobot& robot_;
+  ExpertConfig config_;
+  std::shared_ptr<ExpertPerturbation> perturbation_;
+  Rng rng_;
+
+  std::deque<ExpertSegment> pending_;  // planned, not yet solved into ticks
+  std::deque<Tick> ticks_;             // solved, not yet executed; front = next
+  std::vector<ExpertSegment> segments_;  // by id, for plan()
+  int next_segment_id_ = 0;
+  JointVector last_q_{};               // IK seed: the last solved target
+  CupWaypoint last_wp_;
+  SuctionCode last_suction_ = SuctionCode::kRelease;
+  double chunk_start_time_ = -1.0;
+  int order_pos_ = 0;
+  int attempts_ = 0;
+  int attempts_total_ = 0;
+  bool gave_up_ = false;
+  bool finished_ = false;
+  std::vector<Pose> table_targets_;
+};
+
+}  // namespace clap::tasks

@@ -1,0 +1,64 @@
+// One closed-loop run of the scripted expert in the simulator, judged.
+// The expert needs the SimRobot itself (privileged block poses), so this
+// runner owns the robot; eval::run_trial is the runner for learned policies.
+//
+// Loop: observe -> expert.infer -> execute the first `executed_steps` actions
+// (30 Hz) -> ... until the expert is done (home reached) or the budget ends;
+// then the arm's withdrawal poses are taken, the scene settles 5 s
+// (kSettleSeconds, Sec. IV-A) and the judge decides.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "clap/sim/scene_spec.h"
+#include "clap/sim/sim_config.h"
+#include "clap/tasks/expert.h"
+#include "clap/tasks/judge.h"
+
+namespace clap::sim {
+class SimRobot;
+}
+
+namespace clap::tasks {
+
+struct ExpertTrialOptions {
+  ExpertConfig expert;
+  sim::SimConfig sim;                 // image size 0 unless observations need images
+  int executed_steps = policy::kExecutedSteps;  // per chunk, as the runtime executes
+  double max_seconds = 0.0;           // 0: 25 s a block + 10 s
+  std::shared_ptr<ExpertPerturbation> perturbation;
+};
+
+// One 30 Hz tick of the run (the pressure-regime trace).
+struct ExpertTick {
+  double time_s = 0.0;
+  SuctionCode command = SuctionCode::kRelease;
+  ContactRegime regime = ContactRegime::kUnknown;
+  double voltage_v = 0.0;
+  int held_block = -1;
+  ExpertPhase phase = ExpertPhase::kApproach;
+};
+
+struct ExpertTrialOutcome {
+  TrialRecord record;
+  Verdict verdict;                 // assembly: the judge; disassembly: see below
+  FailureClass failure = FailureClass::kNone;
+  std::vector<ExpertTick> trace;
+  bool expert_finished = false;
+  bool expert_gave_up = false;
+  int grasp_attempts = 0;
+  // Disassembly: every block upright on the table at its chosen target
+  // (within 15 mm and 10 deg) and none left on the pad.
+  bool disassembled = false;
+};
+
+using ExpertFrameHook = std::function<void(const sim::SimRobot&, const ExpertTick&)>;
+
+// Throws std::invalid_argument for an invalid scene (sim::validate_scene).
+ExpertTrialOutcome run_expert_trial(const sim::SceneSpec& scene, const ExpertTrialOptions& options,
+                                    const ExpertFrameHook& on_frame = {});
+
+}  // namespace clap::tasks

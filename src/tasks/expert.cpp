@@ -1,0 +1,473 @@
+#include "clap/tasks/expert.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "clap/kinematics/z1_kinematics.h"
+#include "clap/sim/sim_robot.h"
+#include "clap/tasks/scene_random.h"
+#include "geometry.h"
+
+namespace clap::tasks {
+namespace {
+
+constexpr double kDt = kControlPeriodS;
+
+// Minimum-jerk time scaling: s(0) = 0, s(1) = 1, zero velocity and
+// acceleration at both ends.
+double min_jerk(double tau) {
+  tau = std::clamp(tau, 0.0, 1.0);
+  return tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau));
+}
+
+double cup_yaw(const kinematics::Transform& t) {
+  // top_down_pose(): the tool z axis points along the yaw in the table plane.
+  const Vec3 z = t.axis_z();
+  return std::atan2(z.y, z.x);
+}
+
+CupWaypoint lerp(const CupWaypoint& a, const CupWaypoint& b, double s) {
+  return {a.r + (b.r - a.r) * s, a.azimuth + (b.azimuth - a.azimuth) * s, a.z + (b.z - a.z) * s,
+          a.yaw_offset + (b.yaw_offset - a.yaw_offset) * s};
+}
+
+double xy_distance(const Vec3& a, double x, double y) { return std::hypot(a.x - x, a.y - y); }
+
+}  // namespace
+
+const char* to_string(ExpertPhase p) {
+  switch (p) {
+    case ExpertPhase::kApproach: return "approach";
+    case ExpertPhase::kDescend: return "descend";
+    case ExpertPhase::kPress: return "press";
+    case ExpertPhase::kWaitSeal: return "wait-seal";
+    case ExpertPhase::kRetryLift: return "retry-lift";
+    case ExpertPhase::kLift: return "lift";
+    case ExpertPhase::kTransport: return "transport";
+    case ExpertPhase::kHover: return "hover";
+    case ExpertPhase::kPlaceDescend: return "place-descend";
+    case ExpertPhase::kRelease: return "release";
+    case ExpertPhase::kRetreat: return "retreat";
+    case ExpertPhase::kHome: return "home";
+    case ExpertPhase::kDone: return "done";
+  }
+  return "?";
+}
+
+Vec3 CupWaypoint::position() const { return {r * std::cos(azimuth), r * std::sin(azimuth), z}; }
+
+CupWaypoint CupWaypoint::at(double x, double y, double z, double yaw) {
+  CupWaypoint w;
+  w.r = std::hypot(x, y);
+  w.azimuth = std::atan2(y, x);
+  w.z = z;
+  w.yaw_offset = geom::wrap_pi(yaw - w.azimuth);
+  return w;
+}
+
+ScriptedExpert::ScriptedExpert(const sim::SimRobot& robot, ExpertConfig config,
+                               std::shared_ptr<ExpertPerturbation> perturbation)
+    : robot_(robot), config_(config), perturbation_(std::move(perturbation)) {
+  reset();
+}
+
+ScriptedExpert::~ScriptedExpert() = default;
+
+policy::PolicyInfo ScriptedExpert::info() const {
+  policy::PolicyInfo i;
+  i.name = "expert";
+  i.variant = config_.mode == ExpertMode::kAssemble ? "assemble" : "disassemble";
+  i.semantics = policy::StateSemantics::kPressure;
+  return i;
+}
+
+void ScriptedExpert::reset() {
+  rng_ = make_rng(derive_seed(config_.seed, "expert"), std::to_string(robot_.scene().seed));
+  pending_.clear();
+  ticks_.clear();
+  segments_.clear();
+  next_segment_id_ = 0;
+  chunk_start_time_ = -1.0;
+  order_pos_ = 0;
+  attempts_ = 0;
+  attempts_total_ = 0;
+  gave_up_ = false;
+  finished_ = false;
+  last_suction_ = SuctionCode::kRelease;
+  table_targets_.assign(robot_.scene().blocks.size(), Pose{});
+}
+
+std::vector<int> ScriptedExpert::order() const {
+  std::vector<int> o(robot_.scene().blocks.size());
+  for (std::size_t i = 0; i < o.size(); ++i) o[i] = static_cast<int>(i);
+  // Disassembly strictly inverts the stacking order (Sec. III-D).
+  if (config_.mode == ExpertMode::kDisassemble) std::reverse(o.begin(), o.end());
+  return o;
+}
+
+ExpertPhase ScriptedExpert::phase() const {
+  if (!ticks_.empty()) return ticks_.front().phase;
+  if (finished_) return ExpertPhase::kDone;
+  return segments_.empty() ? ExpertPhase::kApproach : segments_.back().phase;
+}
+
+int ScriptedExpert::current_block() const {
+  if (!ticks_.empty()) return ticks_.front().block;
+  return segments_.empty() || finished_ ? -1 : segments_.back().block;
+}
+
+std::vector<ExpertSegment> ScriptedExpert::plan() const {
+  std::vector<ExpertSegment> out;
+  int last = -1;
+  for (const Tick& t : ticks_)
+    if (t.segment_id != last) {
+      out.push_back(segments_[static_cast<std::size_t>(t.segment_id)]);
+      last = t.segment_id;
+    }
+  return out;
+}
+
+double ScriptedExpert::seg_ticks(const CupWaypoint& a, const CupWaypoint& b) const {
+  const double d = geom::dist(a.position(), b.position()) +
+                   0.1 * std::fabs(b.yaw() - a.yaw());  // a radian of wrist turn ~ 10 cm
+  return std::max(config_.min_segment_s, d / config_.speed_m_s) / kDt;
+}
+
+void ScriptedExpert::push(ExpertSegment s) {
+  if (perturbation_) perturbation_->on_segment(s, rng_);
+  s.ticks = std::max(1, s.ticks);
+  const int id = next_segment_id_++;
+  segments_.push_back(s);
+  solve_segment(s, id);
+  if (!s.joint_space) last_wp_ = s.to;
+}
+
+void ScriptedExpert::solve_segment(const ExpertSegment& s, int id) {
+  const JointVector q_start = last_q_;
+  for (int k = 1; k <= s.ticks; ++k) {
+    const double u = min_jerk(static_cast<double>(k) / s.ticks);
+    JointVector q;
+    if (s.joint_space) {
+      for (int j = 0; j < kNumArmJoints; ++j) q[j] = q_start[j] + (s.q_to[j] - q_start[j]) * u;
+    } else {
+      const CupWaypoint w = lerp(s.from, s.to, u);
+      const Vec3 p = w.position();
+      const auto target = kinematics::top_down_pose(p.x, p.y, p.z, w.yaw());
+      kinematics::IkOptions opt;
+      opt.tool = robot_.config().tool;
+      opt.restarts = 0;
+      opt.max_iterations = 60;
+      kinematics::IkResult res = kinematics::inverse_kinematics(target, last_q_, opt);
+      if (!res.success) {
+        opt.restarts = 6;
+        opt.max_iterations = 200;
+        opt.seed = static_cast<std::uint64_t>(id * 1000 + k);
+        res = kinematics::inverse_kinematics(target, last_q_, opt);
+      }
+      q = res.q;
+    }
+    robot::Action a;
+    a.q_target = q;
+    a.suction = s.suction;
+    last_q_ = q;
+    if (perturbation_) perturbation_->on_tick(a, s.phase, rng_);
+    ticks_.push_back({a, s.phase, s.block, id});
+  }
+  last_suction_ = s.suction;
+}
+
+CupWaypoint ScriptedExpert::last_waypoint() const { return last_wp_; }
+
+Pose ScriptedExpert::goal_of(int block) const {
+  if (config_.mode == ExpertMode::kDisassemble) return table_targets_[block];
+  const auto slots = goal_slots(robot_.scene().task);
+  const GoalSlot& slot = slots[block];
+  if (slot.support >= 0) {
+    // On a block: align to the block actually there, not to where it should be.
+    const Pose under = robot_.block_pose(slots[slot.support].block);
+    return pose_from_xyz_yaw(under.position.x, under.position.y,
+                             under.position.z + sim::kBlockEdgeM, yaw_of(under));
+  }
+  return goal_poses(robot_.scene())[block];
+}
+
+void ScriptedExpert::start_block(int block, const JointVector& /*q_now*/) {
+  attempts_ = 0;
+  if (config_.mode == ExpertMode::kDisassemble) {
+    // A free table pose, clear of every block where it stands now and of the
+    // targets already chosen.
+    sim::SceneSpec now = robot_.scene();
+    const auto poses = robot_.block_poses();
+    for (std::size_t i = 0; i < now.blocks.size(); ++i) {
+      // A block already given a table target is (or will be) there.
+      const Pose& p = table_targets_[i].position.z > 0 ? table_targets_[i] : poses[i];
+      now.blocks[i].position = {p.position.x, p.position.y, p.position.z};
+      now.blocks[i].yaw = yaw_of(p);
+    }
+    RandomiseOptions opt;
+    opt.clearance_m = 0.02;
+    table_targets_[block] = random_free_block_pose(now, block, rng_, opt);
+  }
+  plan_pick(block, last_waypoint(), true);
+}
+
+void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_attempt) {
+  ++attempts_;
+  ++attempts_total_;
+  const Pose b = robot_.block_pose(block);
+  const double top = b.position.z + kHalfEdgeM;
+  const double transit = std::max(kEmptyTransitZ, top + kHoverAboveTopM);
+  // The cup is round: any yaw seals; keep the wrist unturned.
+  CupWaypoint above = CupWaypoint::at(b.position.x, b.position.y, transit, 0.0);
+  above.yaw_offset = 0.0;
+  CupWaypoint near_face = above;
+  near_face.z = top + 0.008;
+  CupWaypoint pressed = above;
+  pressed.z = top - config_.press_depth_m;
+
+  if (first_attempt) {
+    CupWaypoint up = from;
+    if (up.z < transit - 1e-6) {
+      up.z = transit;
+      push({ExpertPhase::kApproach, block, from, up, false, {}, static_cast<int>(seg_ticks(from, up)),
+            SuctionCode::kRelease, false});
+    }
+    push({ExpertPhase::kApproach, block, up, above, false, {},
+          static_cast<int>(seg_ticks(up, above)), SuctionCode::kRelease, false});
+    push({ExpertPhase::kDescend, block, above, near_face, false, {},
+          static_cast<int>(seg_ticks(above, near_face)), SuctionCode::kRelease, false});
+  } else {
+    // A re-press: straight back over the face centre from where the retry lift ended.
+    push({ExpertPhase::kDescend, block, from, near_face, false, {},
+          static_cast<int>(std::max(0.3 / kDt, seg_ticks(from, near_face))), SuctionCode::kRelease,
+          false});
+  }
+  // Suck while pressing: the line goes from open through the seal (eq. 1).
+  push({ExpertPhase::kPress, block, near_face, pressed, false, {}, static_cast<int>(0.3 / kDt),
+        SuctionCode::kSuck, false});
+  push({ExpertPhase::kWaitSeal, block, pressed, pressed, false, {},
+        static_cast<int>(config_.wait_seal_s / kDt), SuctionCode::kSuck, true});
+}
+
+void ScriptedExpert::plan_after_seal(int block) {
+  const Pose b = robot_.block_pose(block);
+  const Pose tool = robot_.tool_pose();
+  const kinematics::Transform tt = kinematics::from_pose(tool);
+  const double yaw_tool = cup_yaw(tt);
+  const double rel_yaw = yaw_of(b) - yaw_tool;  // held block's yaw in the cup's frame
+  const double c = std::cos(-yaw_tool), s = std::sin(-yaw_tool);
+  const double dx = b.position.x - tool.position.x, dy = b.position.y - tool.position.y;
+  const double lx = c * dx - s * dy, ly = s * dx + c * dy;  // block centre offset, cup frame
+  const double hang = tool.position.z - (b.position.z - kHalfEdgeM);  // lip to block bottom
+
+  const Pose goal = goal_of(block);
+  const double goal_azimuth = std::atan2(goal.position.y, goal.position.x);
+  // Cup yaw that puts the block at the goal's yaw modulo 90 deg, the wrist's
+  // turn kept within +-45 deg of the azimuth.
+  double cup = yaw_of(goal) - rel_yaw;
+  cup = goal_azimuth + symmetric_yaw_residual(goal_azimuth, cup, 4);
+  const double cc = std::cos(cup), cs = std::sin(cup);
+  const double cup_x = goal.position.x - (cc * lx - cs * ly);
+  const double cup_y = goal.position.y - (cs * lx + cc * ly);
+  const double support_top = goal.position.z - kHalfEdgeM;
+  const double hover_z = support_top + kPlaceHoverM + hang;
+  const double carry_z = std::max({kCarryTransitZ, tool.position.z + 0.015, hover_z});
+
+  CupWaypoint start = CupWaypoint::at(tool.position.x, tool.position.y, tool.position.z, yaw_tool);
+  CupWaypoint lifted = start;
+  lifted.z = carry_z;
+  push({ExpertPhase::kLift, block, start, lifted, false, {},
+        static_cast<int>(std::max(0.5 / kDt, seg_ticks(start, lifted))), SuctionCode::kSuck, false});
+
+  CupWaypoint above_goal = CupWaypoint::at(cup_x, cup_y, carry_z, cup);
+
+  // Detours around two-block stacks (the carried block's bottom is below
+  // their tops): the path may not come nearer to a stack than
+  // detour_clearance_m, except while leaving the start or reaching the goal
+  // straight away from / towards it.
+  std::vector<Vec3> stacks;
+  const auto poses = robot_.block_poses();
+  for (std::size_t i = 0; i < poses.size(); ++i)
+    if (static_cast<int>(i) != block && poses[i].position.z > sim::kBlockEdgeM) stacks.push_back(poses[i].position);
+  auto leg_clear = [&](const CupWaypoint& a, const CupWaypoint& e) {
+    for (const Vec3& o : stacks) {
+      const double da = xy_distance(a.position(), o.x, o.y);
+      const double de = xy_distance(e.position(), o.x, o.y);
+      for (int k = 1; k < 40; ++k) {
+        const Vec3 p = lerp(a, e, k / 40.0).position();
+        const double d = xy_distance(p, o.x, o.y);
+        // Within 6 cm of either end the path may only move away from the stack.
+        if (geom::dist(p, a.position()) < 0.06) {
+          if (d < std::min(da, config_.detour_clearance_m) - 1e-3) return false;
+        } else if (geom::dist(p, e.position()) < 0.06) {
+          if (d < std::min(de, config_.detour_clearance_m) - 1e-3) return false;
+        } else if (d < config_.detour_clearance_m) {
+          return false;
+        }
+      }
+    }
+    return true;
+  };
+  std::vector<CupWaypoint> route{lifted, above_goal};
+  if (!leg_clear(lifted, above_goal)) {
+    double best = std::numeric_limits<double>::infinity();
+    const ReachableRegion region = pick_region();
+    for (const Vec3& o : stacks)
+      for (int k = 0; k < 16; ++k) {
+        const double ang = k * geom::kPi / 8;
+        const double vx = o.x + 0.17 * std::cos(ang), vy = o.y + 0.17 * std::sin(ang);
+        if (!region.contains(vx, vy)) continue;
+        const CupWaypoint v = CupWaypoint::at(vx, vy, carry_z, lerp(lifted, above_goal, 0.5).yaw());
+        if (!leg_clear(lifted, v) || !leg_clear(v, above_goal)) continue;
+        const double len = geom::dist(lifted.position(), v.position()) +
+                           geom::dist(v.position(), above_goal.position());
+        if (len < best) {
+          best = len;
+          route = {lifted, v, above_goal};
+        }
+      }
+  }
+  for (std::size_t i = 1; i < route.size(); ++i)
+    push({ExpertPhase::kTransport, block, route[i - 1], route[i], false, {},
+          static_cast<int>(seg_ticks(route[i - 1], route[i])), SuctionCode::kSuck, false});
+  CupWaypoint hover = above_goal;
+  hover.z = hover_z;
+  // Hover gate: down to just above the support, then let the block stop
+  // swinging before the placement is corrected from its pose.
+  push({ExpertPhase::kHover, block, above_goal, hover, false, {},
+        static_cast<int>(std::max(0.6 / kDt, seg_ticks(above_goal, hover))), SuctionCode::kSuck,
+        false});
+  push({ExpertPhase::kHover, block, hover, hover, false, {}, static_cast<int>(0.3 / kDt),
+        SuctionCode::kSuck, true});
+}
+
+void ScriptedExpert::plan_place(int block, const robot::Observation& /*obs*/) {
+  // Correct from where the held block really is: turn about the block's
+  // centre by its yaw residual, shift by its position error.
+  const Pose b = robot_.block_pose(block);
+  const Pose tool = robot_.tool_pose();
+  const double yaw_tool = cup_yaw(kinematics::from_pose(tool));
+  const Pose goal = goal_of(block);
+  const double dyaw = symmetric_yaw_residual(yaw_of(b), yaw_of(goal), 4);
+  const double c = std::cos(dyaw), s = std::sin(dyaw);
+  const double rx = tool.position.x - b.position.x, ry = tool.position.y - b.position.y;
+  const double cup_x = goal.position.x + c * rx - s * ry;
+  const double cup_y = goal.position.y + s * rx + c * ry;
+  // Down until the block's bottom meets its support (a little further: the
+  // compliant hold gives way and the block sits flat).
+  const double cup_z = tool.position.z + (goal.position.z - b.position.z) - 0.002;
+
+  const CupWaypoint from = last_waypoint();
+  CupWaypoint aligned = CupWaypoint::at(cup_x, cup_y, from.z, yaw_tool + dyaw);
+  CupWaypoint down = aligned;
+  down.z = cup_z;
+  if (geom::dist(from.position(), aligned.position()) > 5e-4 || std::fabs(dyaw) > 1e-3)
+    push({ExpertPhase::kPlaceDescend, block, from, aligned, false, {}, static_cast<int>(0.4 / kDt),
+          SuctionCode::kSuck, false});
+  push({ExpertPhase::kPlaceDescend, block, aligned, down, false, {},
+        static_cast<int>(std::max(0.5 / kDt, seg_ticks(aligned, down))), SuctionCode::kSuck,
+        false});
+  push({ExpertPhase::kRelease, block, down, down, false, {},
+        static_cast<int>(config_.release_s / kDt), SuctionCode::kRelease, false});
+  CupWaypoint up = down;
+  up.z = std::max(kEmptyTransitZ, down.z + kHoverAboveTopM);
+  push({ExpertPhase::kRetreat, block, down, up, false, {}, static_cast<int>(seg_ticks(down, up)),
+        SuctionCode::kRelease, false});
+}
+
+void ScriptedExpert::plan_next_or_home(const JointVector& q_now) {
+  ++order_pos_;
+  const auto o = order();
+  if (order_pos_ < static_cast<int>(o.size())) {
+    start_block(o[order_pos_], q_now);
+    return;
+  }
+  ExpertSegment home;
+  home.phase = ExpertPhase::kHome;
+  home.joint_space = true;
+  home.q_to = sim::home_joints();
+  home.ticks = static_cast<int>(1.5 / kDt);
+  home.suction = SuctionCode::kRelease;
+  push(home);
+  finished_ = true;
+}
+
+policy::ActionChunk ScriptedExpert::infer(const robot::Observation& obs) {
+  // 1. Drop what the executor ran since the last chunk.
+  if (chunk_start_time_ >= 0) {
+    const long ran = std::lround((obs.time_s - chunk_start_time_) / kDt);
+    for (long i = 0; i < ran && !ticks_.empty(); ++i) ticks_.pop_front();
+  } else {
+    // First call: start from where the arm is.
+    last_q_ = obs.q;
+    const auto t = kinematics::forward_kinematics(obs.q, kinematics::Frame::kTool, robot_.config().tool);
+    last_wp_ = CupWaypoint::at(t.position.x, t.position.y, t.position.z, cup_yaw(t));
+    const auto o = order();
+    if (!o.empty()) start_block(o[0], obs.q);
+  }
+
+  // 2. Decide at the gates, from the pressure reading.
+  const bool held = obs.contact.held();
+  if (!finished_ && !gave_up_) {
+    const ExpertPhase now = ticks_.empty() ? segments_.back().phase : ticks_.front().phase;
+    const int block = ticks_.empty() ? segments_.back().block : ticks_.front().block;
+    const bool in_gate = ticks_.empty() || (segments_[ticks_.front().segment_id].gate &&
+                                            ticks_.back().segment_id == ticks_.front().segment_id);
+    auto restart_from_here = [&](ExpertPhase phase, double rise) {
+      ticks_.clear();
+      last_q_ = obs.q;
+      const auto t = kinematics::forward_kinematics(obs.q, kinematics::Frame::kTool,
+                                                   robot_.config().tool);
+      const CupWaypoint here = CupWaypoint::at(t.position.x, t.position.y, t.position.z, cup_yaw(t));
+      last_wp_ = here;
+      CupWaypoint up = here;
+      up.z += rise;
+      push({phase, block, here, up, false, {}, static_cast<int>(std::max(0.4 / kDt, seg_ticks(here, up))),
+            SuctionCode::kRelease, false});
+    };
+    if (now == ExpertPhase::kWaitSeal || now == ExpertPhase::kPress) {
+      if (held) {
+        ticks_.clear();
+        last_q_ = obs.q;
+        plan_after_seal(block);
+      } else if (in_gate && ticks_.empty()) {
+        // No seal: lift clear of the face (breaking the latched leak), press again.
+        if (attempts_ >= config_.max_grasp_attempts) {
+          gave_up_ = true;
+          restart_from_here(ExpertPhase::kRetryLift, 0.06);
+          plan_next_or_home(obs.q);
+        } else {
+          restart_from_here(ExpertPhase::kRetryLift, 0.015);
+          plan_pick(block, last_waypoint(), false);
+        }
+      }
+    } else if ((now == ExpertPhase::kLift || now == ExpertPhase::kTransport ||
+                now == ExpertPhase::kHover) &&
+               !held && robot_.held_block() != block) {
+      // Lost in transit (the pressure says so, and the block is not on the cup).
+      restart_from_here(ExpertPhase::kRetryLift, 0.0);
+      if (attempts_ >= config_.max_grasp_attempts) {
+        gave_up_ = true;
+        plan_next_or_home(obs.q);
+      } else {
+        plan_pick(block, last_waypoint(), true);
+      }
+    } else if (now == ExpertPhase::kHover && in_gate && ticks_.empty()) {
+      plan_place(block, obs);
+      plan_next_or_home(obs.q);
+    }
+  }
+
+  // 3. The chunk: the next K planned ticks, held at the last target past the plan.
+  policy::ActionChunk chunk;
+  robot::Action hold;
+  hold.q_target = last_q_;
+  hold.suction = last_suction_;
+  for (int i = 0; i < policy::kChunkSize; ++i)
+    chunk.actions.push_back(i < static_cast<int>(ticks_.size()) ? ticks_[i].action : hold);
+  chunk_start_time_ = obs.time_s;
+  return chunk;
+}
+
+}  // namespace clap::tasks

@@ -1,0 +1,82 @@
+// The scripted expert in the MuJoCo scene, judged: it completes P1, P2 and P4
+// forward from seeded scenes and takes a built structure apart in reverse.
+#include <gtest/gtest.h>
+
+#include "clap/sim/sim_robot.h"
+#include "clap/tasks/scene_random.h"
+#include "clap/tasks/trial.h"
+
+namespace clap::tasks {
+namespace {
+
+ExpertTrialOptions fast_options() {
+  ExpertTrialOptions o;
+  o.sim.image_width = 0;  // no cameras: the expert reads poses and pressure only
+  o.sim.image_height = 0;
+  return o;
+}
+
+void expect_success(sim::Task task, std::uint64_t seed) {
+  const auto scene = random_scene(task, sim::Colours::kPoly, seed).spec;
+  auto opt = fast_options();
+  opt.sim.seed = seed;
+  const ExpertTrialOutcome out = run_expert_trial(scene, opt);
+  EXPECT_TRUE(out.expert_finished);
+  EXPECT_TRUE(out.verdict.success) << sim::to_string(task) << " seed " << seed << ": "
+                                   << out.verdict.reason << " error " << out.verdict.error_mm
+                                   << " mm, class " << to_string(out.failure);
+  if (task != sim::Task::kP1) {
+    EXPECT_LT(out.verdict.error_mm, 1000.0 * corner_tolerance_m(task));
+  }
+  // The pressure trace saw a seal for every block (eq. 1 through the decoder).
+  int seals = 0;
+  for (std::size_t i = 1; i < out.trace.size(); ++i)
+    seals += out.trace[i].regime == ContactRegime::kSealed &&
+             out.trace[i - 1].regime != ContactRegime::kSealed;
+  EXPECT_GE(seals, static_cast<int>(scene.blocks.size()));
+}
+
+TEST(ScriptedExpert, CompletesP1) {
+  for (std::uint64_t seed : {1u, 2u}) expect_success(sim::Task::kP1, seed);
+}
+TEST(ScriptedExpert, CompletesP2) {
+  for (std::uint64_t seed : {1u, 2u}) expect_success(sim::Task::kP2, seed);
+}
+TEST(ScriptedExpert, CompletesP4) {
+  for (std::uint64_t seed : {1u, 2u}) expect_success(sim::Task::kP4, seed);
+}
+
+TEST(ScriptedExpert, RetriesAPressThatDidNotSeal) {
+  // Every good press fails to seal with probability 0.6: the expert must
+  // notice it from the pressure (leaking, never sealed) and press again.
+  int retried_trials = 0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const auto scene = random_scene(sim::Task::kP1, sim::Colours::kMono, seed).spec;
+    auto opt = fast_options();
+    opt.sim.cup.seal_failure_probability = 0.6;
+    opt.sim.seed = seed;
+    opt.expert.max_grasp_attempts = 12;
+    const ExpertTrialOutcome out = run_expert_trial(scene, opt);
+    retried_trials += out.grasp_attempts > 1;
+    EXPECT_TRUE(out.verdict.success) << "seed " << seed << ": " << out.verdict.reason;
+  }
+  EXPECT_GT(retried_trials, 0);
+}
+
+TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
+  const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
+  auto opt = fast_options();
+  opt.expert.mode = ExpertMode::kDisassemble;
+  const ExpertTrialOutcome out = run_expert_trial(built, opt);
+  EXPECT_TRUE(out.disassembled);
+  // Strict reverse order: the first time each block is held.
+  std::vector<int> first_held;
+  for (const auto& t : out.trace)
+    if (t.held_block >= 0 &&
+        std::find(first_held.begin(), first_held.end(), t.held_block) == first_held.end())
+      first_held.push_back(t.held_block);
+  EXPECT_EQ(first_held, (std::vector<int>{3, 2, 1, 0}));
+}
+
+}  // namespace
+}  // namespace clap::tasks
