@@ -54,5 +54,26 @@ add_custom_target(pressure_board_sketch
   COMMENT "Arduino IDE sketch folder: ${SKETCH}"
   VERBATIM)
 
+# The same sketch built against the Arduino AVR core (Debian arduino-core-avr),
+# as the IDE would: the simavr tests run this image too.
+set(CLAP_SKETCH_ELF "" CACHE INTERNAL "")
+find_program(AVR_GXX avr-g++)
+find_program(AVR_AR avr-ar)
+set(ARDUINO_AVR_DIR /usr/share/arduino/hardware/arduino/avr CACHE PATH "Arduino AVR core (arduino-core-avr)")
+if(AVR_GXX AND AVR_AR AND EXISTS ${ARDUINO_AVR_DIR}/cores/arduino/Arduino.h)
+  set(SKETCH_ELF ${FW_OUT}/pressure_board_sketch.elf)
+  add_custom_command(
+    OUTPUT ${SKETCH_ELF}
+    COMMAND ${CMAKE_COMMAND} -DAVR_GCC=${AVR_GCC} -DAVR_GXX=${AVR_GXX} -DAVR_AR=${AVR_AR}
+            -DCORE=${ARDUINO_AVR_DIR}/cores/arduino -DVARIANT=${ARDUINO_AVR_DIR}/variants/standard
+            -DSKETCH=${SKETCH} -DOUT=${SKETCH_ELF} -P ${CMAKE_CURRENT_SOURCE_DIR}/build_sketch.cmake
+    DEPENDS pressure_board_sketch ${CMAKE_CURRENT_SOURCE_DIR}/build_sketch.cmake ${FW_SOURCES} ${FW_HEADERS}
+            ${FW_DIR}/pressure_board.ino
+    COMMENT "Arduino core build of the sketch: pressure_board_sketch.elf"
+    VERBATIM)
+  add_custom_target(clap_firmware_sketch ALL DEPENDS ${SKETCH_ELF})
+  set(CLAP_SKETCH_ELF ${SKETCH_ELF} CACHE INTERNAL "")
+endif()
+
 set(CLAP_FIRMWARE_ELF ${FW_ELF} CACHE INTERNAL "")
 set(CLAP_FIRMWARE_HEX ${FW_HEX} CACHE INTERNAL "")

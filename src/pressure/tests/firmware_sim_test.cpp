@@ -13,10 +13,17 @@
 namespace clap::pressure {
 namespace {
 
+// The bare avr-gcc image, and the Arduino-IDE sketch built against the
+// Arduino core where that core is installed: both must behave the same.
 #ifdef CLAP_FIRMWARE_ELF_PATH
 constexpr const char* kElf = CLAP_FIRMWARE_ELF_PATH;
 #else
 constexpr const char* kElf = "";
+#endif
+#ifdef CLAP_SKETCH_ELF_PATH
+constexpr const char* kSketchElf = CLAP_SKETCH_ELF_PATH;
+#else
+constexpr const char* kSketchElf = "";
 #endif
 
 constexpr std::uint32_t kVrefMv = 1100;  // internal reference the firmware selects
@@ -27,12 +34,14 @@ std::uint16_t sim_count(std::uint32_t mv) {
   return static_cast<std::uint16_t>(c > 1023 ? 1023 : c);
 }
 
-class Board : public ::testing::Test {
+class Board : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
+    const std::string elf = GetParam() == "bare" ? kElf : kSketchElf;
     if (std::string(kElf).empty()) GTEST_SKIP() << "avr-gcc not found at configure time: firmware not built";
-    ASSERT_TRUE(std::filesystem::exists(kElf)) << "firmware ELF missing: " << kElf;
-    sim = std::make_unique<BoardSim>(kElf);
+    if (elf.empty()) GTEST_SKIP() << "Arduino AVR core (arduino-core-avr) not installed: sketch image not built";
+    ASSERT_TRUE(std::filesystem::exists(elf)) << "firmware ELF missing: " << elf;
+    sim = std::make_unique<BoardSim>(elf);
     decoder.on_sample([this](const BoardSample& s) { samples.push_back(s); });
     decoder.on_status([this](const clap_status_frame& s) { statuses.push_back(s); });
   }
@@ -60,7 +69,7 @@ class Board : public ::testing::Test {
   std::vector<clap_status_frame> statuses;
 };
 
-TEST_F(Board, BootsWithDefaultThresholdsInAStatusFrame) {
+TEST_P(Board, BootsWithDefaultThresholdsInAStatusFrame) {
   run(0.05);
   ASSERT_FALSE(statuses.empty());
   EXPECT_EQ(statuses.front().result, CLAP_STATUS_REPORT);
@@ -70,7 +79,7 @@ TEST_F(Board, BootsWithDefaultThresholdsInAStatusFrame) {
   EXPECT_EQ(statuses.front().version, CLAP_FIRMWARE_VERSION);
 }
 
-TEST_F(Board, RegimesSwitchJustBelowAndAboveEachThreshold) {
+TEST_P(Board, RegimesSwitchJustBelowAndAboveEachThreshold) {
   // eq. (1) with tau_l = 10 mV, tau_h = 220 mV; inputs 1 mV either side.
   EXPECT_EQ(settled_regime(9), ContactRegime::kSealed);
   EXPECT_EQ(settled_regime(11), ContactRegime::kLeaking);
@@ -85,7 +94,7 @@ TEST_F(Board, RegimesSwitchJustBelowAndAboveEachThreshold) {
   EXPECT_EQ(decoder.stats().crc_errors, 0u);
 }
 
-TEST_F(Board, SustainedRailsReadUnknownAndRaiseTheFault) {
+TEST_P(Board, SustainedRailsReadUnknownAndRaiseTheFault) {
   for (std::uint32_t mv : {0u, 1500u}) {
     sim->set_input_mv(mv);
     run(0.01);
@@ -107,7 +116,7 @@ TEST_F(Board, SustainedRailsReadUnknownAndRaiseTheFault) {
   }
 }
 
-TEST_F(Board, Streams300HzWithoutSequenceGaps) {
+TEST_P(Board, Streams300HzWithoutSequenceGaps) {
   sim->set_input_mv(120);
   run(0.02);
   samples.clear();
@@ -134,7 +143,7 @@ TEST_F(Board, Streams300HzWithoutSequenceGaps) {
   EXPECT_EQ(decoder.stats().crc_errors, 0u);
 }
 
-TEST_F(Board, ThresholdCommandTakesEffectAndSurvivesReset) {
+TEST_P(Board, ThresholdCommandTakesEffectAndSurvivesReset) {
   sim->set_input_mv(30);  // leaking under the defaults
   run(0.05);
   EXPECT_EQ(settled_regime(30), ContactRegime::kLeaking);
@@ -175,7 +184,7 @@ TEST_F(Board, ThresholdCommandTakesEffectAndSurvivesReset) {
   EXPECT_GE(decoder.stats().restarts, 1u);
 }
 
-TEST_F(Board, CorruptCommandFramesAreIgnored) {
+TEST_P(Board, CorruptCommandFramesAreIgnored) {
   statuses.clear();
   auto frame = encode_set_thresholds({50000, 150000});
   frame[6] ^= 0x01;  // payload bit flip: CRC fails
@@ -191,6 +200,9 @@ TEST_F(Board, CorruptCommandFramesAreIgnored) {
   ASSERT_EQ(statuses.size(), 1u);
   EXPECT_EQ(statuses[0].thresholds.tau_low_uv, CLAP_TAU_LOW_UV_DEFAULT);
 }
+
+INSTANTIATE_TEST_SUITE_P(Images, Board, ::testing::Values("bare", "arduino_sketch"),
+                         [](const ::testing::TestParamInfo<std::string>& i) { return i.param; });
 
 }  // namespace
 }  // namespace clap::pressure
