@@ -31,6 +31,7 @@ class SerialPressureSource final : public PressureSource {
   ContactState sample_at(double host_time_s) override;
   std::string describe() const override;
   DecoderStats stats() const;
+  bool connected() const { return reader_->connected(); }
   // Sends SET_THRESHOLDS; the board answers with a STATUS frame (last_status()).
   bool set_thresholds(const clap_thresholds& t);
   std::optional<clap_status_frame> last_status() const;

@@ -109,6 +109,7 @@ TEST(SerialPressureSource, ReportsUnknownWithin25msOfTheWriterStopping) {
   SerialPressureSource source({pty.name, 115200});
   std::atomic<bool> stop{false};
   std::atomic<double> last_write{0.0};
+  std::atomic<bool> done{false};
   std::thread writer([&] {
     auto next = SteadyClock::now();
     for (std::uint16_t seq = 0; !stop; ++seq) {
@@ -118,24 +119,34 @@ TEST(SerialPressureSource, ReportsUnknownWithin25msOfTheWriterStopping) {
       std::this_thread::sleep_until(next);
       if (seq == 150) break;  // 0.5 s of stream, then silence
     }
+    done = true;
   });
   // While streaming, a sealed board reads held.
   ASSERT_TRUE(wait_for([&] { return source.latest().held(); }, 1000ms));
+  // Poll as the 30 Hz loop would, only faster. The safety property: no poll
+  // later than 25 ms after the last frame may read held (an oversleeping
+  // poller only polls less often, it cannot break this).
+  double last_held_poll = 0;
+  while (!done || steady_now_s() - last_write.load() < 0.1) {
+    if (source.latest().held()) last_held_poll = steady_now_s();
+    std::this_thread::sleep_for(1ms);
+  }
   writer.join();
   const double stopped = last_write.load();
-  ASSERT_TRUE(wait_for([&] { return !source.latest().held(); }, 200ms));
-  const double noticed = steady_now_s();
+  EXPECT_LT(last_held_poll - stopped, 0.025) << "held " << (last_held_poll - stopped) * 1e3 << " ms after the stream";
+  EXPECT_GT(last_held_poll, stopped - 0.02) << "the polls did not see the stream while it ran";
   const auto state = source.latest();
   EXPECT_EQ(state.regime, ContactRegime::kUnknown);
   EXPECT_EQ(state.health, Health::kStale);
-  EXPECT_LT(noticed - stopped, 0.025) << "unknown after " << (noticed - stopped) * 1e3 << " ms";
+  // Deterministic: at 25 ms after the last frame the synchronised state is unknown.
+  EXPECT_FALSE(source.sample_at(stopped + 0.025).held());
   EXPECT_EQ(source.stats().seq_gaps, 0u);
   EXPECT_GE(source.drain().size(), 140u);
   // Disconnect: the reader notices the hang-up, the state stays unknown.
   pty.close_master();
   ::close(pty.slave);
   pty.slave = -1;
-  std::this_thread::sleep_for(30ms);
+  EXPECT_TRUE(wait_for([&] { return !source.connected(); }, 500ms)) << "hang-up not noticed";
   EXPECT_EQ(source.latest().regime, ContactRegime::kUnknown);
 }
 
