@@ -75,8 +75,7 @@ void BM_PtyLatency(benchmark::State& state) {
       state.SkipWithError("write failed");
       break;
     }
-    while (count.load() == before) {
-    }
+    while (count.load() == before) std::this_thread::yield();  // leave the core to the reader thread
     lat.push_back(received.load() - sent);
   }
   std::sort(lat.begin(), lat.end());
