@@ -7,7 +7,8 @@
 //   sites    "tool" (lip centre, axes = link06 axes), "link06_site" (link06 origin)
 //   joints   "joint1".."joint6", "block<i>_free"
 //   actuators "act1".."act6" (position servos, ctrlrange = joint limits)
-//   equality "suction<i>": weld flange -> block<i>, inactive at load
+//   equality "suction<i>": weld flange -> block<i> (compliant: orientation), and
+//            "suction<i>_lip": connect at the lip centre (stiff: position); inactive at load
 //   cameras  "head" (third-person), "wrist" (on the flange, looking along the cup axis)
 #pragma once
 

@@ -36,13 +36,16 @@ struct CupConfig {
   // Holding: force capacity = pump_vacuum_pa * vacuum * pi r^2; moment capacity = that
   // force * lip radius * peel_factor (a bellows lip peels long before it slides).
   double pump_vacuum_pa = 30000.0;
-  double peel_factor = 0.25;
+  double peel_factor = 0.2;       // 22 mm off centre, 0.25 kg hangs at 0.8 of capacity
   double hold_release_vacuum = 0.35;  // below this vacuum a held block is let go
   double overload_time_s = 0.010;     // load beyond capacity this long breaks the seal
-  // The weld's compliance (MuJoCo solref time constant / damping ratio): an off-centre
-  // hold sags and tilts the block in transport.
-  double weld_timeconst_s = 0.03;
+  // The bellows' rotational compliance: solref (time constant, damping ratio) of the weld
+  // that holds the block's orientation (its position is held by a stiff point constraint at
+  // the lip) and its impedance (solimp dmin = dmax): an off-centre hold tilts the block,
+  // about 2 degrees at 12 mm off centre and 3.5 at 22 mm with the defaults.
+  double weld_timeconst_s = 0.3;
   double weld_dampratio = 1.0;
+  double weld_impedance = 0.2;
 };
 
 struct ServoConfig {

@@ -39,8 +39,8 @@ struct PressureSample {
 enum class SealState : std::uint8_t { kOpen, kLeaking, kSealed };
 const char* to_string(SealState state);
 
-// A stable start: cup pointing straight down, lip about 0.30 m above the table at
-// x = 0.30 m, y = 0 (inside the reachable workspace, clear of every block).
+// A stable start: cup pointing straight down, lip 0.22 m above the table at
+// x = 0.25 m, y = 0 (inside the reachable workspace, above any two-block stack).
 JointVector home_joints();
 
 class SimRobot final : public robot::Robot {
@@ -77,6 +77,9 @@ class SimRobot final : public robot::Robot {
   int held_block() const { return held_block_; }  // -1 when nothing is welded
   SealState seal_state() const { return seal_; }
   double line_vacuum() const { return vacuum_; }  // 0 ambient .. 1 pump limit
+  double lip_coverage() const { return lip_fraction_; }  // lip fraction on the best face, 0..1
+  // The held seal's load, T / F_cap + M / M_cap (> 1 for overload_time_s breaks it); 0 if none.
+  double seal_load() const { return held_block_ >= 0 ? last_load_ : 0.0; }
   // The raw 300 Hz stream since reset; samples_since(i) returns samples [i, end).
   std::size_t pressure_sample_count() const { return samples_.size(); }
   const std::vector<PressureSample>& pressure_samples() const { return samples_; }
@@ -106,8 +109,8 @@ class SimRobot final : public robot::Robot {
   std::unique_ptr<RenderState, RenderDeleter> render_;
 
   // Model ids, resolved once.
-  int tool_site_ = -1, cup_body_ = -1, cup_geom_ = -1;
-  std::vector<int> block_body_, block_geom_, block_qpos_, block_dof_, block_eq_;
+  int tool_site_ = -1, cup_body_ = -1, cup_geom_ = -1, cup_contype_ = 0;
+  std::vector<int> block_body_, block_geom_, block_qpos_, block_dof_, block_eq_, block_lip_eq_;
   std::array<int, kNumArmJoints> joint_qpos_{}, joint_dof_{};
 
   // Cup and line state.
@@ -118,10 +121,12 @@ class SimRobot final : public robot::Robot {
   double vacuum_ = 0.0;
   int held_block_ = -1;
   double overload_s_ = 0.0;
+  double last_load_ = 0.0;
+  bool fault_ = false;          // physics diverged: step() answers kFault until reset()
   Rng seal_rng_;
   Rng noise_rng_;
   std::vector<PressureSample> samples_;
-  std::int64_t next_sample_us_ = 0;
+  std::int64_t sample_index_ = 0;  // next board sample k, at k / pressure_hz
   std::int64_t steps_ = 0;     // physics steps since reset
 };
 
