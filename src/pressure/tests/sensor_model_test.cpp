@@ -62,3 +62,34 @@ TEST(SensorModel, MicrovoltsRoundToNearest) {
 
 }  // namespace
 }  // namespace clap::pressure
+
+// board_model.h: the simulator's path through the board's decoding.
+#include "clap/pressure/board_model.h"
+
+namespace clap::pressure {
+namespace {
+
+TEST(BoardModel, QuantisesLikeTheAdcAndDecodesLikeTheFirmware) {
+  const auto t = clap_default_thresholds();
+  EXPECT_EQ(adc_count(0.0), 0);
+  EXPECT_EQ(adc_count(-0.1), 0);
+  EXPECT_EQ(adc_count(0.004), 3);     // 0.004 * 1024 / 1.1 = 3.72
+  EXPECT_EQ(adc_count(2.0), 1023);    // beyond the reference: the top rail
+  // Round trip: the count's voltage (integer uV, truncated) plus 1 uV lies inside its step.
+  for (std::uint16_t c : {1, 9, 10, 204, 205, 1000}) EXPECT_EQ(adc_count(clap_adc_to_uv(c) * 1e-6 + 1e-6), c);
+  EXPECT_EQ(simulated_state(0.004, t, 1.0).regime, ContactRegime::kSealed);
+  EXPECT_TRUE(simulated_state(0.004, t, 1.0).held());
+  EXPECT_EQ(simulated_state(0.1, t, 1.0).regime, ContactRegime::kLeaking);
+  EXPECT_EQ(simulated_state(0.236, t, 1.0).regime, ContactRegime::kOpen);
+  // A dead sensor (0 V) is a rail, not a seal.
+  const auto dead = simulated_state(0.0, t, 1.0);
+  EXPECT_EQ(dead.regime, ContactRegime::kUnknown);
+  EXPECT_EQ(dead.health, Health::kRail);
+  EXPECT_FALSE(dead.held());
+  // Quantisation moves the switching points to the count boundaries: 10 counts = 10.74 mV.
+  EXPECT_EQ(simulated_state(0.0107, t, 1.0).regime, ContactRegime::kSealed);   // 9 counts
+  EXPECT_EQ(simulated_state(0.0108, t, 1.0).regime, ContactRegime::kLeaking);  // 10 counts
+}
+
+}  // namespace
+}  // namespace clap::pressure
