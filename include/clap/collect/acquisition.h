@@ -1,0 +1,109 @@
+// Demonstration acquisition in simulation (Sec. III-D): forward assembly,
+// reverse-order acquisition (spawn the finished structure "built by hand",
+// record the disassembly, eq. 8 offline) and the phase patches, recorded by
+// tapping the Observation stream at 30 Hz.
+//
+// Per frame t the recorder stores the observation (both cameras, q, the
+// suction command in force, the decoded regime, u_t = 1 - h_t of eq. 2), the
+// action the robot actually applied after it (clipped targets + code), and the
+// privileged row (cup tip xyz, pad x, y, yaw, then per block x, y, z, yaw);
+// the raw 300 Hz pressure stream is stored whole.
+//
+// Episodes are handed to a sink one at a time, only once complete; the
+// default sink writes them atomically (data::write_episode), so a collection
+// killed at any moment leaves only complete episodes on disk.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+
+#include "clap/collect/operator.h"
+#include "clap/data/episode.h"
+#include "clap/sim/scene_spec.h"
+#include "clap/sim/sim_config.h"
+#include "clap/tasks/expert.h"
+
+namespace clap::collect {
+
+// What one recording is.
+enum class Recording {
+  kForwardFull,     // assemble from a randomised scene
+  kReverseFull,     // disassemble the finished structure, then eq. (8)
+  kPickPatch,       // forward: cup empty, block on the table -> block sealed and lifted
+  kPlacePatch,      // recorded as a lift off the structure, then eq. (8): a placement
+};
+const char* to_string(Recording r);
+
+struct RecordOptions {
+  Recording kind = Recording::kReverseFull;
+  sim::Task task = sim::Task::kP1;
+  sim::Colours colours = sim::Colours::kMono;
+  std::uint64_t seed = 0;            // scene, operator, disassembly targets, start pose
+  data::ContactPlacement placement = data::ContactPlacement::kCentred;  // patches
+  int image_px = 96;                 // both cameras; 0 = none
+  double max_seconds = 0.0;          // 0: 40 s a block + 20 s (forward hunting is slow)
+  bool keep_raw = true;              // reverse kinds: also return the disassembly as recorded
+  OperatorConfig op;                 // hunting is switched on for kForwardFull only
+  tasks::ExpertConfig expert;        // mode is set from `kind`
+  sim::SimConfig sim;                // image size and seed are set from the fields above
+};
+
+struct RecordResult {
+  bool ok = false;                   // the demonstration completed (else `why`)
+  std::string why;
+  data::Episode episode;             // the training episode (reversed for reverse kinds)
+  data::Episode raw;                 // reverse kinds with keep_raw: the disassembly as recorded
+  double sim_seconds = 0.0;          // recorded duration
+  double wall_seconds = 0.0;
+};
+
+// One demonstration. Throws std::invalid_argument for bad options only;
+// a demonstration that fails (grasp given up, out of time) returns ok = false.
+RecordResult record_demonstration(const RecordOptions& options);
+
+// Where finished episodes go. The default writes OUT/<name>.hdf5 (and the raw
+// disassembly under OUT/raw/).
+using EpisodeSink = std::function<void(const std::string& name, const RecordResult& result)>;
+EpisodeSink directory_sink(const std::filesystem::path& out);
+
+struct CollectOptions {
+  RecordOptions record;              // kind, task, colours, seed (root), image size, ...
+  int episodes = 1;
+  int max_attempts = 3;              // seeds tried per episode before giving up on it
+  std::string name_prefix = "episode";
+  bool progress = true;              // a clap::Progress line on stderr
+};
+
+struct CollectSummary {
+  int written = 0, failed_attempts = 0, gave_up = 0;
+  double sim_seconds = 0, wall_seconds = 0;
+  std::size_t frames = 0;
+};
+
+// `episodes` demonstrations with seeds derived from record.seed. For patch
+// kinds, placement alternates centred / off-centre and the approach varies
+// with the seed.
+CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink);
+
+// Phase patches of one task (Sec. III-D): `picks` forward picks and
+// `placements` reversed placements, half centred, half off-centre.
+CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
+                               std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
+                               bool progress = true);
+
+// Corpus presets for `clap collect --preset`.
+struct CorpusPreset {
+  std::string name;
+  int reverse_per_task = 0;          // full reversed trajectories per task
+  int forward_p2 = 0;                // forward P2 demonstrations for the dwell comparison
+  int picks_per_task = 0, placements_per_task = 0;
+  int image_px = 96;
+  std::vector<sim::Task> tasks{sim::Task::kP1, sim::Task::kP2, sim::Task::kP4};
+};
+// "smoke" (seconds), "quick" (minutes), "paper" (375 full + 192 patches, and
+// 100 forward P2); throws std::invalid_argument naming the closest preset.
+CorpusPreset corpus_preset(const std::string& name);
+
+}  // namespace clap::collect

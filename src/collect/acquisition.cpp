@@ -1,0 +1,351 @@
+// Recording demonstrations in simulation: see acquisition.h.
+#include "clap/collect/acquisition.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <stdexcept>
+
+#include "clap/common/progress.h"
+#include "clap/data/conversion.h"
+#include "clap/data/episode_io.h"
+#include "clap/kinematics/z1_kinematics.h"
+#include "clap/sim/sim_robot.h"
+#include "clap/tasks/judge.h"
+#include "clap/tasks/scene_random.h"
+#include "clap/tasks/task_layout.h"
+
+namespace clap::collect {
+namespace fs = std::filesystem;
+using tasks::ExpertPhase;
+
+const char* to_string(Recording r) {
+  switch (r) {
+    case Recording::kForwardFull: return "forward";
+    case Recording::kReverseFull: return "reverse";
+    case Recording::kPickPatch: return "pick";
+    case Recording::kPlacePatch: return "place";
+  }
+  return "?";
+}
+
+namespace {
+
+constexpr double kDt = 1.0 / kControlHz;
+
+bool is_reverse(Recording r) { return r == Recording::kReverseFull || r == Recording::kPlacePatch; }
+
+// Privileged row (episode.h): cup tip xyz, pad x, y, yaw, then per block x, y, z, yaw.
+std::vector<float> privileged_row(const sim::SimRobot& robot) {
+  std::vector<float> row;
+  const Pose tool = robot.tool_pose();
+  const Pose pad = robot.pad_pose();
+  row.insert(row.end(), {float(tool.position.x), float(tool.position.y), float(tool.position.z)});
+  row.insert(row.end(), {float(pad.position.x), float(pad.position.y), float(tasks::yaw_of(pad))});
+  for (const Pose& b : robot.block_poses())
+    row.insert(row.end(), {float(b.position.x), float(b.position.y), float(b.position.z), float(tasks::yaw_of(b))});
+  return row;
+}
+
+void append_image(data::ImageSequence& seq, const robot::Image& img) {
+  if (img.empty()) return;
+  seq.width = img.width;
+  seq.height = img.height;
+  seq.frames.insert(seq.frames.end(), img.rgb.begin(), img.rgb.end());
+}
+
+// A start pose for patches: the cup top-down somewhere above the table, so
+// the approach direction varies with the seed; home if IK finds none.
+JointVector varied_start(std::uint64_t seed, const kinematics::ToolGeometry& tool) {
+  Rng rng = make_rng(seed, "start-pose");
+  std::uniform_real_distribution<double> r(0.26, 0.40), az(-0.7, 0.7), z(0.16, 0.26), yaw(-0.5, 0.5);
+  const double rr = r(rng), a = az(rng);
+  const auto target = kinematics::top_down_pose(rr * std::cos(a), rr * std::sin(a), z(rng), a + yaw(rng));
+  kinematics::IkOptions opt;
+  opt.tool = tool;
+  opt.seed = seed;
+  const auto res = kinematics::inverse_kinematics(target, sim::home_joints(), opt);
+  return res.success ? res.q : sim::home_joints();
+}
+
+}  // namespace
+
+RecordResult record_demonstration(const RecordOptions& o) {
+  if (o.image_px < 0) throw std::invalid_argument("record_demonstration: image_px must be >= 0");
+  const auto wall0 = std::chrono::steady_clock::now();
+  RecordResult result;
+
+  // The scene: randomised; for reverse kinds the finished structure built "by hand".
+  const sim::SceneSpec scene = tasks::random_scene(o.task, o.colours, derive_seed(o.seed, "scene")).spec;
+  const sim::SceneSpec start_scene = is_reverse(o.kind) ? tasks::built_structure(scene) : scene;
+
+  sim::SimConfig simcfg = o.sim;
+  simcfg.image_width = simcfg.image_height = o.image_px;
+  simcfg.seed = derive_seed(o.seed, "sim");
+  sim::SimRobot robot(start_scene, simcfg);
+  const bool patch = o.kind == Recording::kPickPatch || o.kind == Recording::kPlacePatch;
+  robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
+  robot.settle(0.2);  // let a spawned structure come to rest before recording
+
+  OperatorConfig op = o.op;
+  op.seed = derive_seed(o.seed, "operator");
+  op.hunt = o.kind == Recording::kForwardFull;
+  if (patch && o.placement == data::ContactPlacement::kOffCentre) {
+    op.contact_offset_m = off_centre_limit_m(simcfg.cup.lip_radius_m);
+    Rng rng = make_rng(o.seed, "contact-edge");
+    op.contact_direction_rad = (M_PI / 2.0) * double(std::uniform_int_distribution<int>(0, 3)(rng));
+  } else if (patch) {
+    op.contact_offset_m = 0.0;
+  }
+  auto human = std::make_shared<HumanLikeOperator>(robot, op);
+  tasks::ExpertConfig ecfg = o.expert;
+  ecfg.mode = is_reverse(o.kind) ? tasks::ExpertMode::kDisassemble : tasks::ExpertMode::kAssemble;
+  ecfg.seed = derive_seed(o.seed, "expert");
+  tasks::ScriptedExpert expert(robot, ecfg, human);
+  expert.reset();
+
+  data::Episode& e = result.episode;
+  e.meta.task = sim::to_string(o.task);
+  e.meta.instruction = tasks::instruction(o.task);
+  e.meta.direction = is_reverse(o.kind) ? data::Direction::kReverse : data::Direction::kForward;
+  e.meta.segment = o.kind == Recording::kPickPatch    ? data::SegmentKind::kPick
+                   : o.kind == Recording::kPlacePatch ? data::SegmentKind::kPlace
+                                                      : data::SegmentKind::kFull;
+  e.meta.placement = o.placement;
+  e.meta.seed = o.seed;
+  e.meta.colours = sim::to_string(o.colours);
+  e.meta.sim = true;
+  e.meta.reversed = false;
+  e.meta.software_version = CLAP_VERSION;
+
+  const double max_s = o.max_seconds > 0 ? o.max_seconds : 40.0 * double(scene.blocks.size()) + 20.0;
+  const long max_ticks = std::lround(max_s / kDt);
+  const std::size_t first_sample = robot.pressure_sample_count();
+  int after_lift = -1;
+  bool finished = false;
+  // One action per inference: the expert's phase is then that of the very next
+  // action, which is what the patch boundaries are cut on.
+  for (long tick = 0; tick < max_ticks; ++tick) {
+    const robot::Observation obs = robot.observe();
+    const policy::ActionChunk chunk = expert.infer(obs);
+    const ExpertPhase phase = expert.phase();
+    if (expert.gave_up()) {
+      result.why = "the expert gave up a grasp";
+      break;
+    }
+    if (o.kind == Recording::kPickPatch) {
+      // Cut a few frames after the sealed block has left the table.
+      if (after_lift < 0 && robot.held_block() >= 0 && phase == ExpertPhase::kTransport) after_lift = 0;
+      if (after_lift >= 0 && ++after_lift > 10) finished = true;
+    } else if (o.kind == Recording::kPlacePatch) {
+      // Cut while still holding, before the drop: reversed, it starts in transit.
+      if (robot.held_block() >= 0 && (phase == ExpertPhase::kHover || phase == ExpertPhase::kPlaceDescend))
+        finished = true;
+    } else if (expert.done()) {
+      finished = true;
+    }
+    if (finished) break;
+    if (chunk.actions.empty()) {
+      result.why = "the expert returned an empty chunk";
+      break;
+    }
+    std::vector<float> privileged = privileged_row(robot);  // ground truth at the observation
+    const robot::StepResult step = robot.step(chunk.actions.front());
+    if (step.status == robot::StepStatus::kFault) {
+      result.why = "the simulation faulted";
+      break;
+    }
+    // Frame t: the observation, and the action actually applied after it.
+    e.time_s.push_back(obs.time_s);
+    e.qpos.push_back(obs.q);
+    e.suction_command.push_back(std::uint8_t(obs.suction_command));
+    e.contact_regime.push_back(std::uint8_t(obs.contact.regime));
+    e.u.push_back(float(u_from_regime(obs.contact.regime)));
+    e.action_arm.push_back(step.applied.q_target);
+    e.action_suction.push_back(std::uint8_t(step.applied.suction));
+    append_image(e.images["third_person"], obs.third_person);
+    append_image(e.images["wrist"], obs.wrist);
+    e.privileged_state.push_back(std::move(privileged));
+  }
+  if (!finished && result.why.empty()) result.why = "out of time";
+  if (o.image_px == 0) e.images.clear();
+  if (finished && o.kind == Recording::kForwardFull) {
+    // A person keeps a forward demonstration only if the structure is right.
+    const std::vector<Pose> withdrawn = robot.block_poses();
+    robot.settle(tasks::kSettleSeconds);
+    const tasks::Verdict v = tasks::judge_structure(scene, withdrawn, robot.block_poses());
+    if (!v.success) {
+      finished = false;
+      result.why = "the assembled structure failed the judge: " + v.reason;
+    }
+  }
+  if (e.length() < 2 && finished) {
+    finished = false;
+    result.why = "nothing recorded";
+  }
+  result.sim_seconds = double(e.length()) * kDt;
+  if (finished) {
+    for (std::size_t i = first_sample; i < robot.pressure_sample_count(); ++i) {
+      const sim::PressureSample& s = robot.pressure_samples()[i];
+      if (double(s.board_time_us) * 1e-6 < e.time_s.front() - kDt) continue;
+      if (double(s.board_time_us) * 1e-6 > e.time_s.back() + kDt) break;
+      e.pressure.t_us.push_back(s.board_time_us);
+      e.pressure.voltage_v.push_back(float(s.voltage_v));
+      e.pressure.regime.push_back(std::uint8_t(s.regime));
+    }
+    if (is_reverse(o.kind)) {
+      if (o.keep_raw) result.raw = e;
+      result.episode = data::reverse_episode(e);  // eq. (8), offline
+    }
+    result.ok = true;
+  }
+  result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  return result;
+}
+
+EpisodeSink directory_sink(const fs::path& out) {
+  return [out](const std::string& name, const RecordResult& r) {
+    data::write_episode(out / (name + ".hdf5"), r.episode);
+    if (!r.raw.qpos.empty()) data::write_episode(out / "raw" / (name + ".hdf5"), r.raw);
+  };
+}
+
+namespace {
+
+void accumulate(CollectSummary& s, const RecordResult& r) {
+  s.sim_seconds += r.sim_seconds;
+  s.wall_seconds += r.wall_seconds;
+}
+
+// Tries seeds for one episode until one completes; hands it to the sink.
+bool record_one(RecordOptions o, std::uint64_t root, const std::string& stream, int max_attempts,
+                const std::string& name, const EpisodeSink& sink, CollectSummary& summary) {
+  for (int attempt = 0; attempt < std::max(1, max_attempts); ++attempt) {
+    o.seed = derive_seed(root, stream + "/" + std::to_string(attempt));
+    const RecordResult r = record_demonstration(o);
+    accumulate(summary, r);
+    if (!r.ok) {
+      ++summary.failed_attempts;
+      continue;
+    }
+    sink(name, r);
+    ++summary.written;
+    summary.frames += r.episode.length();
+    return true;
+  }
+  ++summary.gave_up;
+  return false;
+}
+
+std::string numbered(const std::string& prefix, int i) {
+  char b[32];
+  std::snprintf(b, sizeof b, "_%04d", i);
+  return prefix + b;
+}
+
+}  // namespace
+
+CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink) {
+  if (options.episodes < 0) throw std::invalid_argument("collect: episodes must be >= 0");
+  CollectSummary summary;
+  std::unique_ptr<Progress> progress;
+  if (options.progress)
+    progress = std::make_unique<Progress>(std::string("collect ") + sim::to_string(options.record.task) + " " +
+                                              to_string(options.record.kind), options.episodes);
+  for (int i = 0; i < options.episodes; ++i) {
+    RecordOptions o = options.record;
+    if (o.kind == Recording::kPickPatch || o.kind == Recording::kPlacePatch)
+      o.placement = i % 2 == 0 ? data::ContactPlacement::kCentred : data::ContactPlacement::kOffCentre;
+    record_one(o, options.record.seed, std::string(to_string(o.kind)) + "/" + std::to_string(i),
+               options.max_attempts, numbered(options.name_prefix, i), sink, summary);
+    if (progress) {
+      char detail[96];
+      std::snprintf(detail, sizeof detail, "%.0fx real time, %d failed tries",
+                    summary.wall_seconds > 0 ? summary.sim_seconds / summary.wall_seconds : 0.0,
+                    summary.failed_attempts);
+      progress->update(i + 1, detail);
+    }
+  }
+  if (progress) progress->finish();
+  return summary;
+}
+
+CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
+                               std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
+                               bool progress) {
+  CollectSummary total;
+  for (const auto& [kind, count, prefix] :
+       {std::tuple{Recording::kPickPatch, picks, std::string("pick")},
+        std::tuple{Recording::kPlacePatch, placements, std::string("place")}}) {
+    CollectOptions c;
+    c.record = base;
+    c.record.kind = kind;
+    c.record.task = task;
+    c.record.colours = colours;
+    c.record.seed = derive_seed(seed, prefix);
+    c.episodes = count;
+    c.name_prefix = std::string(sim::to_string(task)) + "_" + prefix;
+    c.progress = progress;
+    const CollectSummary s = collect(c, sink);
+    total.written += s.written;
+    total.failed_attempts += s.failed_attempts;
+    total.gave_up += s.gave_up;
+    total.sim_seconds += s.sim_seconds;
+    total.wall_seconds += s.wall_seconds;
+    total.frames += s.frames;
+  }
+  return total;
+}
+
+CorpusPreset corpus_preset(const std::string& name) {
+  CorpusPreset p;
+  p.name = name;
+  if (name == "smoke") {
+    // Seconds: one task, one of each kind, tiny images.
+    p.tasks = {sim::Task::kP1};
+    p.reverse_per_task = 1;
+    p.forward_p2 = 0;
+    p.picks_per_task = 1;
+    p.placements_per_task = 1;
+    p.image_px = 32;
+  } else if (name == "quick") {
+    // Minutes: every task, a few of each, and a small forward/reverse P2 comparison.
+    p.reverse_per_task = 4;
+    p.forward_p2 = 4;
+    p.picks_per_task = 2;
+    p.placements_per_task = 4;
+    p.image_px = 64;
+  } else if (name == "paper") {
+    // Sec. III-D / IV-A: 375 full reversed trajectories over the three tasks,
+    // 64 segments per task (16 picks, 48 placements), and 100 forward P2 for tau_dwell.
+    p.reverse_per_task = 125;
+    p.forward_p2 = 100;
+    p.picks_per_task = 16;
+    p.placements_per_task = 48;
+    p.image_px = 96;
+  } else {
+    const char* names[] = {"smoke", "quick", "paper"};
+    std::size_t best = 0, best_d = 1000;
+    for (std::size_t i = 0; i < 3; ++i) {  // closest by edit distance
+      const std::string a = name, b = names[i];
+      std::vector<std::size_t> d(b.size() + 1);
+      for (std::size_t j = 0; j <= b.size(); ++j) d[j] = j;
+      for (std::size_t x = 1; x <= a.size(); ++x) {
+        std::size_t prev = d[0];
+        d[0] = x;
+        for (std::size_t j = 1; j <= b.size(); ++j) {
+          const std::size_t cur = d[j];
+          d[j] = std::min({d[j] + 1, d[j - 1] + 1, prev + (a[x - 1] == b[j - 1] ? 0 : 1)});
+          prev = cur;
+        }
+      }
+      if (d[b.size()] < best_d) best_d = d[b.size()], best = i;
+    }
+    throw std::invalid_argument("unknown preset '" + name + "' (smoke, quick, paper); did you mean '" +
+                                names[best] + "'?");
+  }
+  return p;
+}
+
+}  // namespace clap::collect

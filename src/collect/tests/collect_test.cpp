@@ -1,0 +1,172 @@
+// Acquisition in the MuJoCo simulation with the scripted expert and the
+// human-like operator: reversed disassemblies end on the exact structure,
+// forward demonstrations dwell at the target, patches are cut where they
+// should be, and a killed collection leaves only complete episodes.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <thread>
+
+#include "clap/collect/acquisition.h"
+#include "clap/data/analysis.h"
+#include "clap/data/conversion.h"
+#include "clap/data/episode_io.h"
+#include "clap/data/manifest.h"
+#include "clap/kinematics/z1_kinematics.h"
+#include "clap/tasks/task_layout.h"
+
+namespace clap::collect {
+namespace {
+namespace fs = std::filesystem;
+
+Vec3 tool(const JointVector& q) { return kinematics::forward_kinematics(q, kinematics::Frame::kTool).position; }
+
+RecordOptions fast(Recording kind, std::uint64_t seed) {
+  RecordOptions o;
+  o.kind = kind;
+  o.task = sim::Task::kP1;
+  o.seed = seed;
+  o.image_px = 0;          // no renderer needed: geometry only
+  o.op.hunt_median_s = {3.0};  // short hunting keeps the test fast
+  return o;
+}
+
+// Tries a few seeds: a seeded seal failure may make one demonstration fail.
+RecordResult first_ok(Recording kind) {
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) r = record_demonstration(fast(kind, s));
+  return r;
+}
+
+TEST(Operator, OffCentreLimitKeepsTheLipOnTheFace) {
+  EXPECT_NEAR(off_centre_limit_m(0.016), 0.040 - 0.016 - 0.0015, 1e-12);
+  EXPECT_EQ(off_centre_limit_m(0.05), 0.0);
+}
+
+TEST(Acquisition, ReversedDisassemblyEndsOnTheBuiltStructure) {
+  const RecordResult r = first_ok(Recording::kReverseFull);
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  ASSERT_GT(e.length(), 30u);
+  EXPECT_TRUE(e.meta.reversed);
+  EXPECT_EQ(e.meta.direction, data::Direction::kReverse);
+  // eq. (8): the training episode's first pose is the disassembly's last, and back.
+  EXPECT_EQ(e.qpos.front(), r.raw.qpos.back());
+  EXPECT_EQ(e.qpos.back(), r.raw.qpos.front());
+  // The final frame shows the block where the hand built it: on the pad centre.
+  const auto& last = e.privileged_state.back();
+  const double dx = last[6] - last[3], dy = last[7] - last[4];
+  EXPECT_LT(std::hypot(dx, dy), 0.003);
+  // One placement in the training episode, released with the block sealed before.
+  const auto placements = data::find_placements(e, tool);
+  ASSERT_EQ(placements.size(), 1u);
+  // Seal timing: no frame is sealed unless suck has been in force (conversion.h).
+  for (std::size_t t = 1; t < e.length(); ++t) {
+    if (e.contact_regime[t] == CLAP_REGIME_SEALED) {
+      EXPECT_TRUE(e.suction_command[t] == 2 || e.suction_command[t - 1] == 2) << t;
+    }
+  }
+  // The recorded pressure stream covers the episode at ~300 Hz.
+  const double span_s = double(e.pressure.t_us.back() - e.pressure.t_us.front()) * 1e-6;
+  EXPECT_NEAR(double(e.pressure.t_us.size()) / span_s, 300.0, 15.0);
+}
+
+TEST(Acquisition, ForwardDemonstrationsDwellLongerThanReversed) {
+  const RecordResult f = first_ok(Recording::kForwardFull);
+  const RecordResult r = first_ok(Recording::kReverseFull);
+  ASSERT_TRUE(f.ok) << f.why;
+  ASSERT_TRUE(r.ok) << r.why;
+  const auto pf = data::find_placements(f.episode, tool);
+  const auto pr = data::find_placements(r.episode, tool);
+  ASSERT_EQ(pf.size(), 1u);
+  ASSERT_EQ(pr.size(), 1u);
+  // Hunting of ~3 s (median, this test's setting) against a lift straight off.
+  EXPECT_GT(pf[0].dwell_s, 1.5);
+  EXPECT_LT(pr[0].dwell_s, 1.2);
+  EXPECT_GT(pf[0].dwell_s, 2.0 * pr[0].dwell_s);
+}
+
+TEST(Acquisition, PatchesAreCutAtTheirPhase) {
+  const RecordResult pick = first_ok(Recording::kPickPatch);
+  ASSERT_TRUE(pick.ok) << pick.why;
+  EXPECT_EQ(pick.episode.meta.segment, data::SegmentKind::kPick);
+  // Starts empty-handed and open; ends holding (sealed) the block.
+  EXPECT_NE(pick.episode.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_EQ(pick.episode.contact_regime.back(), CLAP_REGIME_SEALED);
+  RecordOptions o = fast(Recording::kPlacePatch, 3);
+  o.placement = data::ContactPlacement::kOffCentre;
+  RecordResult place;
+  for (std::uint64_t s = 3; s < 8 && !place.ok; ++s) {
+    o.seed = s;
+    place = record_demonstration(o);
+  }
+  ASSERT_TRUE(place.ok) << place.why;
+  const data::Episode& e = place.episode;
+  EXPECT_EQ(e.meta.segment, data::SegmentKind::kPlace);
+  // Reversed: starts holding in transit, ends released on the pad.
+  EXPECT_EQ(e.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_NE(e.contact_regime.back(), CLAP_REGIME_SEALED);
+  // Off centre: at release the cup is far from the block's top-face centre.
+  const auto placements = data::find_placements(e, tool);
+  ASSERT_EQ(placements.size(), 1u);
+  const auto& row = e.privileged_state[placements[0].release_frame - 1];
+  const double off = std::hypot(row[0] - row[6], row[1] - row[7]);
+  EXPECT_GT(off, 0.012);
+  EXPECT_LT(off, 0.030);
+}
+
+// A collection killed mid-episode leaves only complete, loadable episodes.
+TEST(Acquisition, KilledCollectionLeavesOnlyCompleteEpisodes) {
+  const fs::path dir = fs::temp_directory_path() / ("clap_collect_kill_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    CollectOptions c;
+    c.record = fast(Recording::kReverseFull, 11);
+    c.episodes = 50;
+    c.progress = false;
+    collect(c, directory_sink(dir));
+    ::_exit(0);
+  }
+  // Wait for the first complete episode, then kill somewhere inside a later one.
+  const auto t0 = std::chrono::steady_clock::now();
+  while (data::list_episode_files(dir).empty() &&
+         std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the collection finished before it was killed";
+  const auto files = data::list_episode_files(dir);
+  ASSERT_FALSE(files.empty());
+  for (const auto& f : files) {
+    const data::Episode e = data::read_episode(f);  // throws on a partial file
+    EXPECT_TRUE(e.meta.reversed);
+  }
+  if (fs::exists(dir / "raw")) {
+    for (const auto& f : data::list_episode_files(dir / "raw")) EXPECT_NO_THROW(data::read_episode(f));
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Presets, UnknownNameSuggestsTheClosest) {
+  EXPECT_EQ(corpus_preset("paper").reverse_per_task * 3, 375);
+  EXPECT_EQ(corpus_preset("paper").picks_per_task + corpus_preset("paper").placements_per_task, 64);
+  try {
+    corpus_preset("quik");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("'quick'"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace clap::collect
