@@ -1,0 +1,203 @@
+// `clap train`, `clap policy info`, `clap policy infer`: the native
+// pressure-aware policy (src/policy).
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "clap/data/episode_io.h"
+#include "clap/policy/config.h"
+#include "clap/policy/native_policy.h"
+#include "clap/policy/transforms.h"
+#include "clap/viz/image_io.h"
+#include "command_registry.h"
+
+namespace {
+
+using clap::cli::CommandError;
+namespace policy = clap::policy;
+
+struct TrainArgs {
+  std::string data, out, variant = "full", preset = "quick", task, model, encoder;
+  std::int64_t steps = 0;
+  int batch = 0, threads = 0;
+  std::uint64_t seed = 0;
+  double ema = -1, lr = 0;
+  bool resume = false, fp32 = false;
+};
+
+void run_train(const TrainArgs& a) {
+  policy::TrainOptions o;
+  try {
+    o.config = policy::train_preset(a.preset);
+    o.config.variant = policy::variant_by_name(a.variant).name;
+    if (!a.model.empty()) o.config.model = a.model;
+    if (!a.encoder.empty()) o.config.encoder = policy::encoder_mode_from_string(a.encoder);
+    if (a.steps > 0) o.config.steps = a.steps, o.config.decay_steps = std::max(a.steps, o.config.warmup);
+    if (a.batch > 0) o.config.batch = a.batch;
+    if (a.threads > 0) o.config.threads = a.threads;
+    if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
+    if (a.ema >= 0) o.config.ema_decay = a.ema;
+    if (a.fp32) o.config.bf16 = false;
+    o.config.seed = a.seed;
+    o.config.task = a.task;
+    policy::validate(o.config);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  o.data_dir = a.data;
+  o.out_dir = a.out;
+  o.resume = a.resume;
+  if (a.resume && !std::filesystem::exists(o.out_dir / "checkpoint.pt"))
+    throw CommandError("--resume: no checkpoint at '" + (o.out_dir / "checkpoint.pt").string() + "'");
+  policy::TrainReport r;
+  try {
+    r = policy::train(o);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  } catch (const clap::data::EpisodeFormatError& e) {
+    throw CommandError(e.what());
+  }
+  std::printf("trained %s: step %lld, %zu samples, %lld parameters (%lld trainable)\n",
+              o.config.variant.c_str(), static_cast<long long>(r.final_step), r.samples,
+              static_cast<long long>(r.parameters), static_cast<long long>(r.trainable_parameters));
+  std::printf("loss %.4f -> %.4f, %.1f s, %.1f samples/s", r.first_loss, r.last_loss, r.seconds,
+              r.samples_per_second);
+  if (r.encoder_pretrain_seconds > 0) std::printf(", encoder pretraining %.1f s", r.encoder_pretrain_seconds);
+  std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());
+}
+
+void run_info(const std::string& ckpt) {
+  policy::CheckpointSummary s;
+  try {
+    s = policy::read_checkpoint_summary(ckpt);
+  } catch (const policy::CheckpointError& e) {
+    throw CommandError(e.what());
+  }
+  const auto& v = policy::variant_by_name(s.variant);
+  nlohmann::json j = {
+      {"variant", s.variant},
+      {"paper_label", v.paper_label},
+      {"semantics", v.semantics == policy::StateSemantics::kPressure ? "pressure (u = 1 - h)" : "command"},
+      {"fusion", policy::to_string(v.fusion)},
+      {"abort_on_release", v.abort_on_release},
+      {"phase_patches", v.phase_patches},
+      {"step", s.step},
+      {"parameters", s.parameters},
+      {"last_loss", s.last_loss},
+      {"ema", s.ema},
+      {"tasks", s.tasks},
+      {"instructions", s.instructions},
+      {"model", s.model},
+      {"train", s.train}};
+  std::cout << j.dump(2) << "\n";
+}
+
+// The head-camera attention (mean over heads) as a red overlay on the image.
+void write_attention_png(const std::string& path, const clap::robot::Image& head,
+                         const policy::AttentionMap& map) {
+  if (map.weights.empty())
+    throw CommandError("this variant has no pressure-query branch: no attention map to draw");
+  const int g = map.grid, per_cam = g * g;
+  std::vector<float> mean(per_cam, 0.0f);
+  for (int h = 0; h < map.heads; ++h)
+    for (int i = 0; i < per_cam; ++i) mean[i] += map.weights[h * map.tokens + i] / map.heads;
+  float mx = 1e-12f;
+  for (float w : mean) mx = std::max(mx, w);
+  clap::robot::Image out = head;
+  for (int y = 0; y < head.height; ++y)
+    for (int x = 0; x < head.width; ++x) {
+      const float w = mean[(y * g / head.height) * g + x * g / head.width] / mx;
+      auto* p = &out.rgb[(static_cast<std::size_t>(y) * head.width + x) * 3];
+      p[0] = static_cast<std::uint8_t>(p[0] * (1 - 0.6f * w) + 255 * 0.6f * w);
+      p[1] = static_cast<std::uint8_t>(p[1] * (1 - 0.6f * w));
+      p[2] = static_cast<std::uint8_t>(p[2] * (1 - 0.6f * w));
+    }
+  clap::viz::write_png(path, out);
+}
+
+void run_infer(const std::string& ckpt, const std::string& episode, std::int64_t frame,
+               const std::string& png, int threads, std::uint64_t seed) {
+  std::unique_ptr<policy::NativePolicy> p;
+  clap::data::Episode ep;
+  clap::robot::Observation obs;
+  try {
+    p = policy::NativePolicy::load(ckpt, {.threads = threads, .seed = seed});
+    ep = clap::data::read_episode(episode);
+    if (frame < 0) throw std::out_of_range("--frame must be >= 0");
+    obs = policy::observation_from_episode(ep, static_cast<std::size_t>(frame));
+  } catch (const std::exception& e) {
+    throw CommandError(e.what());
+  }
+  policy::AttentionMap map;
+  const auto chunk = p->infer(obs, &map);
+  std::printf("# %s, frame %lld of %s (%zu frames), inference %.1f ms\n", p->info().name.c_str(),
+              static_cast<long long>(frame), episode.c_str(), ep.length(), chunk.inference_ms);
+  std::printf("# k  q1..q6 target (rad)  suction  | recorded target  code\n");
+  for (std::size_t k = 0; k < chunk.actions.size(); ++k) {
+    const auto& a = chunk.actions[k];
+    std::printf("%2zu", k);
+    for (double q : a.q_target) std::printf(" %8.4f", q);
+    std::printf("  %d", static_cast<int>(a.suction));
+    const std::size_t t = static_cast<std::size_t>(frame) + k;
+    if (t < ep.length()) {
+      std::printf("  |");
+      for (double q : ep.action_arm[t]) std::printf(" %8.4f", q);
+      std::printf("  %d", static_cast<int>(ep.action_suction[t]));
+    }
+    std::printf("\n");
+  }
+  if (!png.empty()) {
+    write_attention_png(png, obs.third_person, map);
+    std::printf("# attention map (eq. 4, mean over %d heads) over the head image: %s\n", map.heads,
+                png.c_str());
+  }
+}
+
+}  // namespace
+
+CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
+  auto args = std::make_shared<TrainArgs>();
+  auto* train = app.add_subcommand("train", "Train the native pressure-aware policy (libtorch)");
+  train->add_option("--data", args->data, "Folder of HDF5 episodes")->required();
+  train->add_option("--out", args->out, "Output folder (checkpoint.pt, config.json, loss.csv, loss.png)")
+      ->required();
+  train->add_option("--variant", args->variant,
+                    "full | no-interrupt | no-fusion | no-feedback | no-patches | no-all");
+  train->add_option("--preset", args->preset, "smoke | quick | paper");
+  train->add_option("--task", args->task, "Train on one task only (P1, P2, P4); default: all (multi-task)");
+  train->add_option("--model", args->model, "Model size preset: tiny | small | base");
+  train->add_option("--encoder", args->encoder, "end-to-end | pretrained (frozen, tokens cached)");
+  train->add_option("--steps", args->steps, "Override the preset's step count");
+  train->add_option("--batch", args->batch, "Override the preset's batch size");
+  train->add_option("--lr", args->lr, "Override the peak learning rate (end = peak / 10)");
+  train->add_option("--ema", args->ema, "EMA decay (0 = off, the paper's setting)");
+  train->add_option("--threads", args->threads, "Torch threads");
+  train->add_option("--seed", args->seed, "Root seed");
+  train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");
+  train->add_flag("--resume", args->resume, "Continue from OUT/checkpoint.pt");
+  train->callback([args] { run_train(*args); });
+
+  auto* pol = app.add_subcommand("policy", "Inspect and run native policy checkpoints");
+  pol->require_subcommand(1);
+  auto info_ckpt = std::make_shared<std::string>();
+  auto* info = pol->add_subcommand("info", "Variant, sizes, training state of a checkpoint");
+  info->add_option("checkpoint", *info_ckpt, "Checkpoint file or training output folder")->required();
+  info->callback([info_ckpt] { run_info(*info_ckpt); });
+
+  struct InferArgs {
+    std::string ckpt, episode, png;
+    std::int64_t frame = 0;
+    int threads = 2;
+    std::uint64_t seed = 0;
+  };
+  auto ia = std::make_shared<InferArgs>();
+  auto* infer = pol->add_subcommand("infer", "Predict the 50-step chunk at one frame of an episode");
+  infer->add_option("checkpoint", ia->ckpt, "Checkpoint file or training output folder")->required();
+  infer->add_option("--episode", ia->episode, "HDF5 episode file")->required();
+  infer->add_option("--frame", ia->frame, "Frame index");
+  infer->add_option("--attention-png", ia->png, "Write the pressure query's attention over the head image");
+  infer->add_option("--threads", ia->threads, "Torch threads");
+  infer->add_option("--seed", ia->seed, "Flow-noise seed");
+  infer->callback([ia] { run_infer(ia->ckpt, ia->episode, ia->frame, ia->png, ia->threads, ia->seed); });
+});

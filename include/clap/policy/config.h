@@ -1,0 +1,128 @@
+// Configuration of the native pressure-aware policy: the variant table of
+// Table II (Sec. IV-C), model size presets and training presets. Plain data
+// with one comment per field; validation and "closest preset" errors live in
+// config.cpp. Nothing here includes torch.
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json_fwd.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "clap/common/types.h"
+#include "clap/policy/policy.h"
+
+namespace clap::policy {
+
+// How u_t enters the model besides the state vector.
+enum class FusionMode {
+  kPressureQuery,  // eqs. (3)-(6): p_t queries V_t, gated residual on every row
+  kConcatToken,    // "w/o modal fusion": u_t projected to one extra prefix token
+  kZeroed,         // "w/o pressure feedback": branch present (same parameters), output zeroed
+  kNone,           // "w/o all" (pi0.5-like): no branch at all
+};
+
+std::string to_string(FusionMode mode);
+
+// One row of the variant table. The runtime reads `abort_on_release`
+// (eq. 9) and the data pipeline `phase_patches`; the model reads `fusion`.
+struct VariantSpec {
+  std::string name;             // "full", "no-fusion", ...
+  std::string paper_label;      // the row label in Table II
+  StateSemantics semantics;     // what u_t means (eq. 2)
+  FusionMode fusion;            // how u_t is fused
+  bool abort_on_release;        // eq. (9) abort in the chunk executor
+  bool phase_patches;           // train on the pick/place segments of Sec. III-D
+};
+
+// The whole table, in Table II order. One experiment is a list of names.
+const std::vector<VariantSpec>& variant_table();
+// Throws std::invalid_argument naming the closest valid variant.
+const VariantSpec& variant_by_name(const std::string& name);
+
+// eq. (7): the relaxed suction scalar a~ (code - 1) to the driver code,
+// a_suc = 1 + 1[a~ >= 1/2]. A NaN reads as release (never as "suck").
+constexpr SuctionCode suction_code_from_scalar(double relaxed) {
+  return relaxed >= 0.5 ? SuctionCode::kSuck : SuctionCode::kRelease;
+}
+// The training target for the relaxed scalar: code - 1 in {0, 1}.
+constexpr float relaxed_suction_target(std::uint8_t code) { return code >= 2 ? 1.0f : 0.0f; }
+
+inline constexpr int kStateDim = kNumArmJoints + 1;   // s_t = [q_t, u_t] (eq. 2)
+inline constexpr int kActionDim = kNumArmJoints + 1;  // 6 arm displacements + relaxed suction
+
+// Sizes of the model. Shapes: images image_size x image_size RGB, each camera
+// cut into (image_size / patch)^2 tokens of width `width`.
+struct ModelConfig {
+  std::string preset = "small";  // name of the size preset it came from
+  int image_size = 96;           // square input resolution, pixels (both cameras)
+  int patch = 16;                // patch edge in pixels (two stride-4 convs when 16)
+  int width = 128;               // D, token width
+  int heads = 8;                 // H of eqs. (4)-(5) and of every attention layer
+  int backbone_layers = 2;       // transformer layers over [V~, text, state]
+  int expert_layers = 2;         // action-expert layers (self + cross attention)
+  int mlp_ratio = 4;             // hidden width / D in the MLPs
+  int max_text_tokens = 12;      // instruction tokens kept (padded / truncated)
+  int chunk = kChunkSize;        // K predicted actions
+  int euler_steps = 10;          // flow integration steps at inference
+  int tokens_per_camera() const { return (image_size / patch) * (image_size / patch); }
+  int visual_tokens() const { return 2 * tokens_per_camera(); }  // L (head + wrist)
+};
+
+// "tiny" (tests: D 32, 32 px), "small" (default, ~1.2 M params, 96 px),
+// "base" (a GPU: D 256, 4 + 4 layers, 128 px).
+ModelConfig model_preset(const std::string& name);
+void validate(const ModelConfig& config);  // throws std::invalid_argument
+
+enum class EncoderMode {
+  kEndToEnd,    // the image encoder trains with the policy
+  kPretrained,  // pretrained on privileged sim labels, then frozen, tokens cached per frame
+};
+std::string to_string(EncoderMode mode);
+EncoderMode encoder_mode_from_string(const std::string& name);
+
+struct TrainConfig {
+  std::string preset = "quick";  // name of the training preset
+  std::string model = "small";   // model size preset
+  std::string variant = "full";  // row of variant_table()
+  std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
+  std::int64_t steps = 3000;     // optimiser steps
+  int batch = 32;                // samples per step
+  std::int64_t warmup = 150;     // linear warm-up steps, starting at peak / (warmup + 1)
+  double peak_lr = 6e-4;         // cosine peak
+  double end_lr = 6e-5;          // cosine floor
+  std::int64_t decay_steps = 3000;  // warm-up + cosine span; lr stays at end_lr after it
+  double beta1 = 0.9, beta2 = 0.95, eps = 1e-8, weight_decay = 1e-10;  // AdamW (openpi)
+  double grad_clip = 1.0;        // global L2 norm
+  double ema_decay = 0.0;        // 0 = EMA off (the paper); e.g. 0.999 to enable
+  std::uint64_t seed = 0;        // root seed: batches, flow noise, init
+  int stride = 3;                // observation subsampling (frames between samples)
+  int threads = 2;               // at::set_num_threads
+  bool bf16 = true;              // CPU autocast to bfloat16
+  EncoderMode encoder = EncoderMode::kEndToEnd;
+  std::int64_t pretrain_steps = 400;  // encoder pretraining on privileged labels
+  std::int64_t checkpoint_every = 500;  // steps between atomic checkpoints
+  // Test hooks: stop as if killed after this step (0 = never), and poison
+  // the loss with NaN at this step (0 = never).
+  std::int64_t kill_after_step = 0;
+  std::int64_t poison_loss_at_step = 0;
+};
+
+// "smoke" (seconds, tests), "quick" (minutes), "paper" (Sec. IV-A counts).
+TrainConfig train_preset(const std::string& name);
+void validate(const TrainConfig& config);  // throws std::invalid_argument
+
+// Learning rate at `step` (0-based): warm-up from peak/(warmup+1) to peak,
+// then cosine to end_lr at decay_steps (optax's warmup_cosine_decay).
+double learning_rate(const TrainConfig& config, std::int64_t step);
+
+void to_json(nlohmann::json& j, const ModelConfig& c);
+void from_json(const nlohmann::json& j, ModelConfig& c);
+void to_json(nlohmann::json& j, const TrainConfig& c);
+void from_json(const nlohmann::json& j, TrainConfig& c);
+
+// The closest of `candidates` to `name` by edit distance (for error messages).
+std::string closest_name(const std::string& name, const std::vector<std::string>& candidates);
+
+}  // namespace clap::policy

@@ -1,0 +1,128 @@
+// The native libtorch policy behind the clap::policy::Policy contract, and
+// the trainer that produces its checkpoints. Torch stays in src/policy: this
+// header is a pimpl that any subsystem may include.
+//
+// Frames: q in radians (the Z1's joint order), actions are ABSOLUTE joint
+// targets q_t + displacement (the model predicts displacements, Sec. III-C),
+// suction codes through eq. (7). Images of any size are box-resized to the
+// model's resolution (the same transform as in training).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "clap/data/episode.h"
+#include "clap/policy/config.h"
+#include "clap/policy/policy.h"
+
+namespace clap::policy {
+
+// A checkpoint that is missing, unreadable, of another format, or holds
+// non-finite weights. The message names the file and the problem.
+struct CheckpointError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Training stopped because the loss or the weights became NaN / inf; the
+// last good checkpoint on disk is kept untouched.
+struct TrainingDiverged : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// The pressure query's attention (eq. 4): heads x tokens weights, each head's
+// row sums to 1. Tokens are the head camera's grid then the wrist camera's,
+// row-major, grid x grid each. Empty for variants without the branch.
+struct AttentionMap {
+  int heads = 0;
+  int tokens = 0;
+  int grid = 0;                // patches per image side
+  std::vector<float> weights;  // heads * tokens
+};
+
+// What a checkpoint says about itself (`clap policy info`).
+struct CheckpointSummary {
+  std::string variant;
+  ModelConfig model;
+  TrainConfig train;
+  std::int64_t step = 0;
+  std::int64_t parameters = 0;
+  std::vector<std::string> tasks;
+  std::vector<std::string> instructions;
+  double last_loss = 0.0;
+  bool ema = false;
+};
+
+// The checkpoint file inside a training output folder (OUT/checkpoint.pt);
+// a path to a file is returned unchanged.
+std::filesystem::path checkpoint_file(const std::filesystem::path& out_or_file);
+
+CheckpointSummary read_checkpoint_summary(const std::filesystem::path& checkpoint);
+
+class NativePolicy final : public Policy {
+ public:
+  struct Options {
+    int threads = 2;          // at::set_num_threads for inference
+    std::uint64_t seed = 0;   // flow-noise stream; reset() restarts it
+    bool use_ema = true;      // use EMA weights when the checkpoint has them
+    double max_contact_age_s = 0.1;  // older pressure readings count as unknown (not held)
+  };
+  // Throws CheckpointError.
+  static std::unique_ptr<NativePolicy> load(const std::filesystem::path& checkpoint,
+                                            const Options& options);
+  static std::unique_ptr<NativePolicy> load(const std::filesystem::path& checkpoint) {
+    return load(checkpoint, Options{});
+  }
+  ~NativePolicy() override;
+  NativePolicy(const NativePolicy&) = delete;
+  NativePolicy& operator=(const NativePolicy&) = delete;
+
+  PolicyInfo info() const override;
+  void reset() override;
+  ActionChunk infer(const robot::Observation& observation) override;
+  // As infer(), also filling the pressure query's attention map when asked.
+  ActionChunk infer(const robot::Observation& observation, AttentionMap* attention);
+
+  const VariantSpec& variant() const;
+  const CheckpointSummary& summary() const;
+
+ private:
+  struct Impl;
+  explicit NativePolicy(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+struct TrainOptions {
+  TrainConfig config;
+  std::filesystem::path data_dir;  // folder of HDF5 episodes
+  std::filesystem::path out_dir;   // checkpoint.pt, config.json, loss.csv, loss.png
+  bool resume = false;             // continue from out_dir/checkpoint.pt
+  bool show_progress = true;       // clap::Progress on stderr
+};
+
+struct TrainReport {
+  std::int64_t final_step = 0;
+  double first_loss = 0.0;
+  double last_loss = 0.0;        // mean of the last few steps
+  double seconds = 0.0;
+  double samples_per_second = 0.0;
+  double encoder_pretrain_seconds = 0.0;
+  std::size_t samples = 0;
+  std::int64_t parameters = 0;
+  std::int64_t trainable_parameters = 0;
+};
+
+// Trains from episode files (load_episodes) and writes the output folder.
+// Throws std::invalid_argument for bad configuration / data, TrainingDiverged
+// on NaN / inf, CheckpointError for an unusable --resume checkpoint.
+TrainReport train(const TrainOptions& options);
+
+// The same from episodes already in memory (tests, synthetic data).
+TrainReport train_on_episodes(const TrainOptions& options,
+                              const std::vector<data::Episode>& episodes);
+
+}  // namespace clap::policy

@@ -1,0 +1,134 @@
+// The data transforms between episodes / observations and model inputs, in
+// mirrored pairs saved with the weights so training and inference build one
+// chain (openpi's habit): quantile normalisation, the instruction tokenizer,
+// the image resize, the state of eq. (2) and the chunk targets of eq. (8).
+// Nothing here includes torch.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <nlohmann/json_fwd.hpp>
+#include <string>
+#include <vector>
+
+#include "clap/data/episode.h"
+#include "clap/policy/config.h"
+#include "clap/robot/robot.h"
+
+namespace clap::policy {
+
+// pi0.5's per-dimension quantile normalisation:
+//   y = (x - q01) / (q99 - q01 + 1e-6) * 2 - 1,   x = (y + 1) / 2 * (q99 - q01 + 1e-6) + q01.
+class QuantileNormalizer {
+ public:
+  QuantileNormalizer() = default;
+  // Fits q01 / q99 per dimension over `rows` (each of size `dim`), linear
+  // interpolation between order statistics. Throws on no rows or bad sizes.
+  static QuantileNormalizer fit(const std::vector<float>& rows, int dim);
+  int dim() const { return static_cast<int>(q01_.size()); }
+  void normalize(float* x) const;    // in place, dim() values
+  void unnormalize(float* y) const;  // in place, dim() values
+  const std::vector<float>& q01() const { return q01_; }
+  const std::vector<float>& q99() const { return q99_; }
+  nlohmann::json to_json() const;
+  static QuantileNormalizer from_json(const nlohmann::json& j);
+
+ private:
+  std::vector<float> q01_, q99_;
+};
+
+// A word tokenizer over the task instructions: lower-cased runs of letters
+// and digits; id 0 = padding, 1 = unknown word; the vocabulary is built from
+// the training instructions and saved in the checkpoint.
+class WordTokenizer {
+ public:
+  static WordTokenizer build(const std::vector<std::string>& texts);
+  int vocab_size() const { return static_cast<int>(words_.size()) + 2; }
+  // Exactly `max_tokens` ids (padded with 0); mask 1 for real tokens.
+  std::vector<std::int64_t> encode(const std::string& text, int max_tokens,
+                                   std::vector<std::uint8_t>* mask = nullptr) const;
+  nlohmann::json to_json() const;
+  static WordTokenizer from_json(const nlohmann::json& j);
+
+ private:
+  std::vector<std::string> words_;  // sorted; id = index + 2
+};
+
+// Box-filter resize of an RGB image to size x size (the same for training
+// frames and live observations). Throws on an empty image.
+std::vector<std::uint8_t> resize_rgb(const std::uint8_t* rgb, int width, int height, int size);
+
+// eq. (2): s_t = [q_t, u_t].
+std::array<float, kStateDim> make_state(const JointVector& q, double u);
+
+// Camera keys looked up in Episode::images for the head (third-person) and
+// wrist cameras, first match wins.
+const std::vector<std::string>& head_camera_keys();
+const std::vector<std::string>& wrist_camera_keys();
+
+// Training pairs (observation at t, chunk of K targets) from episodes.
+//
+// Targets (the training transform of eq. 8's absolute targets): arm k =
+// action_arm[t + k] - q_t (displacement from the CURRENT joints), suction k =
+// action_suction[t + k] - 1. Padding at an episode's end: steps past the last
+// frame repeat the last target and get mask 0 (excluded from the loss), so a
+// chunk near the end never teaches the arm to move beyond the demonstration.
+class ChunkDataset {
+ public:
+  // Uses episodes whose task matches `task` (all when empty) and, when the
+  // variant trains without phase patches, only full-task episodes. Keeps the
+  // frames at t = 0, stride, 2 stride, ... resized to config.image_size.
+  // Throws std::invalid_argument when nothing is left or an episode lacks a
+  // camera or has inconsistent lengths.
+  ChunkDataset(const std::vector<data::Episode>& episodes, const VariantSpec& variant,
+               const ModelConfig& config, int stride, const std::string& task);
+
+  std::size_t size() const { return samples_.size(); }
+  int image_size() const { return image_size_; }
+  int chunk() const { return chunk_; }
+  // Per sample: head and wrist pixels (image_size^2 * 3 each), raw state,
+  // raw chunk (K x 7), mask (K), instruction, privileged labels (may be empty).
+  const std::uint8_t* head(std::size_t i) const;
+  const std::uint8_t* wrist(std::size_t i) const;
+  const std::array<float, kStateDim>& state(std::size_t i) const { return samples_[i].state; }
+  const float* actions(std::size_t i) const { return samples_[i].actions.data(); }
+  const float* mask(std::size_t i) const { return samples_[i].mask.data(); }
+  const std::string& instruction(std::size_t i) const { return instructions_[samples_[i].instruction]; }
+  const std::vector<float>& privileged(std::size_t i) const { return samples_[i].privileged; }
+  std::vector<std::string> instructions() const { return instructions_; }
+  std::vector<std::string> tasks() const { return tasks_; }
+  std::size_t episodes_used() const { return episodes_used_; }
+
+  // Raw rows for fitting the normalisers (masked chunk steps left out).
+  std::vector<float> state_rows() const;
+  std::vector<float> action_rows() const;
+
+ private:
+  struct Sample {
+    std::size_t frame;  // index into pixels_ (two cameras per frame)
+    std::array<float, kStateDim> state;
+    std::vector<float> actions;  // K x 7
+    std::vector<float> mask;     // K
+    std::size_t instruction;
+    std::vector<float> privileged;
+  };
+  int image_size_ = 0;
+  int chunk_ = 0;
+  std::vector<std::uint8_t> pixels_;  // frames x 2 x size x size x 3
+  std::vector<Sample> samples_;
+  std::vector<std::string> instructions_;
+  std::vector<std::string> tasks_;
+  std::size_t episodes_used_ = 0;
+};
+
+// The observation a policy would have seen at frame t of a recording
+// (replay, `clap policy infer`). Throws std::out_of_range past the end and
+// std::invalid_argument when a camera is missing.
+robot::Observation observation_from_episode(const data::Episode& episode, std::size_t t);
+
+// Every *.h5 / *.hdf5 under `dir` (sorted), read with data::read_episode.
+// `task` filters on the metadata before the images are read. Throws when the
+// folder does not exist or holds no matching episode.
+std::vector<data::Episode> load_episodes(const std::filesystem::path& dir, const std::string& task);
+
+}  // namespace clap::policy

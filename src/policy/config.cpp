@@ -1,0 +1,261 @@
+// Variant table, presets, validation and the learning-rate schedule.
+#include "clap/policy/config.h"
+
+#include <algorithm>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <numbers>
+
+namespace clap::policy {
+
+std::string to_string(FusionMode mode) {
+  switch (mode) {
+    case FusionMode::kPressureQuery: return "pressure-query";
+    case FusionMode::kConcatToken: return "concat-token";
+    case FusionMode::kZeroed: return "zeroed";
+    case FusionMode::kNone: return "none";
+  }
+  return "?";
+}
+
+const std::vector<VariantSpec>& variant_table() {
+  // Table II, Sec. IV-C "Variants". no-interrupt and no-patches share the full
+  // model; they differ in the runtime (abort) and the data (segments).
+  static const std::vector<VariantSpec> table = {
+      {"full", "CLAP (full)", StateSemantics::kPressure, FusionMode::kPressureQuery, true, true},
+      {"no-interrupt", "w/o real-time interruption", StateSemantics::kPressure,
+       FusionMode::kPressureQuery, false, true},
+      {"no-fusion", "w/o modal fusion", StateSemantics::kPressure, FusionMode::kConcatToken, true,
+       true},
+      {"no-feedback", "w/o pressure feedback", StateSemantics::kCommand, FusionMode::kZeroed, false,
+       true},
+      {"no-patches", "w/o sub-task patches", StateSemantics::kPressure, FusionMode::kPressureQuery,
+       true, false},
+      {"no-all", "w/o all (pi0.5)", StateSemantics::kCommand, FusionMode::kNone, false, false},
+  };
+  return table;
+}
+
+std::string closest_name(const std::string& name, const std::vector<std::string>& candidates) {
+  auto distance = [](const std::string& a, const std::string& b) {
+    std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+      cur[0] = i;
+      for (std::size_t j = 1; j <= b.size(); ++j)
+        cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] != b[j - 1])});
+      std::swap(prev, cur);
+    }
+    return prev[b.size()];
+  };
+  std::string best;
+  std::size_t best_d = ~std::size_t{0};
+  for (const auto& c : candidates) {
+    const auto d = distance(name, c);
+    if (d < best_d) best_d = d, best = c;
+  }
+  return best;
+}
+
+namespace {
+template <class T>
+[[noreturn]] void unknown(const std::string& what, const std::string& name,
+                          const std::vector<std::string>& names) {
+  std::string list;
+  for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("unknown " + what + " '" + name + "' (did you mean '" +
+                              closest_name(name, names) + "'? valid: " + list + ")");
+}
+}  // namespace
+
+const VariantSpec& variant_by_name(const std::string& name) {
+  std::vector<std::string> names;
+  for (const auto& v : variant_table()) {
+    if (v.name == name) return v;
+    names.push_back(v.name);
+  }
+  unknown<VariantSpec>("variant", name, names);
+}
+
+ModelConfig model_preset(const std::string& name) {
+  ModelConfig c;
+  c.preset = name;
+  if (name == "small") return c;  // defaults: ~1.2 M parameters (FACTS §7 size)
+  if (name == "tiny") {
+    c.image_size = 32;
+    c.patch = 8;  // 16 tokens per camera
+    c.width = 32;
+    c.backbone_layers = 1;
+    c.expert_layers = 1;
+    c.mlp_ratio = 2;
+    c.max_text_tokens = 8;
+    return c;
+  }
+  if (name == "base") {  // for a GPU: same code, larger
+    c.image_size = 128;
+    c.width = 256;
+    c.backbone_layers = 4;
+    c.expert_layers = 4;
+    return c;
+  }
+  unknown<ModelConfig>("model preset", name, {"tiny", "small", "base"});
+}
+
+void validate(const ModelConfig& c) {
+  auto need = [](bool ok, const std::string& what) {
+    if (!ok) throw std::invalid_argument("invalid model configuration: " + what);
+  };
+  need(c.image_size >= 8, "image_size must be >= 8");
+  need(c.patch == 8 || c.patch == 16, "patch must be 8 or 16 (two stride-2/4 convolutions)");
+  need(c.image_size % c.patch == 0, "image_size must be a multiple of patch");
+  need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
+  need(c.backbone_layers >= 1 && c.expert_layers >= 1, "need at least one layer of each");
+  need(c.mlp_ratio >= 1 && c.max_text_tokens >= 1, "mlp_ratio and max_text_tokens must be >= 1");
+  need(c.chunk >= 1 && c.euler_steps >= 1, "chunk and euler_steps must be >= 1");
+}
+
+std::string to_string(EncoderMode mode) {
+  return mode == EncoderMode::kPretrained ? "pretrained" : "end-to-end";
+}
+
+EncoderMode encoder_mode_from_string(const std::string& name) {
+  if (name == "pretrained") return EncoderMode::kPretrained;
+  if (name == "end-to-end") return EncoderMode::kEndToEnd;
+  unknown<EncoderMode>("encoder mode", name, {"pretrained", "end-to-end"});
+}
+
+TrainConfig train_preset(const std::string& name) {
+  TrainConfig c;
+  c.preset = name;
+  if (name == "quick") return c;
+  // The paper's counts (Sec. IV-A). Its peak 2.5e-5 fine-tunes a pretrained
+  // 3B model; kept verbatim here so the preset means what the paper says.
+  if (name == "paper") {
+    c.steps = 30000;
+    c.batch = 96;
+    c.warmup = 1000;
+    c.peak_lr = 2.5e-5;
+    c.end_lr = 2.5e-6;
+    c.decay_steps = 30000;
+    c.checkpoint_every = 1000;
+    return c;
+  }
+  if (name == "smoke") {  // seconds: the tests' preset
+    c.model = "tiny";
+    c.steps = 40;
+    c.batch = 8;
+    c.warmup = 4;
+    c.peak_lr = 2e-3;
+    c.end_lr = 2e-4;
+    c.decay_steps = 40;
+    c.stride = 2;
+    c.bf16 = false;
+    c.pretrain_steps = 20;
+    c.checkpoint_every = 10;
+    return c;
+  }
+  unknown<TrainConfig>("training preset", name, {"smoke", "quick", "paper"});
+}
+
+void validate(const TrainConfig& c) {
+  auto need = [](bool ok, const std::string& what) {
+    if (!ok) throw std::invalid_argument("invalid training configuration: " + what);
+  };
+  (void)variant_by_name(c.variant);
+  (void)model_preset(c.model);
+  need(c.steps >= 1 && c.batch >= 1, "steps and batch must be >= 1");
+  need(c.warmup >= 0 && c.decay_steps >= c.warmup, "need 0 <= warmup <= decay_steps");
+  need(c.peak_lr > 0 && c.end_lr >= 0 && c.end_lr <= c.peak_lr, "need 0 <= end_lr <= peak_lr");
+  need(c.grad_clip > 0, "grad_clip must be > 0");
+  need(c.ema_decay >= 0 && c.ema_decay < 1, "ema_decay must be in [0, 1)");
+  need(c.stride >= 1 && c.threads >= 1, "stride and threads must be >= 1");
+  need(c.checkpoint_every >= 1, "checkpoint_every must be >= 1");
+  need(c.task.empty() || c.task == "P1" || c.task == "P2" || c.task == "P4",
+       "task must be P1, P2 or P4 (or empty for multi-task), got '" + c.task + "'");
+}
+
+double learning_rate(const TrainConfig& c, std::int64_t step) {
+  const double init = c.peak_lr / static_cast<double>(c.warmup + 1);
+  if (step < c.warmup)
+    return init + (c.peak_lr - init) * static_cast<double>(step) / static_cast<double>(c.warmup);
+  const std::int64_t span = std::max<std::int64_t>(1, c.decay_steps - c.warmup);
+  const double progress = std::min(1.0, static_cast<double>(step - c.warmup) / span);
+  return c.end_lr + (c.peak_lr - c.end_lr) * 0.5 * (1.0 + std::cos(std::numbers::pi * progress));
+}
+
+void to_json(nlohmann::json& j, const ModelConfig& c) {
+  j = {{"preset", c.preset},       {"image_size", c.image_size},
+       {"patch", c.patch},         {"width", c.width},
+       {"heads", c.heads},         {"backbone_layers", c.backbone_layers},
+       {"expert_layers", c.expert_layers}, {"mlp_ratio", c.mlp_ratio},
+       {"max_text_tokens", c.max_text_tokens}, {"chunk", c.chunk},
+       {"euler_steps", c.euler_steps}};
+}
+
+void from_json(const nlohmann::json& j, ModelConfig& c) {
+  c.preset = j.at("preset").get<std::string>();
+  c.image_size = j.at("image_size");
+  c.patch = j.at("patch");
+  c.width = j.at("width");
+  c.heads = j.at("heads");
+  c.backbone_layers = j.at("backbone_layers");
+  c.expert_layers = j.at("expert_layers");
+  c.mlp_ratio = j.at("mlp_ratio");
+  c.max_text_tokens = j.at("max_text_tokens");
+  c.chunk = j.at("chunk");
+  c.euler_steps = j.at("euler_steps");
+}
+
+void to_json(nlohmann::json& j, const TrainConfig& c) {
+  j = {{"preset", c.preset},
+       {"model", c.model},
+       {"variant", c.variant},
+       {"task", c.task},
+       {"steps", c.steps},
+       {"batch", c.batch},
+       {"warmup", c.warmup},
+       {"peak_lr", c.peak_lr},
+       {"end_lr", c.end_lr},
+       {"decay_steps", c.decay_steps},
+       {"beta1", c.beta1},
+       {"beta2", c.beta2},
+       {"eps", c.eps},
+       {"weight_decay", c.weight_decay},
+       {"grad_clip", c.grad_clip},
+       {"ema_decay", c.ema_decay},
+       {"seed", c.seed},
+       {"stride", c.stride},
+       {"threads", c.threads},
+       {"bf16", c.bf16},
+       {"encoder", to_string(c.encoder)},
+       {"pretrain_steps", c.pretrain_steps},
+       {"checkpoint_every", c.checkpoint_every}};
+}
+
+void from_json(const nlohmann::json& j, TrainConfig& c) {
+  c.preset = j.at("preset").get<std::string>();
+  c.model = j.at("model").get<std::string>();
+  c.variant = j.at("variant").get<std::string>();
+  c.task = j.at("task").get<std::string>();
+  c.steps = j.at("steps");
+  c.batch = j.at("batch");
+  c.warmup = j.at("warmup");
+  c.peak_lr = j.at("peak_lr");
+  c.end_lr = j.at("end_lr");
+  c.decay_steps = j.at("decay_steps");
+  c.beta1 = j.at("beta1");
+  c.beta2 = j.at("beta2");
+  c.eps = j.at("eps");
+  c.weight_decay = j.at("weight_decay");
+  c.grad_clip = j.at("grad_clip");
+  c.ema_decay = j.at("ema_decay");
+  c.seed = j.at("seed");
+  c.stride = j.at("stride");
+  c.threads = j.at("threads");
+  c.bf16 = j.at("bf16");
+  c.encoder = encoder_mode_from_string(j.at("encoder").get<std::string>());
+  c.pretrain_steps = j.at("pretrain_steps");
+  c.checkpoint_every = j.at("checkpoint_every");
+}
+
+}  // namespace clap::policy

@@ -1,0 +1,338 @@
+// The network of model.h and its checkpoint file.
+#include "model.h"
+
+#include <cmath>
+
+#include "clap/common/files.h"
+#include "clap/policy/native_policy.h"
+
+namespace clap::policy::detail {
+
+namespace nn = torch::nn;
+using torch::Tensor;
+
+Tensor gelu_tanh(const Tensor& x) { return torch::gelu(x.contiguous(), "tanh"); }
+
+namespace {
+// (B, S, D) -> (B, H, S, d_k)
+Tensor split_heads(const Tensor& x, int heads) {
+  const auto B = x.size(0), S = x.size(1), D = x.size(2);
+  return x.view({B, S, heads, D / heads}).transpose(1, 2);
+}
+// (B, H, S, d_k) -> (B, S, D)
+Tensor merge_heads(const Tensor& x) {
+  const auto B = x.size(0), H = x.size(1), S = x.size(2), dk = x.size(3);
+  return x.transpose(1, 2).contiguous().view({B, S, H * dk});
+}
+}  // namespace
+
+AttentionImpl::AttentionImpl(int width, int heads_) : heads(heads_) {
+  wq = register_module("wq", nn::Linear(width, width));
+  wk = register_module("wk", nn::Linear(width, width));
+  wv = register_module("wv", nn::Linear(width, width));
+  wo = register_module("wo", nn::Linear(width, width));
+}
+
+AttentionImpl::KeyValue AttentionImpl::key_value(const Tensor& source) {
+  return {split_heads(wk->forward(source), heads), split_heads(wv->forward(source), heads)};
+}
+
+Tensor AttentionImpl::forward(const Tensor& x, const KeyValue& kv, const Tensor& key_bias) {
+  const auto q = split_heads(wq->forward(x), heads);
+  auto scores = torch::matmul(q, kv.k.transpose(-2, -1)) / std::sqrt(static_cast<double>(q.size(-1)));
+  if (key_bias.defined()) scores = scores + key_bias.to(scores.scalar_type());
+  return wo->forward(merge_heads(torch::matmul(torch::softmax(scores, -1), kv.v)));
+}
+
+MlpImpl::MlpImpl(int width, int hidden) {
+  fc1 = register_module("fc1", nn::Linear(width, hidden));
+  fc2 = register_module("fc2", nn::Linear(hidden, width));
+}
+Tensor MlpImpl::forward(const Tensor& x) { return fc2->forward(gelu_tanh(fc1->forward(x))); }
+
+BackboneLayerImpl::BackboneLayerImpl(int width, int heads, int hidden) {
+  ln1 = register_module("ln1", nn::LayerNorm(nn::LayerNormOptions({width})));
+  ln2 = register_module("ln2", nn::LayerNorm(nn::LayerNormOptions({width})));
+  attn = register_module("attn", Attention(width, heads));
+  mlp = register_module("mlp", Mlp(width, hidden));
+}
+
+Tensor BackboneLayerImpl::forward(const Tensor& x, const Tensor& key_bias) {
+  const auto h = ln1->forward(x);
+  auto y = x + attn->forward(h, attn->key_value(h), key_bias);
+  return y + mlp->forward(ln2->forward(y));
+}
+
+ExpertLayerImpl::ExpertLayerImpl(int width, int heads, int hidden) {
+  ln1 = register_module("ln1", nn::LayerNorm(nn::LayerNormOptions({width})));
+  ln2 = register_module("ln2", nn::LayerNorm(nn::LayerNormOptions({width})));
+  ln3 = register_module("ln3", nn::LayerNorm(nn::LayerNormOptions({width})));
+  self_attn = register_module("self_attn", Attention(width, heads));
+  cross_attn = register_module("cross_attn", Attention(width, heads));
+  mlp = register_module("mlp", Mlp(width, hidden));
+}
+
+Tensor ExpertLayerImpl::forward(const Tensor& x, const AttentionImpl::KeyValue& prefix_kv,
+                                const Tensor& key_bias) {
+  const auto h = ln1->forward(x);
+  auto y = x + self_attn->forward(h, self_attn->key_value(h));
+  y = y + cross_attn->forward(ln2->forward(y), prefix_kv, key_bias);
+  return y + mlp->forward(ln3->forward(y));
+}
+
+ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
+  // Two strided convolutions make a patch: 4 x 4 then (patch / 4) x (patch / 4).
+  const int mid = std::max(16, c.width / 4);
+  conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(3, mid, 4).stride(4)));
+  conv2 = register_module(
+      "conv2", nn::Conv2d(nn::Conv2dOptions(mid, c.width, c.patch / 4).stride(c.patch / 4)));
+  position = register_parameter("position",
+                                torch::randn({2, c.tokens_per_camera(), c.width}) * 0.02);
+  ln = register_module("ln", nn::LayerNorm(nn::LayerNormOptions({c.width})));
+}
+
+Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist) {
+  const auto B = head.size(0);
+  // Both cameras through the shared convs in one batch; pixels to [-1, 1].
+  auto x = torch::cat({head, wrist}, 0).permute({0, 3, 1, 2}).to(torch::kFloat) / 127.5 - 1.0;
+  x = conv2->forward(gelu_tanh(conv1->forward(x)));       // (2B, D, g, g)
+  x = x.flatten(2).transpose(1, 2);                        // (2B, g*g, D)
+  const auto per_camera = x.reshape({2, B, x.size(1), x.size(2)}) + position.unsqueeze(1);
+  return ln->forward(torch::cat({per_camera[0], per_camera[1]}, 1));  // (B, L, D)
+}
+
+PressureQueryFusionImpl::PressureQueryFusionImpl(int width, int heads_) : heads(heads_) {
+  proj = register_module("proj", nn::Linear(1, width));
+  wq = register_module("wq", nn::Linear(width, width));
+  wk = register_module("wk", nn::Linear(width, width));
+  wv = register_module("wv", nn::Linear(width, width));
+  wo = register_module("wo", nn::Linear(width, width));
+  alpha = register_parameter("alpha", torch::zeros({1}));  // alpha_0 = 0 (eq. 6)
+}
+
+PressureQueryFusionImpl::Output PressureQueryFusionImpl::forward(const Tensor& u,
+                                                                 const Tensor& visual) {
+  const auto p = proj->forward(u.to(visual.scalar_type()).unsqueeze(1));  // eq. (3): (B, 1, D)
+  const auto q = split_heads(wq->forward(p), heads);                     // (B, H, 1, d_k)
+  const auto k = split_heads(wk->forward(visual), heads);                // (B, H, L, d_k)
+  const auto v = split_heads(wv->forward(visual), heads);
+  const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
+  // eq. (4): one distribution over the L patches per head; softmax in fp32.
+  const auto a = torch::softmax((torch::matmul(q, k.transpose(-2, -1)) * scale).to(torch::kFloat), -1);
+  const auto g = wo->forward(merge_heads(torch::matmul(a.to(v.scalar_type()), v)));  // eq. (5): (B, 1, D)
+  return {visual + alpha * g, a.squeeze(2)};  // eq. (6): broadcast over the L rows
+}
+
+PolicyModelImpl::PolicyModelImpl(const ModelConfig& c, FusionMode mode, int vocab_size)
+    : config(c), fusion_mode(mode) {
+  validate(c);
+  const int D = c.width, hidden = c.width * c.mlp_ratio;
+  encoder = register_module("encoder", ImageEncoder(c));
+  if (mode == FusionMode::kPressureQuery || mode == FusionMode::kZeroed)
+    fusion = register_module("fusion", PressureQueryFusion(D, c.heads));
+  if (mode == FusionMode::kZeroed) {
+    // "branch zeroed": same parameters, never trained, contributes nothing.
+    for (auto& p : fusion->parameters()) p.set_requires_grad(false);
+  }
+  if (mode == FusionMode::kConcatToken) u_token = register_module("u_token", nn::Linear(1, D));
+  text_embed = register_module("text_embed", nn::Embedding(vocab_size, D));
+  text_position = register_parameter("text_position", torch::randn({c.max_text_tokens, D}) * 0.02);
+  state_proj = register_module("state_proj", nn::Linear(kStateDim, D));
+  backbone = register_module("backbone", nn::ModuleList());
+  for (int i = 0; i < c.backbone_layers; ++i) backbone->push_back(BackboneLayer(D, c.heads, hidden));
+  backbone_ln = register_module("backbone_ln", nn::LayerNorm(nn::LayerNormOptions({D})));
+  action_in = register_module("action_in", nn::Linear(kActionDim, D));
+  time_mlp1 = register_module("time_mlp1", nn::Linear(2 * D, D));
+  time_mlp2 = register_module("time_mlp2", nn::Linear(D, D));
+  action_position = register_parameter("action_position", torch::randn({c.chunk, D}) * 0.02);
+  expert = register_module("expert", nn::ModuleList());
+  for (int i = 0; i < c.expert_layers; ++i) expert->push_back(ExpertLayer(D, c.heads, hidden));
+  expert_ln = register_module("expert_ln", nn::LayerNorm(nn::LayerNormOptions({D})));
+  action_out = register_module("action_out", nn::Linear(D, kActionDim));
+}
+
+PrefixCache PolicyModelImpl::encode_prefix(const PolicyInputs& in, bool bypass_fusion) {
+  PrefixCache cache;
+  auto visual = in.visual;
+  if (!bypass_fusion && (fusion_mode == FusionMode::kPressureQuery)) {
+    auto out = fusion->forward(in.u, visual);
+    visual = out.fused;
+    cache.attention = out.attention;
+  }
+  const auto B = visual.size(0);
+  std::vector<Tensor> parts = {visual, text_embed->forward(in.text) + text_position,
+                               state_proj->forward(in.state).unsqueeze(1)};
+  if (fusion_mode == FusionMode::kConcatToken)
+    parts.push_back(u_token->forward(in.u.to(in.state.scalar_type())).unsqueeze(1));
+  auto x = torch::cat(parts, 1);
+  // Padding text tokens are not attended to; visual, state and u tokens always are.
+  auto valid = torch::ones({B, x.size(1)}, torch::kBool);
+  valid.narrow(1, visual.size(1), in.text_mask.size(1)).copy_(in.text_mask);
+  cache.key_bias = torch::zeros({B, 1, 1, x.size(1)}).masked_fill(
+      valid.logical_not().view({B, 1, 1, x.size(1)}), -1e9);
+  for (const auto& layer : *backbone) x = layer->as<BackboneLayer>()->forward(x, cache.key_bias);
+  x = backbone_ln->forward(x);
+  for (const auto& layer : *expert)
+    cache.kv.push_back(layer->as<ExpertLayer>()->cross_attn->key_value(x));
+  return cache;
+}
+
+Tensor PolicyModelImpl::velocity(const PrefixCache& prefix, const Tensor& x_tau, const Tensor& tau) {
+  const int D = config.width;
+  // Sinusoidal embedding of tau (pi0), then an MLP over [action, time] per token.
+  const auto freqs = torch::exp(torch::arange(D / 2, torch::kFloat) *
+                                (-std::log(10000.0) / static_cast<double>(D / 2)));
+  const auto angles = tau.to(torch::kFloat).unsqueeze(1) * 1000.0 * freqs.unsqueeze(0);  // (B, D/2)
+  const auto temb = torch::cat({torch::sin(angles), torch::cos(angles)}, 1)
+                        .unsqueeze(1)
+                        .expand({x_tau.size(0), x_tau.size(1), D});
+  auto h = torch::cat({action_in->forward(x_tau), temb.to(x_tau.scalar_type())}, 2);
+  h = time_mlp2->forward(torch::silu(time_mlp1->forward(h))) + action_position;
+  for (std::size_t i = 0; i < expert->size(); ++i)
+    h = expert[i]->as<ExpertLayer>()->forward(h, prefix.kv[i], prefix.key_bias);
+  return action_out->forward(expert_ln->forward(h));
+}
+
+Tensor PolicyModelImpl::flow_loss(const PrefixCache& prefix, const Tensor& actions,
+                                  const Tensor& mask, torch::Generator& gen) {
+  const auto B = actions.size(0);
+  const auto noise = torch::randn(actions.sizes(), gen, actions.options());
+  // tau ~ Beta(1.5, 1) * 0.999 + 0.001 (pi0): the inverse CDF of Beta(1.5, 1) is U^(1/1.5).
+  const auto tau = torch::pow(torch::rand({B}, gen), 1.0 / 1.5) * 0.999 + 0.001;
+  const auto t3 = tau.view({B, 1, 1});
+  const auto x_tau = t3 * noise + (1.0 - t3) * actions;
+  const auto target = noise - actions;
+  const auto err = (velocity(prefix, x_tau, tau).to(torch::kFloat) - target).pow(2).mean(-1);
+  return (err * mask).sum() / mask.sum().clamp_min(1.0);
+}
+
+Tensor PolicyModelImpl::sample(const PrefixCache& prefix, const Tensor& noise) {
+  auto x = noise;
+  const double dt = -1.0 / config.euler_steps;
+  for (int i = 0; i < config.euler_steps; ++i) {
+    const double t = 1.0 + i * dt;
+    const auto tau = torch::full({x.size(0)}, t);
+    x = x + dt * velocity(prefix, x, tau).to(torch::kFloat);
+  }
+  return x;
+}
+
+std::int64_t count_parameters(torch::nn::Module& module, bool trainable_only) {
+  std::int64_t n = 0;
+  for (const auto& p : module.parameters())
+    if (!trainable_only || p.requires_grad()) n += p.numel();
+  return n;
+}
+
+bool all_finite(torch::nn::Module& module) {
+  torch::NoGradGuard no_grad;
+  for (const auto& p : module.parameters())
+    if (!torch::isfinite(p).all().item<bool>()) return false;
+  return true;
+}
+
+Tensor pixels_tensor(const std::uint8_t* data, int batch, int size) {
+  return torch::from_blob(const_cast<std::uint8_t*>(data), {batch, size, size, 3}, torch::kUInt8)
+      .clone();
+}
+
+// --- Checkpoints -----------------------------------------------------------
+
+void save_checkpoint(const std::filesystem::path& path, const nlohmann::json& meta,
+                     PolicyModel& model, torch::optim::Optimizer* optimizer, PolicyModel* ema) {
+  if (!all_finite(*model))
+    throw TrainingDiverged("refusing to write checkpoint '" + path.string() +
+                           "': the weights hold NaN or inf");
+  torch::serialize::OutputArchive archive;
+  archive.write("meta", c10::IValue(meta.dump()));
+  torch::serialize::OutputArchive model_archive;
+  model->save(model_archive);
+  archive.write("model", model_archive);
+  if (optimizer) {
+    torch::serialize::OutputArchive opt_archive;
+    optimizer->save(opt_archive);
+    archive.write("optimizer", opt_archive);
+  }
+  if (ema && !ema->is_empty()) {
+    torch::serialize::OutputArchive ema_archive;
+    (*ema)->save(ema_archive);
+    archive.write("ema", ema_archive);
+  }
+  std::filesystem::create_directories(path.parent_path().empty() ? "." : path.parent_path());
+  write_atomically(path, [&](const std::filesystem::path& tmp) { archive.save_to(tmp.string()); });
+}
+
+namespace {
+torch::serialize::InputArchive open_archive(const std::filesystem::path& path) {
+  if (!std::filesystem::is_regular_file(path))
+    throw CheckpointError("checkpoint '" + path.string() + "' does not exist");
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path.string());
+  } catch (const c10::Error& e) {
+    throw CheckpointError("checkpoint '" + path.string() + "' is not a readable torch archive");
+  }
+  return archive;
+}
+
+nlohmann::json meta_of(torch::serialize::InputArchive& archive, const std::filesystem::path& path) {
+  c10::IValue value;
+  if (!archive.try_read("meta", value) || !value.isString())
+    throw CheckpointError("checkpoint '" + path.string() + "' has no metadata (not a CLAP policy)");
+  auto meta = nlohmann::json::parse(value.toStringRef(), nullptr, false);
+  if (meta.is_discarded() || meta.value("format", "") != kCheckpointFormat)
+    throw CheckpointError("checkpoint '" + path.string() + "' has format '" +
+                          (meta.is_discarded() ? "?" : meta.value("format", "?")) +
+                          "', expected '" + kCheckpointFormat + "'");
+  return meta;
+}
+}  // namespace
+
+nlohmann::json read_checkpoint_meta(const std::filesystem::path& path) {
+  auto archive = open_archive(path);
+  return meta_of(archive, path);
+}
+
+PolicyModel build_model(const nlohmann::json& meta) {
+  const auto config = meta.at("model").get<ModelConfig>();
+  const auto& variant = variant_by_name(meta.at("variant").get<std::string>());
+  const int vocab = static_cast<int>(meta.at("tokenizer").at("words").size()) + 2;
+  return PolicyModel(config, variant.fusion, vocab);
+}
+
+void load_checkpoint_into(const std::filesystem::path& path, PolicyModel& model,
+                          torch::optim::Optimizer* optimizer, PolicyModel* ema) {
+  auto archive = open_archive(path);
+  (void)meta_of(archive, path);
+  try {
+    torch::serialize::InputArchive sub;
+    archive.read("model", sub);
+    model->load(sub);
+    if (optimizer) {
+      torch::serialize::InputArchive opt;
+      archive.read("optimizer", opt);
+      optimizer->load(opt);
+    }
+    if (ema && !ema->is_empty()) {
+      torch::serialize::InputArchive e;
+      if (archive.try_read("ema", e)) (*ema)->load(e);
+    }
+  } catch (const c10::Error& e) {
+    throw CheckpointError("checkpoint '" + path.string() +
+                          "' does not match the model its metadata describes");
+  }
+  if (!all_finite(*model) || (ema && !ema->is_empty() && !all_finite(**ema)))
+    throw CheckpointError("checkpoint '" + path.string() +
+                          "' holds NaN or inf weights: refusing to load it");
+}
+
+LoadedCheckpoint load_checkpoint(const std::filesystem::path& path) {
+  LoadedCheckpoint out;
+  out.meta = read_checkpoint_meta(path);
+  out.model = build_model(out.meta);
+  if (out.meta.value("ema", false)) out.ema = build_model(out.meta);
+  load_checkpoint_into(path, out.model, nullptr, out.ema.is_empty() ? nullptr : &out.ema);
+  return out;
+}
+
+}  // namespace clap::policy::detail

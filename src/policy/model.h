@@ -1,0 +1,182 @@
+// The pressure-aware policy network (internal to clap_policy: includes torch).
+//
+//   images (B,S,S,3 uint8) x2 --ImageEncoder--> V_t (B,L,D), L = 2 * (S/patch)^2
+//   u_t (B,1) --PressureQueryFusion (eqs. 3-6)--> V~_t = V_t + alpha g_t, A_t (B,H,L)
+//   prefix = [V~_t, instruction tokens, state token (eq. 2), (+ u_t token: no-fusion)]
+//   prefix --Backbone (pre-norm transformer)--> features, cached per observation
+//   (x_tau (B,K,7), tau (B)) --ActionExpert (self + cross attention)--> velocity (B,K,7)
+//
+// Flow matching as in pi0: x_tau = tau * noise + (1 - tau) * a, target
+// velocity noise - a; inference integrates from tau = 1 (noise) to 0 in
+// euler_steps Euler steps, reusing the cached prefix keys/values.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "clap/policy/config.h"
+
+namespace clap::policy::detail {
+
+// tanh-approximated GELU on a contiguous input (FACTS §7: the exact GELU's
+// backward misbehaved on non-contiguous gradients in libtorch 1.13.1).
+torch::Tensor gelu_tanh(const torch::Tensor& x);
+
+// Batch-first multi-head attention, queries from x, keys/values from `source`.
+struct AttentionImpl : torch::nn::Module {
+  AttentionImpl(int width, int heads);
+  struct KeyValue {
+    torch::Tensor k, v;  // (B, H, S, d_k)
+  };
+  KeyValue key_value(const torch::Tensor& source);
+  // key_bias: (B, 1, 1, S) additive (0 or -inf-like), or undefined.
+  torch::Tensor forward(const torch::Tensor& x, const KeyValue& kv,
+                        const torch::Tensor& key_bias = {});
+  int heads;
+  torch::nn::Linear wq{nullptr}, wk{nullptr}, wv{nullptr}, wo{nullptr};
+};
+TORCH_MODULE(Attention);
+
+struct MlpImpl : torch::nn::Module {
+  MlpImpl(int width, int hidden);
+  torch::Tensor forward(const torch::Tensor& x);
+  torch::nn::Linear fc1{nullptr}, fc2{nullptr};
+};
+TORCH_MODULE(Mlp);
+
+// Pre-norm transformer layer over the prefix.
+struct BackboneLayerImpl : torch::nn::Module {
+  BackboneLayerImpl(int width, int heads, int hidden);
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& key_bias);
+  torch::nn::LayerNorm ln1{nullptr}, ln2{nullptr};
+  Attention attn{nullptr};
+  Mlp mlp{nullptr};
+};
+TORCH_MODULE(BackboneLayer);
+
+// Action-expert layer: self-attention over the K action tokens, then
+// cross-attention to the (cached) prefix features.
+struct ExpertLayerImpl : torch::nn::Module {
+  ExpertLayerImpl(int width, int heads, int hidden);
+  torch::Tensor forward(const torch::Tensor& x, const AttentionImpl::KeyValue& prefix_kv,
+                        const torch::Tensor& key_bias);
+  torch::nn::LayerNorm ln1{nullptr}, ln2{nullptr}, ln3{nullptr};
+  Attention self_attn{nullptr}, cross_attn{nullptr};
+  Mlp mlp{nullptr};
+};
+TORCH_MODULE(ExpertLayer);
+
+// A conv patchifier per camera (shared weights, per-camera position
+// embeddings): (B, S, S, 3) uint8 -> (B, (S/patch)^2, D).
+struct ImageEncoderImpl : torch::nn::Module {
+  explicit ImageEncoderImpl(const ModelConfig& config);
+  // head, wrist: (B, S, S, 3) uint8. Returns V_t (B, L, D).
+  torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist);
+  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  torch::Tensor position;  // (2, tokens_per_camera, D)
+  torch::nn::LayerNorm ln{nullptr};
+};
+TORCH_MODULE(ImageEncoder);
+
+// eqs. (3)-(6): p_t = W_p u_t + b_p; per head A = softmax(p W_Q (V W_K)^T / sqrt(d_k));
+// g = Concat_h(A V W_V) W_O; V~ = V + alpha g (g added to every row), alpha_0 = 0.
+struct PressureQueryFusionImpl : torch::nn::Module {
+  PressureQueryFusionImpl(int width, int heads);
+  struct Output {
+    torch::Tensor fused;      // V~_t (B, L, D)
+    torch::Tensor attention;  // A_t (B, H, L), rows sum to 1
+  };
+  // u: (B, 1) raw u_t in {0, 1}; visual: V_t (B, L, D).
+  Output forward(const torch::Tensor& u, const torch::Tensor& visual);
+  int heads;
+  torch::nn::Linear proj{nullptr};  // W_p, b_p (eq. 3)
+  torch::nn::Linear wq{nullptr}, wk{nullptr}, wv{nullptr}, wo{nullptr};
+  torch::Tensor alpha;  // scalar gate, alpha_0 = 0 (eq. 6)
+};
+TORCH_MODULE(PressureQueryFusion);
+
+// The backbone's output for one batch of observations, reused across the
+// Euler steps: per expert layer the cross-attention keys/values.
+struct PrefixCache {
+  std::vector<AttentionImpl::KeyValue> kv;  // expert_layers entries
+  torch::Tensor key_bias;                   // (B, 1, 1, P)
+  torch::Tensor attention;                  // A_t (B, H, L) or undefined
+};
+
+struct PolicyInputs {
+  torch::Tensor visual;     // V_t (B, L, D) from ImageEncoder (or a token cache)
+  torch::Tensor text;       // (B, T) int64 token ids
+  torch::Tensor text_mask;  // (B, T) bool, true = real token
+  torch::Tensor state;      // (B, 7) normalised s_t
+  torch::Tensor u;          // (B, 1) raw u_t (the fusion branch's input, eq. 3)
+};
+
+struct PolicyModelImpl : torch::nn::Module {
+  PolicyModelImpl(const ModelConfig& config, FusionMode fusion, int vocab_size);
+
+  // Runs fusion + backbone once; `bypass_fusion` skips the branch entirely
+  // (the model without it), for the alpha_0 = 0 equivalence test.
+  PrefixCache encode_prefix(const PolicyInputs& in, bool bypass_fusion = false);
+  // Flow velocity v(x_tau, tau | prefix): x (B, K, 7), tau (B).
+  torch::Tensor velocity(const PrefixCache& prefix, const torch::Tensor& x_tau,
+                         const torch::Tensor& tau);
+  // Masked flow-matching loss over normalised actions (B, K, 7), mask (B, K).
+  torch::Tensor flow_loss(const PrefixCache& prefix, const torch::Tensor& actions,
+                          const torch::Tensor& mask, torch::Generator& gen);
+  // Integrates from noise (B, K, 7) at tau = 1 to tau = 0 in euler_steps steps.
+  torch::Tensor sample(const PrefixCache& prefix, const torch::Tensor& noise);
+
+  ModelConfig config;
+  FusionMode fusion_mode;
+  ImageEncoder encoder{nullptr};
+  PressureQueryFusion fusion{nullptr};  // kPressureQuery, kZeroed
+  torch::nn::Linear u_token{nullptr};   // kConcatToken
+  torch::nn::Embedding text_embed{nullptr};
+  torch::Tensor text_position;          // (T, D)
+  torch::nn::Linear state_proj{nullptr};
+  torch::nn::ModuleList backbone{nullptr};
+  torch::nn::LayerNorm backbone_ln{nullptr};
+  torch::nn::Linear action_in{nullptr}, time_mlp1{nullptr}, time_mlp2{nullptr};
+  torch::Tensor action_position;        // (K, D)
+  torch::nn::ModuleList expert{nullptr};
+  torch::nn::LayerNorm expert_ln{nullptr};
+  torch::nn::Linear action_out{nullptr};
+};
+TORCH_MODULE(PolicyModel);
+
+std::int64_t count_parameters(torch::nn::Module& module, bool trainable_only = false);
+bool all_finite(torch::nn::Module& module);
+
+// uint8 pixels (B, S, S, 3) from a contiguous buffer of B frames.
+torch::Tensor pixels_tensor(const std::uint8_t* data, int batch, int size);
+
+// --- Checkpoints -----------------------------------------------------------
+// One file (torch archive): "meta" (JSON text: format, step, variant, model
+// and train configs, tokenizer, normalisers, tasks, instructions, loss),
+// "model", optionally "optimizer" and "ema". Written with write_atomically.
+inline constexpr const char* kCheckpointFormat = "clap-native-policy/1";
+
+void save_checkpoint(const std::filesystem::path& path, const nlohmann::json& meta,
+                     PolicyModel& model, torch::optim::Optimizer* optimizer, PolicyModel* ema);
+
+// Reads only the metadata. Throws CheckpointError.
+nlohmann::json read_checkpoint_meta(const std::filesystem::path& path);
+// A freshly initialised model shaped by a checkpoint's metadata.
+PolicyModel build_model(const nlohmann::json& meta);
+// Restores weights (and optimizer / EMA state when given) into models built
+// by build_model. Throws CheckpointError (unreadable, non-finite weights).
+void load_checkpoint_into(const std::filesystem::path& path, PolicyModel& model,
+                          torch::optim::Optimizer* optimizer, PolicyModel* ema);
+
+struct LoadedCheckpoint {
+  nlohmann::json meta;
+  PolicyModel model{nullptr};
+  PolicyModel ema{nullptr};  // null unless saved
+};
+LoadedCheckpoint load_checkpoint(const std::filesystem::path& path);
+
+}  // namespace clap::policy::detail

@@ -1,0 +1,160 @@
+// Inference: the same transform chain as training, built from the
+// checkpoint's saved tokenizer and normalisers.
+#include "clap/policy/native_policy.h"
+
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <chrono>
+
+#include "clap/common/rng.h"
+#include "clap/policy/transforms.h"
+#include "model.h"
+
+namespace clap::policy {
+
+using torch::Tensor;
+
+namespace {
+CheckpointSummary summarise(const nlohmann::json& meta, torch::nn::Module& model) {
+  CheckpointSummary s;
+  s.variant = meta.at("variant").get<std::string>();
+  s.model = meta.at("model").get<ModelConfig>();
+  s.train = meta.at("train").get<TrainConfig>();
+  s.step = meta.at("step").get<std::int64_t>();
+  s.parameters = detail::count_parameters(model);
+  s.tasks = meta.at("tasks").get<std::vector<std::string>>();
+  s.instructions = meta.at("instructions").get<std::vector<std::string>>();
+  s.last_loss = meta.value("last_loss", 0.0);
+  s.ema = meta.value("ema", false);
+  return s;
+}
+}  // namespace
+
+CheckpointSummary read_checkpoint_summary(const std::filesystem::path& checkpoint) {
+  const auto meta = detail::read_checkpoint_meta(checkpoint_file(checkpoint));
+  auto model = detail::build_model(meta);  // counts parameters without loading weights
+  return summarise(meta, *model);
+}
+
+struct NativePolicy::Impl {
+  Options options;
+  CheckpointSummary summary;
+  const VariantSpec* variant = nullptr;
+  detail::PolicyModel model{nullptr};
+  WordTokenizer tokenizer;
+  QuantileNormalizer state_norm, action_norm;
+  std::vector<std::int64_t> text_ids;
+  std::vector<std::uint8_t> text_mask;
+  std::string cached_instruction;
+  at::Generator gen;
+
+  void restart_noise() {
+    gen = at::make_generator<at::CPUGeneratorImpl>(derive_seed(options.seed, "inference-noise"));
+  }
+};
+
+NativePolicy::NativePolicy(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+NativePolicy::~NativePolicy() = default;
+
+std::unique_ptr<NativePolicy> NativePolicy::load(const std::filesystem::path& checkpoint,
+                                                 const Options& options) {
+  auto impl = std::make_unique<Impl>();
+  impl->options = options;
+  auto loaded = detail::load_checkpoint(checkpoint_file(checkpoint));
+  impl->model = (options.use_ema && !loaded.ema.is_empty()) ? loaded.ema : loaded.model;
+  impl->model->eval();
+  try {
+    impl->summary = summarise(loaded.meta, *impl->model);
+    impl->variant = &variant_by_name(impl->summary.variant);
+    impl->tokenizer = WordTokenizer::from_json(loaded.meta.at("tokenizer"));
+    impl->state_norm = QuantileNormalizer::from_json(loaded.meta.at("state_norm"));
+    impl->action_norm = QuantileNormalizer::from_json(loaded.meta.at("action_norm"));
+  } catch (const std::exception& e) {
+    throw CheckpointError("checkpoint '" + checkpoint.string() + "': bad metadata: " + e.what());
+  }
+  if (impl->state_norm.dim() != kStateDim || impl->action_norm.dim() != kActionDim)
+    throw CheckpointError("checkpoint '" + checkpoint.string() + "': normaliser dimensions differ");
+  impl->restart_noise();
+  return std::unique_ptr<NativePolicy>(new NativePolicy(std::move(impl)));
+}
+
+PolicyInfo NativePolicy::info() const {
+  PolicyInfo info;
+  info.name = "clap-" + impl_->variant->name;
+  info.variant = impl_->variant->name;
+  info.semantics = impl_->variant->semantics;
+  info.chunk_size = impl_->summary.model.chunk;
+  return info;
+}
+
+const VariantSpec& NativePolicy::variant() const { return *impl_->variant; }
+const CheckpointSummary& NativePolicy::summary() const { return impl_->summary; }
+
+void NativePolicy::reset() { impl_->restart_noise(); }
+
+ActionChunk NativePolicy::infer(const robot::Observation& obs) { return infer(obs, nullptr); }
+
+ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* attention) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto& m = *impl_;
+  const auto& mc = m.summary.model;
+  if (obs.third_person.empty() || obs.wrist.empty())
+    throw std::invalid_argument("NativePolicy::infer: the observation lacks a camera image");
+  at::set_num_threads(m.options.threads);
+  torch::NoGradGuard no_grad;
+  const auto head = resize_rgb(obs.third_person.rgb.data(), obs.third_person.width,
+                               obs.third_person.height, mc.image_size);
+  const auto wrist =
+      resize_rgb(obs.wrist.rgb.data(), obs.wrist.width, obs.wrist.height, mc.image_size);
+  if (obs.instruction != m.cached_instruction || m.text_ids.empty()) {
+    m.text_ids = m.tokenizer.encode(obs.instruction, mc.max_text_tokens, &m.text_mask);
+    m.cached_instruction = obs.instruction;
+  }
+  // eq. (2): the state field from the variant's semantics. A reading of
+  // unknown regime, or older than max_contact_age_s, is never "held" (u = 1).
+  robot::Observation gated = obs;
+  if (!(obs.contact.age_s <= m.options.max_contact_age_s))
+    gated.contact.regime = ContactRegime::kUnknown;
+  const double u = state_suction_field(gated, m.variant->semantics);
+  auto state = make_state(obs.q, u);
+  m.state_norm.normalize(state.data());
+
+  detail::PolicyInputs in;
+  in.visual = m.model->encoder->forward(detail::pixels_tensor(head.data(), 1, mc.image_size),
+                                        detail::pixels_tensor(wrist.data(), 1, mc.image_size));
+  in.text = torch::from_blob(m.text_ids.data(), {1, mc.max_text_tokens}, torch::kInt64).clone();
+  in.text_mask = torch::from_blob(m.text_mask.data(), {1, mc.max_text_tokens}, torch::kUInt8)
+                     .to(torch::kBool);
+  in.state = torch::from_blob(state.data(), {1, kStateDim}, torch::kFloat).clone();
+  in.u = torch::full({1, 1}, u);
+  const auto prefix = m.model->encode_prefix(in);  // once per observation, reused by every Euler step
+  const auto noise = torch::randn({1, mc.chunk, kActionDim}, m.gen);
+  const auto actions = m.model->sample(prefix, noise).contiguous();
+
+  ActionChunk chunk;
+  chunk.actions.resize(static_cast<std::size_t>(mc.chunk));
+  const float* a = actions.data_ptr<float>();
+  for (int k = 0; k < mc.chunk; ++k) {
+    float row[kActionDim];
+    std::copy_n(a + k * kActionDim, kActionDim, row);
+    m.action_norm.unnormalize(row);
+    auto& act = chunk.actions[k];
+    for (int j = 0; j < kNumArmJoints; ++j) act.q_target[j] = obs.q[j] + row[j];  // displacement -> absolute
+    act.suction = suction_code_from_scalar(row[kNumArmJoints]);                   // eq. (7)
+  }
+  if (attention) {
+    *attention = {};
+    if (prefix.attention.defined()) {
+      const auto A = prefix.attention[0].to(torch::kFloat).contiguous();  // (H, L)
+      attention->heads = static_cast<int>(A.size(0));
+      attention->tokens = static_cast<int>(A.size(1));
+      attention->grid = mc.image_size / mc.patch;
+      attention->weights.assign(A.data_ptr<float>(), A.data_ptr<float>() + A.numel());
+    }
+  }
+  chunk.inference_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return chunk;
+}
+
+}  // namespace clap::policy

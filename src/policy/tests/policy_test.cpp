@@ -1,0 +1,415 @@
+// The native policy: fusion maths (eqs. 3-6), eq. (7), transforms, training,
+// checkpoints, resume and divergence. Tiny models on synthetic episodes.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "clap/common/files.h"
+#include "clap/policy/config.h"
+#include "clap/policy/native_policy.h"
+#include "clap/policy/transforms.h"
+#include "model.h"
+#include "synthetic.h"
+
+namespace clap::policy {
+namespace {
+
+namespace fs = std::filesystem;
+
+robot::Observation observation_at(const data::Episode& ep, std::size_t t) {
+  auto obs = observation_from_episode(ep, t);
+  obs.contact.age_s = 0.01;
+  return obs;
+}
+
+fs::path temp_dir(const std::string& name) {
+  auto p = fs::temp_directory_path() / ("clap_policy_test_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+TrainOptions smoke_options(const fs::path& out) {
+  TrainOptions o;
+  o.config = train_preset("smoke");
+  o.config.threads = 1;
+  o.out_dir = out;
+  o.show_progress = false;
+  return o;
+}
+
+detail::PolicyInputs random_inputs(const ModelConfig& c, int B, torch::Tensor u) {
+  detail::PolicyInputs in;
+  in.visual = torch::randn({B, c.visual_tokens(), c.width});
+  in.text = torch::randint(0, 5, {B, c.max_text_tokens}, torch::kInt64);
+  in.text_mask = torch::ones({B, c.max_text_tokens}, torch::kBool);
+  in.text_mask.narrow(1, 3, c.max_text_tokens - 3).fill_(false);
+  in.state = torch::randn({B, kStateDim});
+  in.u = u;
+  return in;
+}
+
+// --- eqs. (3)-(6) -----------------------------------------------------------
+
+TEST(PressureQueryFusion, AlphaZeroEqualsModelWithoutBranch) {
+  torch::manual_seed(1);
+  const auto c = model_preset("tiny");
+  detail::PolicyModel model(c, FusionMode::kPressureQuery, 5);
+  const auto in = random_inputs(c, 3, torch::tensor({{0.f}, {1.f}, {1.f}}));
+  const auto x = torch::randn({3, c.chunk, kActionDim});
+  const auto tau = torch::full({3}, 0.7);
+  torch::NoGradGuard ng;
+  const auto fused = model->velocity(model->encode_prefix(in), x, tau);
+  const auto plain = model->velocity(model->encode_prefix(in, /*bypass_fusion=*/true), x, tau);
+  EXPECT_LT((fused - plain).abs().max().item<double>(), 1e-6);
+  // With the gate open the branch changes the computation (the test can fail).
+  model->fusion->alpha.fill_(0.5);
+  const auto opened = model->velocity(model->encode_prefix(in), x, tau);
+  EXPECT_GT((opened - plain).abs().max().item<double>(), 1e-4);
+}
+
+TEST(PressureQueryFusion, AttentionIsOneDistributionOverPatchesPerHead) {
+  torch::manual_seed(2);
+  const int D = 32, H = 8, L = 20, B = 2;
+  detail::PressureQueryFusion fusion(D, H);
+  const auto V = torch::randn({B, L, D});
+  const auto out = fusion->forward(torch::tensor({{0.f}, {1.f}}), V);
+  ASSERT_EQ(out.attention.sizes(), (std::vector<std::int64_t>{B, H, L}));
+  EXPECT_LT((out.attention.sum(-1) - 1).abs().max().item<double>(), 1e-5);
+  EXPECT_GE(out.attention.min().item<double>(), 0.0);
+  // u_t chooses what is summarised: the two readings give different maps.
+  EXPECT_GT((out.attention[0] - out.attention[1]).abs().max().item<double>(), 1e-4);
+  // alpha_0 = 0: output equals V exactly at init; g is added to every row.
+  EXPECT_TRUE(torch::equal(out.fused, V));
+  fusion->alpha.data().fill_(1.0);
+  const auto open = fusion->forward(torch::tensor({{0.f}, {1.f}}), V);
+  const auto delta = open.fused - V;  // (B, L, D): the same vector on each row
+  EXPECT_LT((delta - delta.narrow(1, 0, 1)).abs().max().item<double>(), 1e-5);
+  EXPECT_GT(delta.abs().max().item<double>(), 1e-4);
+}
+
+TEST(PressureQueryFusion, AlphaReceivesAGradientAtZero) {
+  torch::manual_seed(3);
+  const auto c = model_preset("tiny");
+  detail::PolicyModel model(c, FusionMode::kPressureQuery, 5);
+  const auto in = random_inputs(c, 4, torch::tensor({{0.f}, {1.f}, {0.f}, {1.f}}));
+  auto gen = at::make_generator<at::CPUGeneratorImpl>(7);
+  const auto loss = model->flow_loss(model->encode_prefix(in), torch::randn({4, c.chunk, kActionDim}),
+                                     torch::ones({4, c.chunk}), gen);
+  loss.backward();
+  ASSERT_TRUE(model->fusion->alpha.grad().defined());
+  EXPECT_GT(model->fusion->alpha.grad().abs().item<double>(), 1e-8);
+}
+
+TEST(PressureQueryFusion, ZeroedBranchHasSameParametersButNoEffect) {
+  const auto c = model_preset("tiny");
+  detail::PolicyModel full(c, FusionMode::kPressureQuery, 5), zeroed(c, FusionMode::kZeroed, 5),
+      none(c, FusionMode::kNone, 5);
+  EXPECT_EQ(detail::count_parameters(*full), detail::count_parameters(*zeroed));
+  EXPECT_LT(detail::count_parameters(*none), detail::count_parameters(*full));
+  EXPECT_LT(detail::count_parameters(*zeroed, true), detail::count_parameters(*zeroed));
+}
+
+// --- eq. (7) and the variant table ------------------------------------------
+
+TEST(SuctionThreshold, Eq7) {
+  EXPECT_EQ(suction_code_from_scalar(0.49), SuctionCode::kRelease);
+  EXPECT_EQ(suction_code_from_scalar(0.5), SuctionCode::kSuck);
+  EXPECT_EQ(suction_code_from_scalar(1.3), SuctionCode::kSuck);
+  EXPECT_EQ(suction_code_from_scalar(std::nan("")), SuctionCode::kRelease);
+  EXPECT_EQ(static_cast<int>(suction_code_from_scalar(0.49)), 1);
+  EXPECT_EQ(static_cast<int>(suction_code_from_scalar(0.5)), 2);
+}
+
+TEST(Variants, TableMatchesSecIVC) {
+  EXPECT_EQ(variant_table().size(), 6u);
+  const auto& fb = variant_by_name("no-feedback");
+  EXPECT_EQ(fb.semantics, StateSemantics::kCommand);
+  EXPECT_EQ(fb.fusion, FusionMode::kZeroed);
+  EXPECT_FALSE(fb.abort_on_release);
+  const auto& nf = variant_by_name("no-fusion");
+  EXPECT_EQ(nf.semantics, StateSemantics::kPressure);
+  EXPECT_EQ(nf.fusion, FusionMode::kConcatToken);
+  EXPECT_TRUE(nf.abort_on_release);
+  EXPECT_FALSE(variant_by_name("no-interrupt").abort_on_release);
+  EXPECT_FALSE(variant_by_name("no-patches").phase_patches);
+  EXPECT_EQ(variant_by_name("no-all").fusion, FusionMode::kNone);
+  try {
+    (void)variant_by_name("no-fuson");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("no-fusion"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW((void)train_preset("quik"), std::invalid_argument);
+}
+
+// --- transforms ---------------------------------------------------------------
+
+TEST(QuantileNormalizer, QuantilesAndRoundTrip) {
+  std::vector<float> rows;
+  for (int i = 0; i <= 100; ++i) rows.push_back(static_cast<float>(i)), rows.push_back(5.0f - 0.1f * i);
+  const auto q = QuantileNormalizer::fit(rows, 2);
+  EXPECT_NEAR(q.q01()[0], 1.0, 1e-5);
+  EXPECT_NEAR(q.q99()[0], 99.0, 1e-5);
+  float x[2] = {1.0f, 0.0f};
+  q.normalize(x);
+  EXPECT_NEAR(x[0], -1.0, 1e-6);
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> d(-50, 150);
+  for (int i = 0; i < 100; ++i) {
+    float v[2] = {d(rng), d(rng) / 10}, w[2] = {v[0], v[1]};
+    q.normalize(w);
+    q.unnormalize(w);
+    EXPECT_NEAR(w[0], v[0], 1e-4);
+    EXPECT_NEAR(w[1], v[1], 1e-5);
+  }
+  const auto back = QuantileNormalizer::from_json(q.to_json());
+  EXPECT_EQ(back.q01(), q.q01());
+  EXPECT_THROW(QuantileNormalizer::fit({1, 2, 3}, 2), std::invalid_argument);
+}
+
+TEST(Transforms, TokenizerAndLearningRate) {
+  const auto tok = WordTokenizer::build({"Place the block on the pad", "stack two blocks"});
+  std::vector<std::uint8_t> mask;
+  const auto ids = tok.encode("place THE zebra", 6, &mask);
+  EXPECT_GT(ids[0], 1);
+  EXPECT_EQ(ids[2], 1);  // unknown word
+  EXPECT_EQ(ids[3], 0);  // padding
+  EXPECT_EQ(mask, (std::vector<std::uint8_t>{1, 1, 1, 0, 0, 0}));
+  auto c = train_preset("paper");
+  EXPECT_NEAR(learning_rate(c, 0), 2.5e-5 / 1001, 1e-15);
+  EXPECT_NEAR(learning_rate(c, 1000), 2.5e-5, 1e-15);
+  EXPECT_NEAR(learning_rate(c, 30000), 2.5e-6, 1e-15);
+  EXPECT_LT(learning_rate(c, 15000), 2.5e-5);
+  EXPECT_GT(learning_rate(c, 15000), 2.5e-6);
+}
+
+TEST(ChunkDataset, DisplacementTargetsPaddingAndSemantics) {
+  const auto ep = synthetic_episode(5, 40, 32);
+  const auto c = model_preset("tiny");
+  const ChunkDataset ds({ep}, variant_by_name("full"), c, 4, "");
+  ASSERT_EQ(ds.size(), 10u);
+  // Sample 9 is frame 36: targets relative to q_36; frames past 39 padded.
+  const std::size_t i = 9, t = 36;
+  for (int k = 0; k < c.chunk; ++k) {
+    const std::size_t idx = std::min<std::size_t>(t + k, 39);
+    EXPECT_NEAR(ds.actions(i)[k * kActionDim + 2], ep.action_arm[idx][2] - ep.qpos[t][2], 1e-6);
+    EXPECT_EQ(ds.actions(i)[k * kActionDim + 6], ep.action_suction[idx] == 2 ? 1.0f : 0.0f);
+    EXPECT_EQ(ds.mask(i)[k], t + k < 40 ? 1.0f : 0.0f);
+  }
+  // Frame 20: suction commanded (command semantics read 0) but not yet sealed (pressure reads 1).
+  const std::size_t s20 = 5;
+  EXPECT_EQ(ds.state(s20)[6], 1.0f);
+  const ChunkDataset cmd({ep}, variant_by_name("no-feedback"), c, 4, "");
+  EXPECT_EQ(cmd.state(s20 + 1)[6], 0.0f);  // frame 24: command suck
+  EXPECT_EQ(ds.state(s20 + 1)[6], 0.0f);   // and sealed
+  // Without phase patches the pick segment is dropped.
+  const auto patch = synthetic_episode(6, 40, 32, data::SegmentKind::kPick);
+  EXPECT_EQ(ChunkDataset({ep, patch}, variant_by_name("no-patches"), c, 4, "").episodes_used(), 1u);
+  EXPECT_EQ(ChunkDataset({ep, patch}, variant_by_name("full"), c, 4, "").episodes_used(), 2u);
+  EXPECT_THROW(ChunkDataset({ep}, variant_by_name("full"), c, 4, "P4"), std::invalid_argument);
+}
+
+// --- training, checkpoints, inference ----------------------------------------
+
+TEST(Training, LossFallsAndSampledChunksMatchTargets) {
+  const auto out = temp_dir("fit");
+  std::vector<data::Episode> eps = {synthetic_episode(11), synthetic_episode(12)};
+  auto o = smoke_options(out);
+  o.config.steps = 300;
+  o.config.decay_steps = 300;
+  o.config.warmup = 20;
+  o.config.batch = 16;
+  o.config.checkpoint_every = 300;
+  const auto report = train_on_episodes(o, eps);
+  EXPECT_EQ(report.final_step, 300);
+  EXPECT_LT(report.last_loss, 0.25 * report.first_loss)
+      << "first " << report.first_loss << " last " << report.last_loss;
+
+  auto policy = NativePolicy::load(out, {.threads = 1, .seed = 3});
+  EXPECT_EQ(policy->info().variant, "full");
+  EXPECT_EQ(policy->info().semantics, StateSemantics::kPressure);
+  double arm_err = 0, arm_scale = 0;
+  int suction_right = 0, n = 0;
+  for (std::size_t t : {2u, 10u, 16u, 24u}) {
+    const auto& ep = eps[0];
+    const auto chunk = policy->infer(observation_at(ep, t));
+    ASSERT_EQ(chunk.actions.size(), 50u);
+    for (int k = 0; k < 50 && t + k < ep.length(); ++k, ++n) {
+      for (int j = 0; j < 6; ++j) {
+        arm_err += std::abs(chunk.actions[k].q_target[j] - ep.action_arm[t + k][j]);
+        arm_scale += std::abs(ep.action_arm[t + k][j] - ep.qpos[t][j]);
+      }
+      suction_right += static_cast<int>(chunk.actions[k].suction) == ep.action_suction[t + k];
+    }
+  }
+  // Tolerance: absolute targets within 30 % of the mean displacement, and
+  // 85 % of the suction codes right (the switch point may shift a step).
+  EXPECT_LT(arm_err, 0.3 * arm_scale) << "mean abs err " << arm_err / (6 * n);
+  EXPECT_GT(suction_right, 0.85 * n) << suction_right << " / " << n;
+  EXPECT_TRUE(fs::exists(out / "loss.csv"));
+  EXPECT_TRUE(fs::exists(out / "loss.png"));
+  EXPECT_TRUE(fs::exists(out / "config.json"));
+  fs::remove_all(out);
+}
+
+TEST(Checkpoint, SaveLoadReproducesOutputsExactly) {
+  const auto out = temp_dir("saveload");
+  auto o = smoke_options(out);
+  o.config.steps = 10;
+  o.config.variant = "no-fusion";
+  (void)train_on_episodes(o, {synthetic_episode(21)});
+  auto a = NativePolicy::load(out, {.threads = 1, .seed = 9});
+  auto b = NativePolicy::load(out, {.threads = 1, .seed = 9});
+  const auto obs = observation_at(synthetic_episode(21), 7);
+  const auto ca = a->infer(obs), cb = b->infer(obs);
+  for (int k = 0; k < 50; ++k) {
+    EXPECT_EQ(ca.actions[k].q_target, cb.actions[k].q_target);
+    EXPECT_EQ(ca.actions[k].suction, cb.actions[k].suction);
+  }
+  a->reset();
+  EXPECT_EQ(a->infer(obs).actions[5].q_target, ca.actions[5].q_target);
+  // The module round trip itself is bit-exact.
+  auto loaded = detail::load_checkpoint(out / "checkpoint.pt");
+  const auto path2 = out / "copy.pt";
+  detail::save_checkpoint(path2, loaded.meta, loaded.model, nullptr, nullptr);
+  auto again = detail::load_checkpoint(path2);
+  auto p1 = loaded.model->parameters(), p2 = again.model->parameters();
+  ASSERT_EQ(p1.size(), p2.size());
+  for (std::size_t i = 0; i < p1.size(); ++i) EXPECT_TRUE(torch::equal(p1[i], p2[i]));
+  EXPECT_EQ(read_checkpoint_summary(out).variant, "no-fusion");
+  fs::remove_all(out);
+}
+
+TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
+  const auto eps = std::vector<data::Episode>{synthetic_episode(31)};
+  const auto full = temp_dir("uninterrupted"), killed = temp_dir("killed");
+  auto o = smoke_options(full);
+  o.config.steps = 20;
+  o.config.checkpoint_every = 5;
+  (void)train_on_episodes(o, eps);
+  auto k = smoke_options(killed);
+  k.config = o.config;
+  k.config.kill_after_step = 13;  // dies after step 13: the checkpoint on disk is step 10
+  (void)train_on_episodes(k, eps);
+  EXPECT_EQ(detail::read_checkpoint_meta(killed / "checkpoint.pt").at("step"), 10);
+  k.config.kill_after_step = 0;
+  k.resume = true;
+  const auto r = train_on_episodes(k, eps);
+  EXPECT_EQ(r.final_step, 20);
+  EXPECT_EQ(detail::read_checkpoint_meta(killed / "checkpoint.pt").at("step"), 20);
+  auto rows = [](const fs::path& p) {
+    std::vector<std::pair<int, double>> v;
+    std::istringstream is(read_text(p));
+    std::string line;
+    std::getline(is, line);
+    while (std::getline(is, line)) {
+      int s;
+      double l;
+      char c;
+      std::istringstream ls(line);
+      ls >> s >> c >> l;
+      v.emplace_back(s, l);
+    }
+    return v;
+  };
+  const auto a = rows(full / "loss.csv"), b = rows(killed / "loss.csv");
+  ASSERT_EQ(a.size(), 20u);
+  ASSERT_EQ(b.size(), 20u);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(b[i].first, static_cast<int>(i));
+    EXPECT_NEAR(a[i].second, b[i].second, 1e-6 * std::max(1.0, a[i].second)) << "step " << i;
+  }
+  fs::remove_all(full);
+  fs::remove_all(killed);
+}
+
+TEST(Checkpoint, NaNStopsTrainingAndKeepsLastGoodCheckpoint) {
+  const auto out = temp_dir("nan");
+  auto o = smoke_options(out);
+  o.config.steps = 20;
+  o.config.checkpoint_every = 5;
+  o.config.poison_loss_at_step = 7;
+  try {
+    (void)train_on_episodes(o, {synthetic_episode(41)});
+    FAIL() << "expected TrainingDiverged";
+  } catch (const TrainingDiverged& e) {
+    EXPECT_NE(std::string(e.what()).find("step 7"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("step 5"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(detail::read_checkpoint_meta(out / "checkpoint.pt").at("step"), 5);
+  EXPECT_NO_THROW(NativePolicy::load(out));
+
+  // A checkpoint whose weights hold NaN is refused on load.
+  auto loaded = detail::load_checkpoint(out / "checkpoint.pt");
+  {
+    torch::NoGradGuard ng;
+    loaded.model->parameters()[3].view(-1)[0] = NAN;
+  }
+  EXPECT_THROW(detail::save_checkpoint(out / "bad.pt", loaded.meta, loaded.model, nullptr, nullptr),
+               TrainingDiverged);
+  torch::serialize::OutputArchive archive, model_archive;
+  archive.write("meta", c10::IValue(loaded.meta.dump()));
+  loaded.model->save(model_archive);
+  archive.write("model", model_archive);
+  archive.save_to((out / "bad.pt").string());
+  try {
+    (void)NativePolicy::load(out / "bad.pt");
+    FAIL() << "expected CheckpointError";
+  } catch (const CheckpointError& e) {
+    EXPECT_NE(std::string(e.what()).find("NaN"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(NativePolicy::load(out / "missing.pt"), CheckpointError);
+  fs::remove_all(out);
+}
+
+TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
+  const auto out = temp_dir("pretrained");
+  auto o = smoke_options(out);
+  o.config.encoder = EncoderMode::kPretrained;
+  o.config.steps = 30;
+  const auto r = train_on_episodes(o, {synthetic_episode(51), synthetic_episode(52)});
+  EXPECT_LT(r.trainable_parameters, r.parameters);
+  EXPECT_GT(r.encoder_pretrain_seconds, 0.0);
+  EXPECT_LT(r.last_loss, r.first_loss);
+  // The same checkpoint serves live observations through the encoder.
+  auto policy = NativePolicy::load(out);
+  AttentionMap map;
+  const auto chunk = policy->infer(observation_at(synthetic_episode(51), 3), &map);
+  EXPECT_EQ(chunk.actions.size(), 50u);
+  EXPECT_EQ(map.heads, 8);
+  EXPECT_EQ(map.tokens, 32);
+  EXPECT_EQ(map.grid, 4);
+  // Without privileged labels the mode refuses with a clear message.
+  auto plain = synthetic_episode(53);
+  plain.privileged_state.clear();
+  EXPECT_THROW(train_on_episodes(o, {plain}), std::invalid_argument);
+  fs::remove_all(out);
+}
+
+TEST(Inference, StaleOrUnknownPressureNeverReadsAsHeld) {
+  const auto out = temp_dir("stale");
+  auto o = smoke_options(out);
+  o.config.steps = 2;
+  (void)train_on_episodes(o, {synthetic_episode(61)});
+  auto policy = NativePolicy::load(out, {.threads = 1, .seed = 1});
+  const auto ep = synthetic_episode(61);
+  auto held = observation_at(ep, 30);  // sealed
+  auto stale = held;
+  stale.contact.age_s = 5.0;
+  auto open = held;
+  open.contact.regime = ContactRegime::kOpen;
+  const auto a = policy->infer(stale);
+  policy->reset();
+  const auto b = policy->infer(open);
+  policy->reset();
+  const auto c = policy->infer(held);
+  EXPECT_EQ(a.actions[0].q_target, b.actions[0].q_target);  // stale == not held
+  EXPECT_NE(a.actions[0].q_target, c.actions[0].q_target);
+  fs::remove_all(out);
+}
+
+}  // namespace
+}  // namespace clap::policy

@@ -1,0 +1,441 @@
+// Training: data pipeline -> (optional encoder pretraining) -> AdamW with
+// cosine schedule -> atomic checkpoints, loss CSV and PNG.
+//
+// Resumability: every random draw of step s comes from streams seeded by
+// (seed, s) alone (batch indices, flow noise and tau), so a run resumed from
+// the checkpoint at step s continues exactly as the uninterrupted one would.
+#include <ATen/autocast_mode.h>
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include "clap/common/files.h"
+#include "clap/common/progress.h"
+#include "clap/common/rng.h"
+#include "clap/policy/native_policy.h"
+#include "clap/policy/transforms.h"
+#include "clap/viz/image_io.h"
+#include "model.h"
+
+namespace clap::policy {
+
+using detail::PolicyModel;
+using torch::Tensor;
+
+std::filesystem::path checkpoint_file(const std::filesystem::path& p) {
+  return std::filesystem::is_directory(p) ? p / "checkpoint.pt" : p;
+}
+
+namespace {
+
+// Enables bf16 autocast on the CPU for a scope (FACTS §7: 2-5x faster here).
+struct AutocastScope {
+  explicit AutocastScope(bool on) : on_(on) {
+    if (!on_) return;
+    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+    at::autocast::set_cpu_enabled(true);
+  }
+  ~AutocastScope() {
+    if (!on_) return;
+    at::autocast::set_cpu_enabled(false);
+    at::autocast::clear_cache();
+  }
+  bool on_;
+};
+
+// The dataset as tensors, normalised once.
+struct TensorData {
+  Tensor pixels;     // (N, 2, S, S, 3) uint8 (a view over ChunkDataset's buffer)
+  Tensor tokens;     // (N, L, D) cached visual tokens, pretrained-encoder mode only
+  Tensor state;      // (N, 7) normalised
+  Tensor u;          // (N, 1) raw u_t
+  Tensor actions;    // (N, K, 7) normalised
+  Tensor mask;       // (N, K)
+  Tensor text;       // (N, T) int64
+  Tensor text_mask;  // (N, T) bool
+  Tensor privileged; // (N, P) float, NaN where absent
+};
+
+TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_norm,
+                      const QuantileNormalizer& action_norm, const WordTokenizer& tok,
+                      const ModelConfig& mc) {
+  const auto N = static_cast<std::int64_t>(ds.size());
+  const int K = ds.chunk(), S = ds.image_size(), T = mc.max_text_tokens;
+  TensorData td;
+  td.pixels = torch::from_blob(const_cast<std::uint8_t*>(ds.head(0)), {N, 2, S, S, 3}, torch::kUInt8);
+  td.state = torch::empty({N, kStateDim});
+  td.u = torch::empty({N, 1});
+  td.actions = torch::empty({N, K, kActionDim});
+  td.mask = torch::empty({N, K});
+  td.text = torch::empty({N, T}, torch::kInt64);
+  td.text_mask = torch::empty({N, T}, torch::kBool);
+  std::size_t priv_dim = 0;
+  for (std::size_t i = 0; i < ds.size(); ++i) priv_dim = std::max(priv_dim, ds.privileged(i).size());
+  td.privileged = torch::full({N, static_cast<std::int64_t>(priv_dim)}, NAN);
+  auto st = td.state.accessor<float, 2>();
+  auto ac = td.actions.accessor<float, 3>();
+  auto mk = td.mask.accessor<float, 2>();
+  auto tx = td.text.accessor<std::int64_t, 2>();
+  auto tm = td.text_mask.accessor<bool, 2>();
+  auto uu = td.u.accessor<float, 2>();
+  auto pv = td.privileged.accessor<float, 2>();
+  for (std::int64_t i = 0; i < N; ++i) {
+    auto s = ds.state(i);
+    uu[i][0] = s[kNumArmJoints];
+    state_norm.normalize(s.data());
+    for (int d = 0; d < kStateDim; ++d) st[i][d] = s[d];
+    for (int k = 0; k < K; ++k) {
+      float a[kActionDim];
+      std::copy_n(ds.actions(i) + k * kActionDim, kActionDim, a);
+      action_norm.normalize(a);
+      for (int d = 0; d < kActionDim; ++d) ac[i][k][d] = a[d];
+      mk[i][k] = ds.mask(i)[k];
+    }
+    std::vector<std::uint8_t> m;
+    const auto ids = tok.encode(ds.instruction(i), T, &m);
+    for (int t = 0; t < T; ++t) tx[i][t] = ids[t], tm[i][t] = m[t] != 0;
+    const auto& p = ds.privileged(i);
+    for (std::size_t d = 0; d < p.size(); ++d) pv[i][static_cast<std::int64_t>(d)] = p[d];
+  }
+  return td;
+}
+
+detail::PolicyInputs batch_inputs(const TensorData& td, PolicyModel& model, const Tensor& idx) {
+  detail::PolicyInputs in;
+  if (td.tokens.defined()) {
+    in.visual = td.tokens.index_select(0, idx).to(torch::kFloat);
+  } else {
+    const auto px = td.pixels.index_select(0, idx);
+    in.visual = model->encoder->forward(px.select(1, 0), px.select(1, 1));
+  }
+  in.text = td.text.index_select(0, idx);
+  in.text_mask = td.text_mask.index_select(0, idx);
+  in.state = td.state.index_select(0, idx);
+  in.u = td.u.index_select(0, idx);
+  return in;
+}
+
+Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size_t n) {
+  auto rng = make_rng(seed + static_cast<std::uint64_t>(step), "train-batch");
+  std::uniform_int_distribution<std::int64_t> pick(0, static_cast<std::int64_t>(n) - 1);
+  auto idx = torch::empty({batch}, torch::kInt64);
+  for (int b = 0; b < batch; ++b) idx[b] = pick(rng);
+  return idx;
+}
+
+// Pretrains the image encoder to regress the privileged simulator labels
+// (cup, pad, block poses) from both cameras, then freezes it and caches its
+// tokens per frame. Returns the seconds spent.
+double pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainConfig& cfg,
+                                  bool pretrain) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto N = td.pixels.size(0);
+  if (pretrain) {
+    const auto have = td.privileged.isfinite();
+    if (td.privileged.size(1) == 0 || !have.any().item<bool>())
+      throw std::invalid_argument(
+          "--encoder pretrained needs episodes with privileged_state (simulator labels); "
+          "this data has none: use --encoder end-to-end");
+    // Standardise each label over the frames that have it.
+    const auto filled = torch::where(have, td.privileged, torch::zeros_like(td.privileged));
+    const auto count = have.sum(0).clamp_min(1).to(torch::kFloat);
+    const auto mean = filled.sum(0) / count;
+    const auto var = (torch::where(have, td.privileged - mean, torch::zeros_like(filled)).pow(2)).sum(0) / count;
+    const auto target_all = torch::where(have, (td.privileged - mean) / (var.sqrt() + 1e-3),
+                                         torch::zeros_like(filled));
+    const auto& mc = model->config;
+    torch::manual_seed(derive_seed(cfg.seed, "encoder-head"));
+    torch::nn::Linear head(mc.visual_tokens() * mc.width, td.privileged.size(1));
+    std::vector<Tensor> params = model->encoder->parameters();
+    for (auto& p : head->parameters()) params.push_back(p);
+    torch::optim::AdamW opt(params, torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
+    for (std::int64_t s = 0; s < cfg.pretrain_steps; ++s) {
+      const auto idx = batch_indices(derive_seed(cfg.seed, "encoder-pretrain"), s, cfg.batch, N);
+      const auto px = td.pixels.index_select(0, idx);
+      opt.zero_grad();
+      Tensor loss;
+      {
+        AutocastScope autocast(cfg.bf16);
+        const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1));
+        const auto pred = head->forward(v.flatten(1)).to(torch::kFloat);
+        const auto m = have.index_select(0, idx).to(torch::kFloat);
+        loss = ((pred - target_all.index_select(0, idx)).pow(2) * m).sum() / m.sum().clamp_min(1);
+      }
+      loss.backward();
+      opt.step();
+    }
+  }
+  for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
+  torch::NoGradGuard no_grad;
+  std::vector<Tensor> chunks;
+  for (std::int64_t i = 0; i < N; i += 64) {
+    const auto px = td.pixels.narrow(0, i, std::min<std::int64_t>(64, N - i));
+    chunks.push_back(model->encoder->forward(px.select(1, 0), px.select(1, 1)).to(torch::kBFloat16));
+  }
+  td.tokens = torch::cat(chunks, 0);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct LossRow {
+  std::int64_t step;
+  double loss, lr, seconds;
+};
+
+std::string loss_csv(const std::vector<LossRow>& rows) {
+  std::ostringstream os;
+  os.precision(9);
+  os << "step,loss,lr,seconds\n";
+  for (const auto& r : rows) os << r.step << ',' << r.loss << ',' << r.lr << ',' << r.seconds << '\n';
+  return os.str();
+}
+
+std::vector<LossRow> read_loss_csv(const std::filesystem::path& path, std::int64_t up_to_step) {
+  std::vector<LossRow> rows;
+  if (!std::filesystem::exists(path)) return rows;
+  std::istringstream is(read_text(path));
+  std::string line;
+  std::getline(is, line);  // header
+  while (std::getline(is, line)) {
+    LossRow r{};
+    char c;
+    std::istringstream ls(line);
+    if (ls >> r.step >> c >> r.loss >> c >> r.lr >> c >> r.seconds && r.step <= up_to_step)
+      rows.push_back(r);
+  }
+  return rows;
+}
+
+// A plain loss-against-step curve (log scale) as PNG.
+void write_loss_png(const std::filesystem::path& path, const std::vector<LossRow>& rows) {
+  if (rows.size() < 2) return;
+  robot::Image img;
+  img.width = 640;
+  img.height = 360;
+  img.rgb.assign(static_cast<std::size_t>(img.width) * img.height * 3, 255);
+  const int m = 30;
+  double lo = 1e300, hi = -1e300;
+  for (const auto& r : rows)
+    if (r.loss > 0) lo = std::min(lo, std::log10(r.loss)), hi = std::max(hi, std::log10(r.loss));
+  if (!(hi > lo)) hi = lo + 1;
+  auto put = [&](int x, int y, std::uint8_t r, std::uint8_t g, std::uint8_t b) {
+    if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
+    auto* p = &img.rgb[(static_cast<std::size_t>(y) * img.width + x) * 3];
+    p[0] = r, p[1] = g, p[2] = b;
+  };
+  for (int x = m; x < img.width - m; ++x) put(x, img.height - m, 0, 0, 0);
+  for (int y = m; y < img.height - m; ++y) put(m, y, 0, 0, 0);
+  const double s0 = static_cast<double>(rows.front().step), s1 = static_cast<double>(rows.back().step);
+  int px = -1, py = -1;
+  for (const auto& r : rows) {
+    if (r.loss <= 0) continue;
+    const int x = m + static_cast<int>((r.step - s0) / std::max(1.0, s1 - s0) * (img.width - 2 * m));
+    const int y = img.height - m -
+                  static_cast<int>((std::log10(r.loss) - lo) / (hi - lo) * (img.height - 2 * m));
+    if (px >= 0) {
+      const int n = std::max(std::abs(x - px), std::abs(y - py)) + 1;
+      for (int i = 0; i <= n; ++i) put(px + (x - px) * i / n, py + (y - py) * i / n, 20, 60, 200);
+    }
+    px = x, py = y;
+  }
+  viz::write_png(path, img);
+}
+
+}  // namespace
+
+TrainReport train_on_episodes(const TrainOptions& opt, const std::vector<data::Episode>& episodes) {
+  namespace fs = std::filesystem;
+  TrainConfig cfg = opt.config;
+  validate(cfg);
+  const auto& variant = variant_by_name(cfg.variant);
+  const fs::path ckpt = opt.out_dir / "checkpoint.pt";
+  at::set_num_threads(cfg.threads);
+
+  nlohmann::json resume_meta;
+  if (opt.resume) {
+    resume_meta = detail::read_checkpoint_meta(ckpt);
+    // The resumed run keeps the configuration it started with.
+    const auto steps = cfg.steps;
+    cfg = resume_meta.at("train").get<TrainConfig>();
+    cfg.steps = std::max(steps, cfg.steps);
+    cfg.kill_after_step = opt.config.kill_after_step;
+    cfg.poison_loss_at_step = opt.config.poison_loss_at_step;
+  }
+  ModelConfig mc = opt.resume ? resume_meta.at("model").get<ModelConfig>() : model_preset(cfg.model);
+  const ChunkDataset ds(episodes, variant, mc, cfg.stride, cfg.task);
+
+  const auto tok = opt.resume ? WordTokenizer::from_json(resume_meta.at("tokenizer"))
+                              : WordTokenizer::build(ds.instructions());
+  const auto state_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("state_norm"))
+                                     : QuantileNormalizer::fit(ds.state_rows(), kStateDim);
+  const auto action_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("action_norm"))
+                                      : QuantileNormalizer::fit(ds.action_rows(), kActionDim);
+  TensorData td = to_tensors(ds, state_norm, action_norm, tok, mc);
+
+  nlohmann::json meta = {{"format", detail::kCheckpointFormat},
+                         {"variant", variant.name},
+                         {"model", mc},
+                         {"train", cfg},
+                         {"tokenizer", tok.to_json()},
+                         {"state_norm", state_norm.to_json()},
+                         {"action_norm", action_norm.to_json()},
+                         {"tasks", ds.tasks()},
+                         {"instructions", ds.instructions()},
+                         {"ema", cfg.ema_decay > 0},
+                         {"step", 0},
+                         {"last_loss", 0.0}};
+
+  torch::manual_seed(derive_seed(cfg.seed, "init"));
+  PolicyModel model = detail::build_model(meta);
+  PolicyModel ema{nullptr};
+  if (cfg.ema_decay > 0) {
+    ema = detail::build_model(meta);
+    for (auto& p : ema->parameters()) p.set_requires_grad(false);
+  }
+  TrainReport report;
+  std::int64_t start = 0;
+  std::vector<LossRow> rows;
+  if (opt.resume) {
+    // Weights first (the frozen encoder included), then freeze, then the optimizer.
+    detail::load_checkpoint_into(ckpt, model, nullptr, ema.is_empty() ? nullptr : &ema);
+    start = resume_meta.at("step").get<std::int64_t>();
+    rows = read_loss_csv(opt.out_dir / "loss.csv", start - 1);
+  }
+  if (cfg.encoder == EncoderMode::kPretrained) {
+    torch::manual_seed(derive_seed(cfg.seed, "encoder-pretrain"));
+    report.encoder_pretrain_seconds = pretrain_and_cache_encoder(model, td, cfg, !opt.resume);
+  }
+  std::vector<Tensor> params;
+  for (auto& p : model->parameters())
+    if (p.requires_grad()) params.push_back(p);
+  torch::optim::AdamW optimizer(params, torch::optim::AdamWOptions(cfg.peak_lr)
+                                            .betas({cfg.beta1, cfg.beta2})
+                                            .eps(cfg.eps)
+                                            .weight_decay(cfg.weight_decay));
+  if (opt.resume) {
+    torch::serialize::InputArchive archive;
+    archive.load_from(ckpt.string());
+    torch::serialize::InputArchive sub;
+    if (!archive.try_read("optimizer", sub))
+      throw CheckpointError("checkpoint '" + ckpt.string() + "' has no optimizer state to resume");
+    optimizer.load(sub);
+  }
+
+  report.samples = ds.size();
+  report.parameters = detail::count_parameters(*model);
+  report.trainable_parameters = detail::count_parameters(*model, true);
+  fs::create_directories(opt.out_dir);
+  {
+    nlohmann::json run = {{"train", cfg},
+                          {"model", mc},
+                          {"variant", variant.name},
+                          {"data", opt.data_dir.string()},
+                          {"samples", ds.size()},
+                          {"episodes", ds.episodes_used()},
+                          {"parameters", report.parameters},
+                          {"trainable_parameters", report.trainable_parameters},
+                          {"resumed_from_step", start}};
+    write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
+  }
+
+  auto save = [&](std::int64_t step, double last_loss) {
+    meta["step"] = step;
+    meta["last_loss"] = last_loss;
+    detail::save_checkpoint(ckpt, meta, model, &optimizer, ema.is_empty() ? nullptr : &ema);
+    write_text_atomically(opt.out_dir / "loss.csv", loss_csv(rows));
+  };
+
+  std::unique_ptr<Progress> progress;
+  if (opt.show_progress) progress = std::make_unique<Progress>("train " + variant.name, cfg.steps);
+  const auto t0 = std::chrono::steady_clock::now();
+  double elapsed_before = rows.empty() ? 0.0 : rows.back().seconds;
+  double last_loss = 0.0;
+  std::int64_t trained = 0;
+  model->train();
+  for (std::int64_t step = start; step < cfg.steps; ++step) {
+    const double lr = learning_rate(cfg, step);
+    for (auto& group : optimizer.param_groups())
+      static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+    const auto idx = batch_indices(cfg.seed, step, cfg.batch, ds.size());
+    auto gen = at::make_generator<at::CPUGeneratorImpl>(
+        derive_seed(cfg.seed + static_cast<std::uint64_t>(step), "train-flow"));
+    optimizer.zero_grad();
+    Tensor loss;
+    {
+      AutocastScope autocast(cfg.bf16);
+      const auto in = batch_inputs(td, model, idx);
+      const auto prefix = model->encode_prefix(in);
+      loss = model->flow_loss(prefix, td.actions.index_select(0, idx), td.mask.index_select(0, idx), gen);
+    }
+    if (step + 1 == cfg.poison_loss_at_step) loss = loss * std::numeric_limits<float>::quiet_NaN();
+    const double value = loss.item<double>();
+    if (!std::isfinite(value)) {
+      if (progress) progress->finish("diverged");
+      throw TrainingDiverged("training diverged at step " + std::to_string(step + 1) +
+                             ": the loss is " + std::to_string(value) +
+                             "; the last good checkpoint (step " +
+                             std::to_string(meta["step"].get<std::int64_t>()) + ") is kept in '" +
+                             ckpt.string() + "'");
+    }
+    loss.backward();
+    torch::nn::utils::clip_grad_norm_(params, cfg.grad_clip);
+    optimizer.step();
+    if (!ema.is_empty()) {
+      torch::NoGradGuard no_grad;
+      auto src = model->parameters();
+      auto dst = ema->parameters();
+      for (std::size_t i = 0; i < src.size(); ++i)
+        dst[i].mul_(cfg.ema_decay).add_(src[i].detach(), 1.0 - cfg.ema_decay);
+    }
+    ++trained;
+    last_loss = value;
+    if (report.first_loss == 0.0) report.first_loss = value;
+    const double secs = elapsed_before +
+                        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rows.push_back({step, value, lr, secs});
+    if (progress) {
+      std::ostringstream d;
+      d.precision(4);
+      d << "loss " << value << " lr " << lr;
+      progress->update(step + 1, d.str());
+    }
+    if (step + 1 == cfg.kill_after_step) {  // test hook: stop as a kill would, no final save
+      report.final_step = step + 1;
+      return report;
+    }
+    if ((step + 1) % cfg.checkpoint_every == 0 || step + 1 == cfg.steps) {
+      if (!detail::all_finite(*model))
+        throw TrainingDiverged("training diverged at step " + std::to_string(step + 1) +
+                               ": the weights hold NaN or inf; the last good checkpoint (step " +
+                               std::to_string(meta["step"].get<std::int64_t>()) + ") is kept");
+      save(step + 1, value);
+    }
+  }
+  if (progress) progress->finish();
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.final_step = std::max(start, cfg.steps);
+  report.samples_per_second = report.seconds > 0 ? trained * cfg.batch / report.seconds : 0;
+  {
+    const std::size_t n = std::min<std::size_t>(rows.size(), 10);
+    double sum = 0;
+    for (std::size_t i = rows.size() - n; i < rows.size(); ++i) sum += rows[i].loss;
+    report.last_loss = n ? sum / n : last_loss;
+    if (!rows.empty()) report.first_loss = rows.front().loss;
+  }
+  write_loss_png(opt.out_dir / "loss.png", rows);
+  return report;
+}
+
+TrainReport train(const TrainOptions& options) {
+  validate(options.config);
+  std::string task = options.config.task;
+  if (options.resume) task = detail::read_checkpoint_meta(options.out_dir / "checkpoint.pt")
+                                 .at("train").at("task").get<std::string>();
+  return train_on_episodes(options, load_episodes(options.data_dir, task));
+}
+
+}  // namespace clap::policy

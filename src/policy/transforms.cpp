@@ -1,0 +1,321 @@
+// Normaliser, tokenizer, resize, state and chunk targets (see transforms.h).
+#include "clap/policy/transforms.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <stdexcept>
+
+#include "clap/data/episode_io.h"
+
+namespace clap::policy {
+
+namespace {
+constexpr float kNormEps = 1e-6f;  // pi0.5's epsilon in the quantile normaliser
+
+float quantile(std::vector<float>& v, double q) {
+  std::sort(v.begin(), v.end());
+  const double pos = q * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(pos));
+  const auto hi = std::min(lo + 1, v.size() - 1);
+  const double frac = pos - static_cast<double>(lo);
+  return static_cast<float>(v[lo] + frac * (v[hi] - v[lo]));
+}
+}  // namespace
+
+QuantileNormalizer QuantileNormalizer::fit(const std::vector<float>& rows, int dim) {
+  if (dim <= 0 || rows.empty() || rows.size() % static_cast<std::size_t>(dim) != 0)
+    throw std::invalid_argument("QuantileNormalizer::fit: need a non-empty multiple of " +
+                                std::to_string(dim) + " values, got " + std::to_string(rows.size()));
+  const std::size_t n = rows.size() / dim;
+  QuantileNormalizer q;
+  std::vector<float> column(n);
+  for (int d = 0; d < dim; ++d) {
+    for (std::size_t i = 0; i < n; ++i) column[i] = rows[i * dim + d];
+    if (std::any_of(column.begin(), column.end(), [](float x) { return !std::isfinite(x); }))
+      throw std::invalid_argument("QuantileNormalizer::fit: non-finite value in dimension " +
+                                  std::to_string(d));
+    q.q01_.push_back(quantile(column, 0.01));
+    q.q99_.push_back(quantile(column, 0.99));
+  }
+  return q;
+}
+
+void QuantileNormalizer::normalize(float* x) const {
+  for (std::size_t d = 0; d < q01_.size(); ++d)
+    x[d] = (x[d] - q01_[d]) / (q99_[d] - q01_[d] + kNormEps) * 2.0f - 1.0f;
+}
+
+void QuantileNormalizer::unnormalize(float* y) const {
+  for (std::size_t d = 0; d < q01_.size(); ++d)
+    y[d] = (y[d] + 1.0f) / 2.0f * (q99_[d] - q01_[d] + kNormEps) + q01_[d];
+}
+
+nlohmann::json QuantileNormalizer::to_json() const { return {{"q01", q01_}, {"q99", q99_}}; }
+
+QuantileNormalizer QuantileNormalizer::from_json(const nlohmann::json& j) {
+  QuantileNormalizer q;
+  q.q01_ = j.at("q01").get<std::vector<float>>();
+  q.q99_ = j.at("q99").get<std::vector<float>>();
+  if (q.q01_.size() != q.q99_.size()) throw std::invalid_argument("normaliser: q01/q99 sizes differ");
+  return q;
+}
+
+namespace {
+std::vector<std::string> split_words(const std::string& text) {
+  std::vector<std::string> words;
+  std::string cur;
+  for (char ch : text) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (std::isalnum(c)) {
+      cur.push_back(static_cast<char>(std::tolower(c)));
+    } else if (!cur.empty()) {
+      words.push_back(cur);
+      cur.clear();
+    }
+  }
+  if (!cur.empty()) words.push_back(cur);
+  return words;
+}
+}  // namespace
+
+WordTokenizer WordTokenizer::build(const std::vector<std::string>& texts) {
+  std::set<std::string> vocab;
+  for (const auto& t : texts)
+    for (auto& w : split_words(t)) vocab.insert(w);
+  WordTokenizer tok;
+  tok.words_.assign(vocab.begin(), vocab.end());
+  return tok;
+}
+
+std::vector<std::int64_t> WordTokenizer::encode(const std::string& text, int max_tokens,
+                                                std::vector<std::uint8_t>* mask) const {
+  std::vector<std::int64_t> ids(static_cast<std::size_t>(max_tokens), 0);
+  if (mask) mask->assign(static_cast<std::size_t>(max_tokens), 0);
+  const auto words = split_words(text);
+  for (std::size_t i = 0; i < words.size() && i < ids.size(); ++i) {
+    const auto it = std::lower_bound(words_.begin(), words_.end(), words[i]);
+    ids[i] = (it != words_.end() && *it == words[i]) ? (it - words_.begin()) + 2 : 1;
+    if (mask) (*mask)[i] = 1;
+  }
+  return ids;
+}
+
+nlohmann::json WordTokenizer::to_json() const { return {{"words", words_}}; }
+
+WordTokenizer WordTokenizer::from_json(const nlohmann::json& j) {
+  WordTokenizer tok;
+  tok.words_ = j.at("words").get<std::vector<std::string>>();
+  if (!std::is_sorted(tok.words_.begin(), tok.words_.end()))
+    throw std::invalid_argument("tokenizer: vocabulary is not sorted");
+  return tok;
+}
+
+std::vector<std::uint8_t> resize_rgb(const std::uint8_t* rgb, int width, int height, int size) {
+  if (rgb == nullptr || width <= 0 || height <= 0 || size <= 0)
+    throw std::invalid_argument("resize_rgb: empty image (" + std::to_string(width) + "x" +
+                                std::to_string(height) + ")");
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(size) * size * 3);
+  if (width == size && height == size) {
+    std::copy(rgb, rgb + out.size(), out.begin());
+    return out;
+  }
+  // Box filter over the source pixels each output pixel covers (at least one).
+  for (int oy = 0; oy < size; ++oy) {
+    const int y0 = oy * height / size;
+    const int y1 = std::max(y0 + 1, (oy + 1) * height / size);
+    for (int ox = 0; ox < size; ++ox) {
+      const int x0 = ox * width / size;
+      const int x1 = std::max(x0 + 1, (ox + 1) * width / size);
+      for (int c = 0; c < 3; ++c) {
+        int sum = 0;
+        for (int y = y0; y < y1; ++y)
+          for (int x = x0; x < x1; ++x) sum += rgb[(static_cast<std::size_t>(y) * width + x) * 3 + c];
+        out[(static_cast<std::size_t>(oy) * size + ox) * 3 + c] =
+            static_cast<std::uint8_t>((sum + (y1 - y0) * (x1 - x0) / 2) / ((y1 - y0) * (x1 - x0)));
+      }
+    }
+  }
+  return out;
+}
+
+std::array<float, kStateDim> make_state(const JointVector& q, double u) {
+  std::array<float, kStateDim> s{};
+  for (int j = 0; j < kNumArmJoints; ++j) s[j] = static_cast<float>(q[j]);
+  s[kNumArmJoints] = static_cast<float>(u);
+  return s;
+}
+
+const std::vector<std::string>& head_camera_keys() {
+  static const std::vector<std::string> keys = {"third_person", "head", "cam_high", "base_0_rgb"};
+  return keys;
+}
+const std::vector<std::string>& wrist_camera_keys() {
+  static const std::vector<std::string> keys = {"wrist", "cam_wrist", "left_wrist_0_rgb"};
+  return keys;
+}
+
+namespace {
+const data::ImageSequence& find_camera(const data::Episode& ep,
+                                       const std::vector<std::string>& keys, const char* role) {
+  for (const auto& k : keys) {
+    const auto it = ep.images.find(k);
+    if (it != ep.images.end()) return it->second;
+  }
+  std::string have;
+  for (const auto& [k, v] : ep.images) have += (have.empty() ? "" : ", ") + k;
+  throw std::invalid_argument(std::string("episode (task ") + ep.meta.task + ", seed " +
+                              std::to_string(ep.meta.seed) + ") has no " + role +
+                              " camera; images present: [" + have + "]");
+}
+
+constexpr std::size_t kPrivilegedDim = 3 + 3 + 4 * 4;  // cup, pad, up to four blocks
+}  // namespace
+
+ChunkDataset::ChunkDataset(const std::vector<data::Episode>& episodes, const VariantSpec& variant,
+                           const ModelConfig& config, int stride, const std::string& task)
+    : image_size_(config.image_size), chunk_(config.chunk) {
+  if (stride < 1) throw std::invalid_argument("ChunkDataset: stride must be >= 1");
+  std::set<std::string> tasks;
+  for (const auto& ep : episodes) {
+    if (!task.empty() && ep.meta.task != task) continue;
+    if (!variant.phase_patches && ep.meta.segment != data::SegmentKind::kFull) continue;
+    const std::size_t T = ep.length();
+    if (T == 0) continue;
+    const auto bad = [&](const std::string& what) {
+      return std::invalid_argument("episode (task " + ep.meta.task + ", seed " +
+                                   std::to_string(ep.meta.seed) + "): " + what);
+    };
+    if (ep.action_arm.size() != T || ep.action_suction.size() != T ||
+        ep.suction_command.size() != T || ep.u.size() != T)
+      throw bad("per-frame fields differ in length from qpos (" + std::to_string(T) + ")");
+    const auto& head = find_camera(ep, head_camera_keys(), "head");
+    const auto& wrist = find_camera(ep, wrist_camera_keys(), "wrist");
+    if (head.size() != T || wrist.size() != T)
+      throw bad("camera frame count differs from qpos length " + std::to_string(T));
+    const bool have_priv = ep.privileged_state.size() == T;
+    std::size_t instruction = 0;
+    {
+      const auto it = std::find(instructions_.begin(), instructions_.end(), ep.meta.instruction);
+      instruction = static_cast<std::size_t>(it - instructions_.begin());
+      if (it == instructions_.end()) instructions_.push_back(ep.meta.instruction);
+    }
+    tasks.insert(ep.meta.task);
+    ++episodes_used_;
+    for (std::size_t t = 0; t < T; t += static_cast<std::size_t>(stride)) {
+      Sample s;
+      s.frame = samples_.size();
+      // eq. (2): the state field carries the pressure (u_t = 1 - h_t) or the command.
+      const double u = variant.semantics == StateSemantics::kPressure
+                           ? static_cast<double>(ep.u[t])
+                           : u_from_command(static_cast<SuctionCode>(ep.suction_command[t]));
+      s.state = make_state(ep.qpos[t], u);
+      s.actions.resize(static_cast<std::size_t>(chunk_) * kActionDim);
+      s.mask.resize(static_cast<std::size_t>(chunk_));
+      for (int k = 0; k < chunk_; ++k) {
+        const std::size_t idx = std::min(t + static_cast<std::size_t>(k), T - 1);
+        s.mask[k] = (t + k < T) ? 1.0f : 0.0f;
+        float* a = &s.actions[static_cast<std::size_t>(k) * kActionDim];
+        for (int j = 0; j < kNumArmJoints; ++j)
+          a[j] = static_cast<float>(ep.action_arm[idx][j] - ep.qpos[t][j]);
+        a[kNumArmJoints] = relaxed_suction_target(ep.action_suction[idx]);
+      }
+      s.instruction = instruction;
+      if (have_priv) {
+        s.privileged.assign(kPrivilegedDim, std::nanf(""));
+        const auto& row = ep.privileged_state[t];
+        std::copy_n(row.begin(), std::min(row.size(), kPrivilegedDim), s.privileged.begin());
+      }
+      for (const auto* cam : {&head, &wrist}) {
+        const auto px = resize_rgb(cam->frames.data() + t * cam->width * cam->height * 3,
+                                   cam->width, cam->height, image_size_);
+        pixels_.insert(pixels_.end(), px.begin(), px.end());
+      }
+      samples_.push_back(std::move(s));
+    }
+  }
+  tasks_.assign(tasks.begin(), tasks.end());
+  if (samples_.empty())
+    throw std::invalid_argument("no training samples: no episode matches task '" +
+                                (task.empty() ? std::string("any") : task) + "'" +
+                                (variant.phase_patches ? "" : " among full-task episodes"));
+}
+
+const std::uint8_t* ChunkDataset::head(std::size_t i) const {
+  return pixels_.data() + samples_[i].frame * 2 * image_size_ * image_size_ * 3;
+}
+const std::uint8_t* ChunkDataset::wrist(std::size_t i) const {
+  return head(i) + static_cast<std::size_t>(image_size_) * image_size_ * 3;
+}
+
+std::vector<float> ChunkDataset::state_rows() const {
+  std::vector<float> rows;
+  rows.reserve(samples_.size() * kStateDim);
+  for (const auto& s : samples_) rows.insert(rows.end(), s.state.begin(), s.state.end());
+  return rows;
+}
+
+std::vector<float> ChunkDataset::action_rows() const {
+  std::vector<float> rows;
+  for (const auto& s : samples_)
+    for (int k = 0; k < chunk_; ++k)
+      if (s.mask[k] > 0)
+        rows.insert(rows.end(), s.actions.begin() + k * kActionDim,
+                    s.actions.begin() + (k + 1) * kActionDim);
+  return rows;
+}
+
+robot::Observation observation_from_episode(const data::Episode& ep, std::size_t t) {
+  if (t >= ep.length())
+    throw std::out_of_range("frame " + std::to_string(t) + " is past the episode's end (" +
+                            std::to_string(ep.length()) + " frames)");
+  robot::Observation obs;
+  obs.time_s = t < ep.time_s.size() ? ep.time_s[t] : static_cast<double>(t) * kControlPeriodS;
+  obs.q = ep.qpos[t];
+  if (t < ep.suction_command.size())
+    obs.suction_command = static_cast<SuctionCode>(ep.suction_command[t]);
+  if (t < ep.contact_regime.size()) {
+    obs.contact.regime = static_cast<ContactRegime>(ep.contact_regime[t]);
+    obs.contact.age_s = 0.0;  // recorded synchronised to the frame
+  }
+  obs.instruction = ep.meta.instruction;
+  const auto copy = [&](robot::Image& img, const std::vector<std::string>& keys, const char* role) {
+    const auto& seq = find_camera(ep, keys, role);
+    const std::size_t n = static_cast<std::size_t>(seq.width) * seq.height * 3;
+    if (seq.frames.size() < (t + 1) * n)
+      throw std::invalid_argument(std::string(role) + " camera has fewer frames than qpos");
+    img.width = seq.width;
+    img.height = seq.height;
+    img.rgb.assign(seq.frames.begin() + static_cast<std::ptrdiff_t>(t * n),
+                   seq.frames.begin() + static_cast<std::ptrdiff_t>((t + 1) * n));
+  };
+  copy(obs.third_person, head_camera_keys(), "head");
+  copy(obs.wrist, wrist_camera_keys(), "wrist");
+  return obs;
+}
+
+std::vector<data::Episode> load_episodes(const std::filesystem::path& dir, const std::string& task) {
+  namespace fs = std::filesystem;
+  if (!fs::is_directory(dir))
+    throw std::invalid_argument("data folder '" + dir.string() + "' does not exist");
+  std::vector<fs::path> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    const auto ext = e.path().extension();
+    if (e.is_regular_file() && (ext == ".h5" || ext == ".hdf5")) files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  std::vector<data::Episode> episodes;
+  for (const auto& f : files) {
+    if (!task.empty() && data::read_episode_meta(f).task != task) continue;
+    episodes.push_back(data::read_episode(f));
+  }
+  if (episodes.empty())
+    throw std::invalid_argument("no episode files (*.h5, *.hdf5)" +
+                                (task.empty() ? std::string() : " of task " + task) + " in '" +
+                                dir.string() + "'");
+  return episodes;
+}
+
+}  // namespace clap::policy
