@@ -147,6 +147,11 @@ SimRobot::SimRobot(const SceneSpec& spec, const SimConfig& config) : spec_(spec)
     block_lip_eq_.push_back(require_id(mm, mjOBJ_EQUALITY, "suction" + std::to_string(b) + "_lip"));
   }
 
+  for (int k = 0; k < config_.cup.lip_samples; ++k) {
+    lip_cos_.push_back(std::cos(2 * M_PI * k / config_.cup.lip_samples));
+    lip_sin_.push_back(std::sin(2 * M_PI * k / config_.cup.lip_samples));
+  }
+
   if (config_.image_width > 0) {
 #ifdef CLAP_SIM_WITH_RENDER
     render_.reset(new RenderState);
@@ -366,8 +371,13 @@ void SimRobot::update_cup() {
   int best = -1;
   double best_fraction = 0, best_tilt = M_PI;
   bool clear = true;
-  for (int b = 0; b < block_count(); ++b) {
+  // Released: nothing to evaluate (a latched leak is cleared by the release itself).
+  const bool need_geometry = sucking && held_block_ < 0;
+  // A block whose centre is farther than this from the lip centre cannot be near the lip.
+  const double reach = h * std::sqrt(3.0) + cup.lip_radius_m + cup.relift_clearance_m;
+  for (int b = 0; need_geometry && b < block_count(); ++b) {
     const V3 c = v3(d->xpos + 3 * block_body_[b]);
+    if (norm(c - lip) > reach) continue;
     const mjtNum* r = d->xmat + 9 * block_body_[b];
     // The face that faces the cup: outward normal most opposed to the cup axis.
     int face_axis = 0;
@@ -385,8 +395,7 @@ void SimRobot::update_cup() {
     const V3 face = c + h * n;
     int on = 0, near = 0;
     for (int k = 0; k < cup.lip_samples; ++k) {
-      const double th = 2 * M_PI * k / cup.lip_samples;
-      const V3 p = lip + cup.lip_radius_m * (std::cos(th) * u + std::sin(th) * w);
+      const V3 p = lip + cup.lip_radius_m * (lip_cos_[k] * u + lip_sin_[k] * w);
       const V3 dp = p - face;
       const double height = dot(dp, n);
       const bool inside = std::abs(dot(dp, e1)) <= h && std::abs(dot(dp, e2)) <= h;
@@ -403,7 +412,7 @@ void SimRobot::update_cup() {
       best_tilt = tilt;
     }
   }
-  lip_fraction_ = best_fraction;
+  if (need_geometry) lip_fraction_ = best_fraction;
 
   // 2. Press: the cup geom's normal force on the candidate block.
   double press = 0;

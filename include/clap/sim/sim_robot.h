@@ -112,6 +112,7 @@ class SimRobot final : public robot::Robot {
   int tool_site_ = -1, cup_body_ = -1, cup_geom_ = -1, cup_contype_ = 0;
   std::vector<int> block_body_, block_geom_, block_qpos_, block_dof_, block_eq_, block_lip_eq_;
   std::array<int, kNumArmJoints> joint_qpos_{}, joint_dof_{};
+  std::vector<double> lip_cos_, lip_sin_;  // lip sample directions, fixed
 
   // Cup and line state.
   robot::Action last_applied_;
