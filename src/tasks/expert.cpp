@@ -112,6 +112,12 @@ ExpertPhase ScriptedExpert::phase() const {
   return segments_.empty() ? ExpertPhase::kApproach : segments_.back().phase;
 }
 
+ExpertPhase ScriptedExpert::chunk_phase(int i) const {
+  if (i >= 0 && i < static_cast<int>(ticks_.size())) return ticks_[static_cast<std::size_t>(i)].phase;
+  if (finished_) return ExpertPhase::kDone;
+  return segments_.empty() ? ExpertPhase::kApproach : segments_.back().phase;
+}
+
 int ScriptedExpert::current_block() const {
   if (!ticks_.empty()) return ticks_.front().block;
   return segments_.empty() || finished_ ? -1 : segments_.back().block;

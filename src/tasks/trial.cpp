@@ -27,7 +27,7 @@ ExpertTrialOutcome run_expert_trial(const sim::SceneSpec& scene, const ExpertTri
     const policy::ActionChunk chunk = expert.infer(obs);
     bool fault = false;
     for (int i = 0; i < executed; ++i) {
-      const ExpertPhase phase = expert.phase();
+      const ExpertPhase phase = expert.chunk_phase(i);
       const robot::StepResult res = robot.step(chunk.actions[static_cast<std::size_t>(i)]);
       const robot::ContactReading reading = robot.contact_reading();
       TrialStep st;

@@ -127,6 +127,9 @@ class ScriptedExpert final : public policy::Policy {
   bool done() const { return phase() == ExpertPhase::kDone; }
   bool gave_up() const { return gave_up_; }    // a block could not be grasped
   ExpertPhase phase() const;                   // phase of the next action to run
+  // Phase of action i of the chunk the last infer() returned (i past the plan:
+  // the phase the hold belongs to).
+  ExpertPhase chunk_phase(int i) const;
   int current_block() const;                   // block being served, -1 when none
   int grasp_attempts() const { return attempts_total_; }
   // The planned segments not yet fully executed (front = running now).
