@@ -13,6 +13,12 @@ if(CLAP_BUILD_TESTS)
   add_test(NAME clap_render_tests_osmesa COMMAND clap_render_tests)
   set_tests_properties(clap_render_tests_osmesa PROPERTIES ENVIRONMENT CLAP_GL=osmesa
                        TIMEOUT 300 WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  # And on EGL's device platform (the path NVIDIA's EGL takes; Mesa has a
+  # software device, so it runs here too).
+  add_test(NAME clap_render_tests_egl_device COMMAND clap_render_tests)
+  set_tests_properties(clap_render_tests_egl_device PROPERTIES
+                       ENVIRONMENT "CLAP_GL=egl;CLAP_EGL_PLATFORM=device"
+                       TIMEOUT 300 WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 endif()
 
 clap_add_bench(clap_render_bench SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/../../bench/render_bench.cpp

@@ -117,9 +117,10 @@ std::unique_ptr<EglApi> g_egl;
 std::unique_ptr<OsMesaApi> g_osmesa;
 int g_egl_users = 0;
 EGLDisplay g_egl_display = EGL_NO_DISPLAY;
+std::string g_egl_platform;  // "surfaceless" or "device N", for diagnostics
 
 std::string egl_error(const char* what) {
-  char buf[112];
+  char buf[160];
   std::snprintf(buf, sizeof buf, "%s failed (EGL error 0x%04x)", what,
                 static_cast<unsigned>(g_egl->GetError()));
   return buf;
@@ -164,30 +165,72 @@ class EglContext final : public GlContext {
     }
   }
   std::string backend() const override { return "egl"; }
+  std::string platform() const override { return g_egl_platform; }
   void* proc_address(const char* name) const override {
     return reinterpret_cast<void*>(g_egl->GetProcAddress(name));
   }
 
  private:
+  // Mesa's surfaceless platform first (FACTS §7); else the device platform
+  // (EGL_EXT_platform_device: NVIDIA's EGL has no surfaceless platform), on
+  // device CLAP_EGL_DEVICE (default 0). CLAP_EGL_PLATFORM = "surfaceless" |
+  // "device" picks one, e.g. the GPU on a machine that has both vendors.
   static void open_display() {
-    const char* client_ext = g_egl->QueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
-    if (client_ext == nullptr ||
-        std::strstr(client_ext, "EGL_MESA_platform_surfaceless") == nullptr) {
-      throw std::runtime_error("no EGL_MESA_platform_surfaceless (EGL is not Mesa's)");
-    }
+    const char* ext = g_egl->QueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
+    const std::string client_ext = ext ? ext : "";
+    const auto has = [&](const char* name) {
+      return (" " + client_ext + " ").find(std::string(" ") + name + " ") != std::string::npos;
+    };
     auto get_platform_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(
         g_egl->GetProcAddress("eglGetPlatformDisplayEXT"));
     if (get_platform_display == nullptr) throw std::runtime_error("no eglGetPlatformDisplayEXT");
-    EGLDisplay display =
-        get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr);
-    if (display == EGL_NO_DISPLAY) {
-      throw std::runtime_error(egl_error("eglGetPlatformDisplayEXT(SURFACELESS_MESA)"));
+    const char* forced = std::getenv("CLAP_EGL_PLATFORM");  // checked in make_headless_context
+    const std::string platform = forced ? forced : "";
+    std::string errors;
+    if ((platform.empty() || platform == "surfaceless") && has("EGL_MESA_platform_surfaceless")) {
+      if (try_initialize(get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY,
+                                              nullptr),
+                         "surfaceless", errors)) {
+        return;
+      }
     }
+    if ((platform.empty() || platform == "device") && has("EGL_EXT_platform_device")) {
+      auto query_devices = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(
+          g_egl->GetProcAddress("eglQueryDevicesEXT"));
+      EGLDeviceEXT devices[16];
+      EGLint count = 0;
+      if (query_devices == nullptr || !query_devices(16, devices, &count) || count < 1) {
+        errors += "no EGL devices; ";
+      } else {
+        const char* index_env = std::getenv("CLAP_EGL_DEVICE");
+        const int index = index_env ? std::atoi(index_env) : 0;
+        if (index < 0 || index >= count) {
+          throw std::runtime_error("CLAP_EGL_DEVICE=" + std::string(index_env) + " but there are " +
+                                   std::to_string(count) + " EGL devices");
+        }
+        if (try_initialize(get_platform_display(EGL_PLATFORM_DEVICE_EXT, devices[index], nullptr),
+                           "device " + std::to_string(index), errors)) {
+          return;
+        }
+      }
+    }
+    throw std::runtime_error(errors.empty() ? "neither EGL_MESA_platform_surfaceless nor "
+                                              "EGL_EXT_platform_device"
+                                            : errors);
+  }
+  static bool try_initialize(EGLDisplay display, const std::string& what, std::string& errors) {
     EGLint major = 0, minor = 0;
+    if (display == EGL_NO_DISPLAY) {
+      errors += egl_error(("eglGetPlatformDisplayEXT(" + what + ")").c_str()) + "; ";
+      return false;
+    }
     if (!g_egl->Initialize(display, &major, &minor)) {
-      throw std::runtime_error(egl_error("eglInitialize"));
+      errors += egl_error(("eglInitialize(" + what + ")").c_str()) + "; ";
+      return false;
     }
     g_egl_display = display;
+    g_egl_platform = what;
+    return true;
   }
   [[noreturn]] static void fail(const std::string& msg) {
     release_display();
@@ -240,6 +283,7 @@ class OsMesaContext final : public GlContext {
     }
   }
   std::string backend() const override { return "osmesa"; }
+  std::string platform() const override { return "osmesa"; }
   void* proc_address(const char* name) const override {
     return reinterpret_cast<void*>(g_osmesa->GetProcAddress(name));
   }
@@ -281,6 +325,11 @@ std::unique_ptr<GlContext> make_headless_context() {
   std::string choice = forced ? forced : "";
   if (!choice.empty() && choice != "egl" && choice != "osmesa") {
     throw std::runtime_error("CLAP_GL must be \"egl\" or \"osmesa\", not \"" + choice + "\"");
+  }
+  if (const char* p = std::getenv("CLAP_EGL_PLATFORM");
+      p && std::strcmp(p, "surfaceless") != 0 && std::strcmp(p, "device") != 0) {
+    throw std::runtime_error(std::string("CLAP_EGL_PLATFORM must be \"surfaceless\" or \"device\", not \"") +
+                             p + "\"");
   }
   std::lock_guard lock(g_mutex);
   if (!g_backend.empty()) {

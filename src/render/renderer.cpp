@@ -174,7 +174,7 @@ GlInfo Renderer::gl_info() const {
     const unsigned char* p = get ? get(name) : nullptr;
     return p ? reinterpret_cast<const char*>(p) : "?";
   };
-  return {backend(), str(kGlVersion), str(kGlRenderer), str(kGlVendor)};
+  return {backend(), impl_->gl->platform(), str(kGlVersion), str(kGlRenderer), str(kGlVendor)};
 }
 
 }  // namespace clap::render

@@ -6,7 +6,12 @@
 //
 // Backend choice: the environment variable CLAP_GL = "egl" | "osmesa" forces
 // one backend (and fails if it cannot be made); unset, EGL is tried first and
-// OSMesa second.
+// OSMesa second. EGL uses Mesa's surfaceless platform, else the device
+// platform (EGL_EXT_platform_device, e.g. NVIDIA); CLAP_EGL_PLATFORM =
+// "surfaceless" | "device" forces one and CLAP_EGL_DEVICE = N picks the
+// device (default 0). MuJoCo binds its GL entry points once per process, so
+// the first Renderer's backend holds for the whole process: a later
+// Renderer asking for the other one throws.
 //
 // Offscreen buffer: MuJoCo sizes its offscreen framebuffer from the model's
 // <visual><global offwidth offheight/> (defaults 640 x 480) and its
@@ -47,6 +52,7 @@ struct DepthImage {
 // What GL context a Renderer runs on, for diagnostics (`clap render-info`).
 struct GlInfo {
   std::string backend;   // "egl" or "osmesa"
+  std::string platform;  // EGL's platform, "surfaceless" or "device N"; "osmesa"
   std::string version;   // GL_VERSION
   std::string renderer;  // GL_RENDERER, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"
   std::string vendor;    // GL_VENDOR

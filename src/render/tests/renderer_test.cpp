@@ -173,6 +173,9 @@ TEST_F(RendererTest, GlInfoNamesTheBackend) {
   if (const char* forced = std::getenv("CLAP_GL")) {
     EXPECT_EQ(info.backend, forced);
   }
+  if (const char* platform = std::getenv("CLAP_EGL_PLATFORM"); platform && info.backend == "egl") {
+    EXPECT_EQ(info.platform.rfind(platform, 0), 0u) << info.platform;
+  }
   EXPECT_NE(info.version, "?");
   EXPECT_NE(info.renderer, "?");
 }
