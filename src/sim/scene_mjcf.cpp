@@ -164,9 +164,11 @@ std::string scene_mjcf(const SceneSpec& spec, const SimConfig& config) {
      << "castshadow=\"false\"/>\n"
      << "    <geom name=\"table\" type=\"plane\" size=\"1.2 1.2 0.05\" material=\"table\" contype=\"1\" "
      << "conaffinity=\"1\" friction=\"0.8 0.005 0.0001\"/>\n";
-  // Third-person D435: behind and to the side of the arm, the whole reachable tabletop
-  // (lip radius 0.15..0.5 m in front of the base) in view.
-  const V3 head_pos{-0.42, -0.52, 0.78}, head_target{0.28, 0.0, 0.0};
+  // Third-person D435: beside the arm on its right, ahead of the base and high, looking
+  // back across the workspace: the whole reachable tabletop (lip radius 0.15..0.5 m in front
+  // of the base) is in view (tested), and the arm, standing at the far left of the image,
+  // hides less of it than from behind.
+  const V3 head_pos{0.62, -0.62, 0.78}, head_target{0.27, 0.0, 0.0};
   os << "    <camera name=\"" << kHeadCamera << "\" pos=\"" << head_pos << "\" xyaxes=\""
      << look_at_xyaxes(head_pos, head_target) << "\" fovy=\"58\"/>\n";
   const auto& pad = spec.pad;

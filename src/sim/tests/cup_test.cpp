@@ -137,6 +137,45 @@ TEST(Cup, AFailedSealPersistsUntilLiftedAndPressedAgain) {
   EXPECT_EQ(robot.observe().contact.regime, ContactRegime::kOpen);
 }
 
+TEST(Cup, ALeakPersistsUntilARetryLiftsAndPressesAgain) {
+  // p = 0.5: find a seed whose first press leaks (deterministic per seed), hold it pressed
+  // for 2 s (it stays leaking), then lift clear and press again until a retry seals.
+  for (std::uint64_t seed = 0; seed < 20; ++seed) {
+    SimConfig cfg = quiet_config(0.5);
+    cfg.seed = seed;
+    SimRobot robot(one_block_scene(kBx, kBy), cfg);
+    if (press_at(robot, kBx, kBy, nullptr) >= 0) continue;
+    for (int k = 0; k < 60; ++k) {
+      robot.step(robot.last_applied());
+      ASSERT_EQ(robot.observe().contact.regime, ContactRegime::kLeaking) << "the leak persists while pressed";
+    }
+    bool sealed = false;
+    for (int retry = 0; retry < 8 && !sealed; ++retry) {
+      move_lip(robot, kBx, kBy, kTop + 0.012, 0.0, SuctionCode::kSuck, 6, 3);
+      EXPECT_EQ(robot.seal_state(), SealState::kOpen) << "lifted clear, the cup is in free air";
+      move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kSuck, 6, 3);
+      sealed = robot.observe().contact.held();
+    }
+    EXPECT_TRUE(sealed) << "a retry must be able to seal";
+    EXPECT_EQ(robot.held_block(), 0);
+    return;
+  }
+  FAIL() << "no seed in 0..19 leaked on the first press at p = 0.5";
+}
+
+TEST(Cup, ReleaseBreaksTheVacuumAndLetsGoWithinAControlStep) {
+  SimRobot robot(one_block_scene(kBx, kBy), quiet_config());
+  ASSERT_GE(press_at(robot, kBx, kBy, nullptr), 0);
+  for (int k = 0; k < 5; ++k) robot.step(robot.last_applied());
+  ASSERT_TRUE(robot.observe().contact.held());
+  robot::Action release = robot.last_applied();
+  release.suction = SuctionCode::kRelease;
+  robot.step(release);
+  EXPECT_EQ(robot.held_block(), -1);
+  robot.step(release);
+  EXPECT_EQ(robot.observe().contact.regime, ContactRegime::kOpen);
+}
+
 TEST(Cup, SealFailureProbabilityIsSeededAndNearItsValue) {
   // The first press of 40 differently seeded scenes with p = 0.3: some fail, most seal,
   // and the same seed gives the same outcome.

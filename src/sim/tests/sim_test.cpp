@@ -4,6 +4,7 @@
 #include <mujoco/mujoco.h>
 
 #include <cmath>
+#include <memory>
 #include <random>
 
 #include "clap/common/rng.h"
@@ -169,6 +170,33 @@ TEST(SimRobot, BoardStreamRunsAt300HzWithMicrosecondStamps) {
   EXPECT_EQ(obs.instruction, "put the block on the pad");
   EXPECT_TRUE(obs.third_person.empty());  // image size 0 = no images
 }
+
+#ifdef CLAP_SIM_WITH_RENDER
+TEST(SimRobot, ObservationCarriesBothCameraImages) {
+  SimConfig cfg = quiet_config();
+  cfg.image_width = cfg.image_height = 64;
+  std::unique_ptr<SimRobot> robot;
+  try {
+    robot = std::make_unique<SimRobot>(one_block_scene(0.35, 0.0), cfg);
+  } catch (const std::runtime_error& e) {
+    GTEST_SKIP() << "no headless GL here: " << e.what();
+  }
+  EXPECT_EQ(robot->schema().image_width, 64);
+  const auto far = robot->observe();
+  ASSERT_EQ(far.third_person.width, 64);
+  ASSERT_EQ(far.wrist.rgb.size(), 64u * 64u * 3u);
+  // Above the red block, the wrist camera's view turns red: it looks along the cup axis.
+  testing::move_lip(*robot, 0.35, 0.0, 0.15, 0.0, SuctionCode::kRelease, 30, 10);
+  const auto above = robot->observe();
+  auto redness = [](const robot::Image& im) {
+    double r = 0;
+    for (std::size_t i = 0; i + 2 < im.rgb.size(); i += 3) r += im.rgb[i] - 0.5 * (im.rgb[i + 1] + im.rgb[i + 2]);
+    return r / (im.width * im.height);
+  };
+  EXPECT_GT(redness(above.wrist), redness(far.wrist) + 10.0);
+  EXPECT_NE(above.third_person.rgb, above.wrist.rgb);
+}
+#endif
 
 TEST(SimRobot, ResetIsReproducible) {
   SimConfig cfg = quiet_config(0.5);
