@@ -3,10 +3,14 @@
 // is a stand-in of the task scene: a table, four cubes, a three-link arm, a
 // third-person "head" camera and a "wrist" camera near the cubes.
 //
+// CLAP_RENDER_BENCH_MJCF=path.xml measures another scene with the same two
+// camera names instead (e.g. the simulator's generated MJCF).
+//
 //   build-*/bench/clap_render_bench --benchmark_min_time=2
 #include <benchmark/benchmark.h>
 #include <mujoco/mujoco.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <stdexcept>
@@ -50,11 +54,18 @@ struct Scene {
   mjModel* model = nullptr;
   mjData* data = nullptr;
   Scene() {
+    char error[512] = "";
+    if (const char* file = std::getenv("CLAP_RENDER_BENCH_MJCF")) {
+      model = mj_loadXML(file, nullptr, error, sizeof error);
+      if (model == nullptr) throw std::runtime_error(std::string(file) + ": " + error);
+      data = mj_makeData(model);
+      mj_forward(model, data);
+      return;
+    }
     auto vfs = std::make_unique<mjVFS>();
     mj_defaultVFS(vfs.get());
     mj_makeEmptyFileVFS(vfs.get(), "scene.xml", sizeof(kSceneXml) - 1);
     std::memcpy(vfs->filedata[0], kSceneXml, sizeof(kSceneXml) - 1);
-    char error[512] = "";
     model = mj_loadXML("scene.xml", vfs.get(), error, sizeof error);
     mj_deleteVFS(vfs.get());
     if (model == nullptr) throw std::runtime_error(error);

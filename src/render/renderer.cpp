@@ -97,6 +97,9 @@ Renderer::Renderer(const mjModel_* model, RenderOptions options) : impl_(std::ma
   mjv_makeScene(model, &s.scene, kMaxSceneGeoms);
   s.scene_made = true;
   s.scene.flags[mjRND_SHADOW] = options.shadows ? 1 : 0;
+  if (!options.show_sites) {
+    for (int g = 0; g < mjNGROUP; ++g) s.vis_option.sitegroup[g] = 0;
+  }
 
   // mjr_makeContext sizes the offscreen buffer from vis.global.offwidth/offheight
   // and vis.quality.offsamples; adjust them on a temporary copy when needed.

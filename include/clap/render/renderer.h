@@ -42,6 +42,7 @@ struct RenderOptions {
   int height = 96;
   bool shadows = false;       // shadows cost most (FACTS §7)
   bool multisample = false;   // 4x MSAA on the offscreen buffer when true
+  bool show_sites = false;    // sites are markers for code, not things a camera sees
 };
 
 struct DepthImage {

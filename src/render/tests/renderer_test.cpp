@@ -26,6 +26,7 @@ constexpr char kSceneXml[] = R"(
     <geom name="floor" type="plane" size="2 2 0.1" rgba="0.5 0.5 0.5 1"/>
     <geom name="box" type="box" pos="0 0 0.1" size="0.1 0.1 0.1" rgba="1 0 0 1"/>
     <geom name="marker" type="box" pos="0 0.3 0.01" size="0.05 0.05 0.01" rgba="0 1 0 1"/>
+    <site name="beacon" pos="0.3 0 0.05" size="0.05" rgba="0 0 1 1"/>
     <camera name="overhead" pos="0 0 1.2" fovy="45"/>
   </worldbody>
 </mujoco>)";
@@ -147,6 +148,33 @@ TEST_F(RendererTest, TwoRenderersInOneThreadKeepTheirOwnSizes) {
   EXPECT_EQ(a.height, 24);
   EXPECT_EQ(b.width, 128);
   EXPECT_EQ(a.rgb, c.rgb);
+}
+
+int count_blue(const robot::Image& im) {
+  int n = 0;
+  for (int y = 0; y < im.height; ++y) {
+    for (int x = 0; x < im.width; ++x) {
+      const Rgb p = pixel(im, x, y);
+      n += p.b > 100 && p.b > 2 * p.r + 10 && p.b > 2 * p.g + 10;
+    }
+  }
+  return n;
+}
+
+TEST_F(RendererTest, SitesAreHiddenUnlessAsked) {
+  Renderer plain(model_.get(), {.width = 96, .height = 96});
+  Renderer with_sites(model_.get(), {.width = 96, .height = 96, .show_sites = true});
+  EXPECT_EQ(count_blue(plain.rgb(data_.get(), "overhead")), 0);
+  EXPECT_GT(count_blue(with_sites.rgb(data_.get(), "overhead")), 20);
+}
+
+TEST_F(RendererTest, ShadowsAndMultisamplingStillSeeTheBox) {
+  Renderer renderer(model_.get(), {.width = 96, .height = 96, .shadows = true, .multisample = true});
+  DepthImage depth;
+  const robot::Image im = renderer.rgbd(data_.get(), "overhead", &depth);
+  const Rgb centre = pixel(im, 48, 48);
+  EXPECT_GT(centre.r, 2 * centre.g + 10);
+  EXPECT_NEAR(depth.metres[48 * 96 + 48], 1.0, 0.003);
 }
 
 TEST_F(RendererTest, UnknownCameraNamesTheCamerasThereAre) {
