@@ -1,5 +1,5 @@
 // MP4 through libavformat: H.264 (libx264) when this libavcodec has it,
-// MPEG-4 part 2 otherwise; RGB24 -> yuv420p by swscale. yuv420p halves the
+// MPEG-4 part 2 otherwise (CLAP_VIDEO_CODEC = libx264 | mpeg4 forces one); RGB24 -> yuv420p by swscale. yuv420p halves the
 // chroma resolution, so odd sizes are padded by one row/column (edge pixels
 // repeated). The file is written beside its final name and renamed by
 // close(), so a crash never leaves a truncated MP4 under the real name.
@@ -12,6 +12,7 @@ extern "C" {
 }
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -109,9 +110,18 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, int width, int heigh
   try {
     int rc = avformat_alloc_output_context2(&s.format, nullptr, "mp4", s.tmp_path.c_str());
     if (rc < 0 || s.format == nullptr) s.fail("no MP4 muxer", rc);
-    const AVCodec* encoder = avcodec_find_encoder_by_name("libx264");
-    if (encoder == nullptr) encoder = avcodec_find_encoder(AV_CODEC_ID_MPEG4);
-    if (encoder == nullptr) s.fail("neither libx264 nor mpeg4 encoder in libavcodec", 0);
+    const AVCodec* encoder = nullptr;
+    if (const char* forced = std::getenv("CLAP_VIDEO_CODEC")) {
+      if (std::strcmp(forced, "libx264") != 0 && std::strcmp(forced, "mpeg4") != 0) {
+        s.fail(std::string("CLAP_VIDEO_CODEC must be libx264 or mpeg4, not ") + forced, 0);
+      }
+      encoder = avcodec_find_encoder_by_name(forced);
+      if (encoder == nullptr) s.fail(std::string("this libavcodec has no ") + forced + " encoder", 0);
+    } else {
+      encoder = avcodec_find_encoder_by_name("libx264");
+      if (encoder == nullptr) encoder = avcodec_find_encoder(AV_CODEC_ID_MPEG4);
+      if (encoder == nullptr) s.fail("neither libx264 nor mpeg4 encoder in libavcodec", 0);
+    }
     s.stream = avformat_new_stream(s.format, nullptr);
     s.codec = avcodec_alloc_context3(encoder);
     if (s.stream == nullptr || s.codec == nullptr) s.fail("out of memory", 0);

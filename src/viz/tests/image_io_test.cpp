@@ -7,6 +7,7 @@ extern "C" {
 }
 
 #include <cstdint>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -173,6 +174,21 @@ TEST(Video, OddSizesArePaddedAndColoursSurvive) {
   EXPECT_EQ(facts.frames, 5);
   EXPECT_NEAR(facts.duration_s, 0.5, 0.05);
   EXPECT_NEAR(facts.first_frame_mean_luma, 126, 4);
+  fs::remove_all(file.parent_path());
+}
+
+TEST(Video, Mpeg4FallbackWritesTheSameFrames) {
+  const fs::path file = temp_dir() / "fallback.mp4";
+  setenv("CLAP_VIDEO_CODEC", "mpeg4", 1);
+  {
+    VideoWriter video(file, 48, 32, 15);
+    for (int i = 0; i < 15; ++i) video.write(pattern(48, 32, i));
+  }
+  unsetenv("CLAP_VIDEO_CODEC");
+  const VideoFacts facts = inspect(file);
+  EXPECT_EQ(facts.codec, "mpeg4");
+  EXPECT_EQ(facts.frames, 15);
+  EXPECT_NEAR(facts.duration_s, 1.0, 0.05);
   fs::remove_all(file.parent_path());
 }
 
