@@ -2,9 +2,10 @@
 // analytic FK share one table; geometry is primitive (capsules, cylinders, boxes).
 //
 // Collision bits: arm and cup geoms are contype 2 / conaffinity 0, so they never collide
-// with each other (FACTS §7: overlapping link geoms made distant stacks jitter) nor with the
-// table or pad (contype 1 / conaffinity 1), but they do hit blocks (contype 1 /
-// conaffinity 3), which may be knocked (failure class E, Sec. IV-D).
+// with each other (FACTS §7: overlapping link geoms made distant stacks jitter); table, pad
+// and blocks are contype 1 / conaffinity 3, so they collide with each other and with the
+// arm: the cup cannot be driven through the table, and a block may be knocked (failure
+// class E, Sec. IV-D).
 #include "clap/sim/scene_mjcf.h"
 
 #include <algorithm>
@@ -163,7 +164,7 @@ std::string scene_mjcf(const SceneSpec& spec, const SimConfig& config) {
      << "    <light name=\"side\" directional=\"true\" pos=\"-1 -1 1.5\" dir=\"1 1 -1.2\" diffuse=\"0.3 0.3 0.3\" "
      << "castshadow=\"false\"/>\n"
      << "    <geom name=\"table\" type=\"plane\" size=\"1.2 1.2 0.05\" material=\"table\" contype=\"1\" "
-     << "conaffinity=\"1\" friction=\"0.8 0.005 0.0001\"/>\n";
+     << "conaffinity=\"3\" friction=\"0.8 0.005 0.0001\"/>\n";
   // Third-person D435: beside the arm on its right, ahead of the base and high, looking
   // back across the workspace: the whole reachable tabletop (lip radius 0.15..0.5 m in front
   // of the base) is in view (tested), and the arm, standing at the far left of the image,
@@ -175,7 +176,7 @@ std::string scene_mjcf(const SceneSpec& spec, const SimConfig& config) {
   os << "    <geom name=\"pad\" type=\"box\" size=\"" << pad.size[0] / 2 << ' ' << pad.size[1] / 2 << ' '
      << kPadThicknessM / 2 << "\" pos=\"" << pad.position[0] << ' ' << pad.position[1] << ' ' << kPadThicknessM / 2
      << "\" euler=\"0 0 " << pad.yaw << "\" rgba=\"" << pad.rgb[0] << ' ' << pad.rgb[1] << ' ' << pad.rgb[2]
-     << " 1\" contype=\"1\" conaffinity=\"1\" friction=\"0.9 0.005 0.0001\"/>\n";
+     << " 1\" contype=\"1\" conaffinity=\"3\" friction=\"0.9 0.005 0.0001\"/>\n";
   write_arm(os, config);
   for (std::size_t i = 0; i < spec.blocks.size(); ++i) {
     const auto& b = spec.blocks[i];

@@ -3,7 +3,9 @@
 // transfer and the eq. (1) decoder, as on the real board.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "clap/sim/sim_robot.h"
 #include "sim_harness.h"
@@ -176,27 +178,36 @@ TEST(Cup, ReleaseBreaksTheVacuumAndLetsGoWithinAControlStep) {
   EXPECT_EQ(robot.observe().contact.regime, ContactRegime::kOpen);
 }
 
-TEST(Cup, SealFailureProbabilityIsSeededAndNearItsValue) {
-  // The first press of 40 differently seeded scenes with p = 0.3: some fail, most seal,
-  // and the same seed gives the same outcome.
-  int failures = 0;
-  std::vector<bool> outcome;
-  for (int s = 0; s < 40; ++s) {
-    SimConfig cfg = quiet_config(0.3);
-    cfg.seed = static_cast<std::uint64_t>(s);
-    SimRobot robot(one_block_scene(kBx, kBy), cfg);
-    robot.reset();
-    // Teleport-free quick press: start right above the face.
-    const bool sealed = press_at(robot, kBx, kBy, nullptr, 6) >= 0;
-    outcome.push_back(sealed);
-    failures += sealed ? 0 : 1;
+// Presses the same flush, centred spot `n` times (lifting clear in between) and returns
+// which presses sealed.
+std::vector<bool> repeated_presses(std::uint64_t seed, double p, int n) {
+  SimConfig cfg = quiet_config(p);
+  cfg.seed = seed;
+  SimRobot robot(one_block_scene(kBx, kBy), cfg);
+  std::vector<bool> sealed;
+  move_lip(robot, kBx, kBy, kTop + 0.012, 0.0, SuctionCode::kRelease, 30, 3);
+  for (int i = 0; i < n; ++i) {
+    move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kSuck, 5, 1);
+    sealed.push_back(robot.held_block() == 0);
+    // Release (a seal would otherwise carry the block up) and lift clear.
+    move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kRelease, 1, 1);
+    move_lip(robot, kBx, kBy, kTop + 0.012, 0.0, SuctionCode::kSuck, 5, 1);
   }
-  EXPECT_GE(failures, 4);
-  EXPECT_LE(failures, 22);
-  SimConfig cfg = quiet_config(0.3);
-  cfg.seed = 3;
-  SimRobot again(one_block_scene(kBx, kBy), cfg);
-  EXPECT_EQ(press_at(again, kBx, kBy, nullptr, 6) >= 0, outcome[3]);
+  return sealed;
+}
+
+TEST(Cup, SealFailureProbabilityIsSeededAndNearItsValue) {
+  // p = 0.3 over 30 flush presses: about 9 leak (binomial 3-sigma band 3..17), and the
+  // same seed repeats the same outcomes while another seed does not.
+  const auto a = repeated_presses(11, 0.3, 30);
+  const int failures = static_cast<int>(std::count(a.begin(), a.end(), false));
+  EXPECT_GE(failures, 3);
+  EXPECT_LE(failures, 17);
+  EXPECT_EQ(repeated_presses(11, 0.3, 8), std::vector<bool>(a.begin(), a.begin() + 8));
+  EXPECT_NE(repeated_presses(12, 0.3, 30), a);
+  // p = 0: every flush press seals.
+  const auto sure = repeated_presses(11, 0.0, 4);
+  EXPECT_EQ(std::count(sure.begin(), sure.end(), true), 4);
 }
 
 TEST(Cup, ALiftedSealedBlockComesUpWithTheCup) {

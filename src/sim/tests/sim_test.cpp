@@ -105,6 +105,13 @@ TEST(SimRobot, TracksAMovingTargetWithoutOvershootBlowUp) {
   EXPECT_LT(dist(robot.tool_pose().position, want.position), 2e-3);
 }
 
+TEST(SimRobot, TheCupCannotBeDrivenThroughTheTable) {
+  SimRobot robot(one_block_scene(0.45, 0.3), quiet_config());
+  testing::move_lip(robot, 0.30, -0.15, 0.03, 0.0, SuctionCode::kRelease, 30, 5);
+  testing::move_lip(robot, 0.30, -0.15, -0.02, 0.0, SuctionCode::kRelease, 10, 10);
+  EXPECT_GT(robot.tool_pose().position.z, -0.003);
+}
+
 TEST(SimRobot, TargetsOutsideTheLimitsAreClippedAndReported) {
   SimRobot robot(one_block_scene(), quiet_config());
   JointVector q = home_joints();
