@@ -101,6 +101,28 @@ void BM_ConvertFile(benchmark::State& state) {
 BENCHMARK(BM_ConvertFile)->Unit(benchmark::kMillisecond);
 
 #if CLAP_BENCH_COLLECT
+// Collection speed in simulation: one reversed P1 demonstration per iteration
+// (scripted expert + human-like operator, MuJoCo, eq. 8), both cameras
+// rendered at the argument's size (0 = no rendering). Reports episodes/min and
+// simulated seconds per wall second (x real time).
+void BM_CollectReverseP1(benchmark::State& state) {
+  collect::RecordOptions o;
+  o.kind = collect::Recording::kReverseFull;
+  o.task = sim::Task::kP1;
+  o.image_px = int(state.range(0));
+  std::uint64_t seed = 1;
+  double sim_s = 0;
+  int episodes = 0;
+  for (auto _ : state) {
+    o.seed = seed++;
+    const collect::RecordResult r = collect::record_demonstration(o);
+    sim_s += r.sim_seconds;
+    episodes += r.ok ? 1 : 0;
+  }
+  state.counters["episodes/min"] = benchmark::Counter(60.0 * episodes, benchmark::Counter::kIsRate);
+  state.counters["x_real_time"] = benchmark::Counter(sim_s, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_CollectReverseP1)->Arg(0)->Arg(96)->Unit(benchmark::kMillisecond)->UseRealTime();
 #endif
 
 }  // namespace

@@ -1,0 +1,198 @@
+// `clap collect`: demonstrations in simulation (Sec. III-D) with the
+// human-like operator over the scripted expert. One kind of recording per
+// call (--direction, or --patches), or a whole corpus (--preset).
+#if defined(CLAP_HAVE_COLLECT)
+
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "clap/collect/acquisition.h"
+#include "clap/common/files.h"
+#include "clap/data/manifest.h"
+#include "command_registry.h"
+
+namespace clap::cli {
+namespace {
+namespace fs = std::filesystem;
+using namespace clap::collect;
+
+struct CollectArgs {
+  std::string task = "P1";
+  std::string direction = "reverse";
+  std::string colours = "mono";
+  std::string preset;
+  bool patches = false;
+  int episodes = 1;
+  int picks = 16, placements = 48;
+  int image_px = 96;
+  double max_seconds = 0.0;
+  std::uint64_t seed = 0;
+  fs::path out;
+};
+
+nlohmann::json to_json(const CollectArgs& a) {
+  return {{"task", a.task},         {"direction", a.direction}, {"colours", a.colours},
+          {"preset", a.preset},     {"patches", a.patches},     {"episodes", a.episodes},
+          {"picks", a.picks},       {"placements", a.placements}, {"image_px", a.image_px},
+          {"max_seconds", a.max_seconds}, {"seed", a.seed},   {"software_version", CLAP_VERSION}};
+}
+
+nlohmann::json operator_json(const OperatorConfig& o) {
+  return {{"tremor_rad", o.tremor_rad},         {"tremor_hz", o.tremor_hz},
+          {"latency_ticks", o.latency_ticks},   {"hunt_median_s", o.hunt_median_s},
+          {"hunt_log_sigma", o.hunt_log_sigma}, {"hunt_error_m", o.hunt_error_m},
+          {"hunt_shrink", o.hunt_shrink},       {"hunt_height_m", o.hunt_height_m},
+          {"residual_error_m", o.residual_error_m}};
+}
+
+sim::Task parse_task(const std::string& s) {
+  try {
+    return sim::task_from_string(s);
+  } catch (const std::exception&) {
+    throw CommandError("unknown task '" + s + "' (P1, P2, P4)");
+  }
+}
+sim::Colours parse_colours(const std::string& s) {
+  try {
+    return sim::colours_from_string(s);
+  } catch (const std::exception&) {
+    throw CommandError("unknown colour setting '" + s + "' (mono, poly)");
+  }
+}
+
+void report(const char* what, const CollectSummary& s) {
+  const double minutes = s.wall_seconds / 60.0;
+  std::printf("%-22s %4d episodes (%d failed tries, %d given up), %.1f min recorded, %zu frames; "
+              "%.1f episodes/min, %.1fx real time\n",
+              what, s.written, s.failed_attempts, s.gave_up, s.sim_seconds / 60.0, s.frames,
+              minutes > 0 ? s.written / minutes : 0.0, s.wall_seconds > 0 ? s.sim_seconds / s.wall_seconds : 0.0);
+}
+
+void finish_dir(const fs::path& dir) {
+  data::write_manifest(dir, data::build_manifest(dir));
+}
+
+void run_preset(const CollectArgs& a, RecordOptions base) {
+  CorpusPreset p;
+  try {
+    p = corpus_preset(a.preset);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  base.image_px = p.image_px;
+  const fs::path train = a.out / "train";
+  const fs::path forward = a.out / "forward_P2";
+  CollectSummary all;
+  auto add = [&](const CollectSummary& s) {
+    all.written += s.written;
+    all.failed_attempts += s.failed_attempts;
+    all.gave_up += s.gave_up;
+    all.sim_seconds += s.sim_seconds;
+    all.wall_seconds += s.wall_seconds;
+    all.frames += s.frames;
+  };
+  for (sim::Task task : p.tasks) {
+    // Full trajectories, always reversed (Sec. III-D), half in each colour setting.
+    for (sim::Colours colours : {sim::Colours::kMono, sim::Colours::kPoly}) {
+      CollectOptions c;
+      c.record = base;
+      c.record.kind = Recording::kReverseFull;
+      c.record.task = task;
+      c.record.colours = colours;
+      c.record.seed = derive_seed(a.seed, std::string("reverse/") + sim::to_string(task) + "/" + sim::to_string(colours));
+      c.episodes = colours == sim::Colours::kMono ? (p.reverse_per_task + 1) / 2 : p.reverse_per_task / 2;
+      c.name_prefix = std::string(sim::to_string(task)) + "_reverse_" + sim::to_string(colours);
+      if (c.episodes == 0) continue;
+      const CollectSummary s = clap::collect::collect(c, directory_sink(train));
+      add(s);
+      report((std::string(sim::to_string(task)) + " reverse " + sim::to_string(colours)).c_str(), s);
+    }
+    const CollectSummary s = collect_patches(task, sim::Colours::kPoly, p.picks_per_task, p.placements_per_task,
+                                             derive_seed(a.seed, std::string("patches/") + sim::to_string(task)),
+                                             base, directory_sink(train));
+    add(s);
+    report((std::string(sim::to_string(task)) + " patches").c_str(), s);
+  }
+  finish_dir(train);
+  if (p.forward_p2 > 0) {
+    CollectOptions c;
+    c.record = base;
+    c.record.kind = Recording::kForwardFull;
+    c.record.task = sim::Task::kP2;
+    c.record.seed = derive_seed(a.seed, "forward/P2");
+    c.episodes = p.forward_p2;
+    c.name_prefix = "P2_forward";
+    const CollectSummary s = clap::collect::collect(c, directory_sink(forward));
+    add(s);
+    report("P2 forward (dwell)", s);
+    finish_dir(forward);
+  }
+  report("total", all);
+  std::printf("training corpus: %s (manifest.json; raw disassemblies in raw/)\n", train.c_str());
+  if (p.forward_p2 > 0) {
+    std::printf("compare dwell:   clap data dwell %s %s --out %s\n", forward.c_str(), train.c_str(),
+                (a.out / "dwell.png").c_str());
+  }
+}
+
+void add_collect(CLI::App& app) {
+  auto* cmd = app.add_subcommand("collect", "Record demonstrations in simulation (Sec. III-D)");
+  static CollectArgs a;
+  cmd->add_option("--task", a.task, "P1, P2 or P4");
+  cmd->add_option("--direction", a.direction, "forward (assemble) or reverse (disassemble, then eq. 8)");
+  cmd->add_option("--episodes", a.episodes, "number of demonstrations")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--colours", a.colours, "mono or poly");
+  cmd->add_option("--out", a.out, "output folder")->required();
+  cmd->add_option("--seed", a.seed, "root seed");
+  cmd->add_flag("--patches", a.patches, "record the task's phase patches instead (picks forward, placements reversed)");
+  cmd->add_option("--picks", a.picks, "pick patches (with --patches)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--placements", a.placements, "placement patches (with --patches)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
+  cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--max-seconds", a.max_seconds, "time budget of one demonstration (0 = by block count)");
+  cmd->callback([] {
+    RecordOptions base;
+    base.image_px = a.image_px;
+    base.max_seconds = a.max_seconds;
+    fs::create_directories(a.out);
+    nlohmann::json cfg = to_json(a);
+    cfg["operator"] = operator_json(base.op);
+    write_text_atomically(a.out / "collect_config.json", cfg.dump(2) + "\n");
+    if (!a.preset.empty()) {
+      run_preset(a, base);
+      return;
+    }
+    const sim::Task task = parse_task(a.task);
+    const sim::Colours colours = parse_colours(a.colours);
+    if (a.patches) {
+      const CollectSummary s = collect_patches(task, colours, a.picks, a.placements, a.seed, base, directory_sink(a.out));
+      finish_dir(a.out);
+      report("patches", s);
+      return;
+    }
+    if (a.direction != "forward" && a.direction != "reverse")
+      throw CommandError("unknown direction '" + a.direction + "' (forward, reverse)");
+    CollectOptions c;
+    c.record = base;
+    c.record.kind = a.direction == "forward" ? Recording::kForwardFull : Recording::kReverseFull;
+    c.record.task = task;
+    c.record.colours = colours;
+    c.record.seed = a.seed;
+    c.episodes = a.episodes;
+    c.name_prefix = a.task + "_" + a.direction;
+    const CollectSummary s = clap::collect::collect(c, directory_sink(a.out));
+    finish_dir(a.out);
+    report(a.direction.c_str(), s);
+    if (s.written < a.episodes)
+      throw CommandError(std::to_string(a.episodes - s.written) + " demonstration(s) could not be completed");
+  });
+}
+
+}  // namespace
+}  // namespace clap::cli
+
+CLAP_REGISTER_COMMANDS(collect, [](CLI::App& app) { clap::cli::add_collect(app); });
+
+#endif  // CLAP_HAVE_COLLECT
