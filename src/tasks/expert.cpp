@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/sim_robot.h"
@@ -289,51 +290,65 @@ void ScriptedExpert::plan_after_seal(int block) {
   CupWaypoint above_goal = CupWaypoint::at(cup_x, cup_y, carry_z, cup);
 
   // Detours around two-block stacks (the carried block's bottom is below
-  // their tops): the path may not come nearer to a stack than
-  // detour_clearance_m, except while leaving the start or reaching the goal
-  // straight away from / towards it.
+  // their tops). Beside a stack (leaving one, or placing next to one, P4's
+  // last block) the carried block moves straight away from / towards it,
+  // aligned, until the centres are 125 mm apart (two cubes at any yaw clear
+  // each other beyond 2 x 56.6 mm); in between, the path keeps
+  // detour_clearance_m (xy) from every stack, via one waypoint around a
+  // stack where the direct path would not.
   std::vector<Vec3> stacks;
   const auto poses = robot_.block_poses();
   for (std::size_t i = 0; i < poses.size(); ++i)
-    if (static_cast<int>(i) != block && poses[i].position.z > sim::kBlockEdgeM) stacks.push_back(poses[i].position);
-  auto leg_clear = [&](const CupWaypoint& a, const CupWaypoint& e) {
+    if (static_cast<int>(i) != block && poses[i].position.z > sim::kBlockEdgeM)
+      stacks.push_back(poses[i].position);
+  const double beside = sim::kBlockEdgeM + 0.02;  // centre distance of "next to a stack"
+  auto step_away = [&](const CupWaypoint& w) {
     for (const Vec3& o : stacks) {
-      const double da = xy_distance(a.position(), o.x, o.y);
-      const double de = xy_distance(e.position(), o.x, o.y);
-      for (int k = 1; k < 40; ++k) {
-        const Vec3 p = lerp(a, e, k / 40.0).position();
-        const double d = xy_distance(p, o.x, o.y);
-        // Within 6 cm of either end the path may only move away from the stack.
-        if (geom::dist(p, a.position()) < 0.06) {
-          if (d < std::min(da, config_.detour_clearance_m) - 1e-3) return false;
-        } else if (geom::dist(p, e.position()) < 0.06) {
-          if (d < std::min(de, config_.detour_clearance_m) - 1e-3) return false;
-        } else if (d < config_.detour_clearance_m) {
-          return false;
-        }
+      const Vec3 p = w.position();
+      const double d = xy_distance(p, o.x, o.y);
+      if (d < beside && d > 1e-6) {
+        const double ux = (p.x - o.x) / d, uy = (p.y - o.y) / d;
+        const double out = 0.125 - d;
+        return std::optional<CupWaypoint>(
+            CupWaypoint::at(p.x + ux * out, p.y + uy * out, w.z, w.yaw()));
       }
     }
+    return std::optional<CupWaypoint>();
+  };
+  auto leg_clear = [&](const CupWaypoint& a, const CupWaypoint& e) {
+    for (const Vec3& o : stacks)
+      for (int k = 0; k <= 40; ++k)
+        if (xy_distance(lerp(a, e, k / 40.0).position(), o.x, o.y) < config_.detour_clearance_m)
+          return false;
     return true;
   };
-  std::vector<CupWaypoint> route{lifted, above_goal};
-  if (!leg_clear(lifted, above_goal)) {
+  std::vector<CupWaypoint> route{lifted};
+  if (auto away = step_away(lifted)) route.push_back(*away);
+  const std::optional<CupWaypoint> towards = step_away(above_goal);
+  const CupWaypoint& leg_end = towards ? *towards : above_goal;
+  if (!leg_clear(route.back(), leg_end)) {
     double best = std::numeric_limits<double>::infinity();
+    std::optional<CupWaypoint> via;
     const ReachableRegion region = pick_region();
     for (const Vec3& o : stacks)
       for (int k = 0; k < 16; ++k) {
         const double ang = k * geom::kPi / 8;
         const double vx = o.x + 0.17 * std::cos(ang), vy = o.y + 0.17 * std::sin(ang);
         if (!region.contains(vx, vy)) continue;
-        const CupWaypoint v = CupWaypoint::at(vx, vy, carry_z, lerp(lifted, above_goal, 0.5).yaw());
-        if (!leg_clear(lifted, v) || !leg_clear(v, above_goal)) continue;
-        const double len = geom::dist(lifted.position(), v.position()) +
-                           geom::dist(v.position(), above_goal.position());
+        const CupWaypoint v =
+            CupWaypoint::at(vx, vy, carry_z, lerp(route.back(), leg_end, 0.5).yaw());
+        if (!leg_clear(route.back(), v) || !leg_clear(v, leg_end)) continue;
+        const double len = geom::dist(route.back().position(), v.position()) +
+                           geom::dist(v.position(), leg_end.position());
         if (len < best) {
           best = len;
-          route = {lifted, v, above_goal};
+          via = v;
         }
       }
+    if (via) route.push_back(*via);
   }
+  if (towards) route.push_back(*towards);
+  route.push_back(above_goal);
   for (std::size_t i = 1; i < route.size(); ++i)
     push({ExpertPhase::kTransport, block, route[i - 1], route[i], false, {},
           static_cast<int>(seg_ticks(route[i - 1], route[i])), SuctionCode::kSuck, false});
