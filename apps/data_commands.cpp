@@ -75,6 +75,9 @@ void convert_file(const fs::path& in, const fs::path& out, const ReversalConfig&
   if (e.meta.reversed) {
     throw CommandError(in.string() + " is already reversed (attribute reversed = 1)");
   }
+  if (e.meta.direction != Direction::kReverse) {
+    throw CommandError(in.string() + " was recorded forward; only disassemblies (direction reverse) are reversed");
+  }
   e = reverse_episode(e, cfg);
   if (stride > 1) e = subsample_episode(e, stride);
   write_episode(out, e);
@@ -104,8 +107,10 @@ void add_reverse(CLI::App& data) {
     std::size_t done = 0, skipped = 0;
     for (const auto& f : files) {
       const EpisodeMeta m = read_episode_meta(f);
-      if (m.reversed) {
-        ++skipped;  // already a training episode
+      if (m.reversed || m.direction != Direction::kReverse) {
+        // Already a training episode, or recorded forward (a pick patch): copied as it is.
+        ++skipped;
+        fs::copy_file(f, out / f.filename(), fs::copy_options::overwrite_existing);
       } else {
         convert_file(f, out / f.filename(), cfg, stride);
       }
@@ -113,7 +118,7 @@ void add_reverse(CLI::App& data) {
     }
     progress.finish();
     write_manifest(out, build_manifest(out));
-    std::printf("reversed %zu episodes into %s (%zu already reversed, skipped); manifest written\n",
+    std::printf("reversed %zu episodes into %s (%zu forward or already reversed, copied as they are); manifest written\n",
                 files.size() - skipped, out.c_str(), skipped);
   });
 }
