@@ -1,0 +1,186 @@
+// Z1Robot against the loopback z1_ctrl emulator (127.0.0.1, ephemeral ports):
+// tracking, joint-limit clipping, velocity limiting, link loss, the first-
+// command rule, contact synchronisation, and the serial suction driver on a pty.
+#include <gtest/gtest.h>
+#include <pty.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include "clap/robot/z1_emulator.h"
+#include "clap/robot/z1_robot.h"
+
+using namespace clap;
+using namespace clap::robot;
+
+namespace {
+
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+struct Loopback {
+  Z1Emulator emu;
+  std::unique_ptr<Z1Robot> arm;
+  explicit Loopback(Z1Config cfg = {}) : emu(make_emu()) {
+    emu.start();
+    cfg.ctrl_port = emu.port();
+    cfg.state_port = 0;
+    arm = std::make_unique<Z1Robot>(std::move(cfg));
+    EXPECT_TRUE(arm->wait_for_state(1.0));
+  }
+  static Z1EmulatorConfig make_emu() {
+    Z1EmulatorConfig e;
+    e.listen_port = 0;
+    e.reply_port = 0;  // reply to the sender: both ports ephemeral
+    e.tau_s = 0.02;
+    return e;
+  }
+};
+
+double max_abs_diff(const JointVector& a, const JointVector& b) {
+  double m = 0;
+  for (int j = 0; j < kNumArmJoints; ++j) m = std::max(m, std::abs(a[j] - b[j]));
+  return m;
+}
+
+}  // namespace
+
+TEST(Z1Robot, ConfigValidationNamesTheField) {
+  Z1Config c;
+  c.mode = z1::ArmFsmState::kCartesian;
+  try {
+    Z1Robot r(c);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("mode"), std::string::npos);
+  }
+  Z1Config h;
+  h.host = "not-an-ip";
+  h.state_port = 0;
+  EXPECT_THROW(Z1Robot r(h), std::invalid_argument);
+}
+
+TEST(Z1Robot, TracksAJointTargetVelocityLimited) {
+  Loopback lb;
+  const JointVector q0 = lb.arm->observe().q;
+  EXPECT_LT(max_abs_diff(q0, JointVector{0.0, 1.0, -1.0, 0.0, 0.0, 0.0}), 1e-5);
+  Action a;
+  a.q_target = q0;
+  a.q_target[0] += 0.25;
+  a.q_target[3] -= 0.25;
+  a.suction = SuctionCode::kSuck;
+  auto r = lb.arm->step(a);
+  ASSERT_EQ(r.status, StepStatus::kOk);
+  // One period moves at most 3.1415 rad/s * 1/30 s.
+  EXPECT_NEAR(r.applied.q_target[0] - q0[0], 3.1415 / 30.0, 1e-6);
+  EXPECT_NEAR(r.applied.q_target[3] - q0[3], -3.1415 / 30.0, 1e-6);
+  for (int i = 0; i < 14; ++i) ASSERT_EQ(lb.arm->step(a).status, StepStatus::kOk);
+  EXPECT_LT(max_abs_diff(lb.emu.q(), a.q_target), 0.005);
+  EXPECT_LT(max_abs_diff(lb.arm->observe().q, a.q_target), 0.005);
+  EXPECT_EQ(lb.arm->observe().suction_command, SuctionCode::kSuck);
+  EXPECT_EQ(lb.emu.fsm_state(), z1::ArmFsmState::kLowCmd);
+  // The I/O loop runs near 500 Hz: commands sent over ~0.5 s of stepping.
+  auto s = lb.arm->stats();
+  EXPECT_GT(s.commands_sent, 200u);
+  EXPECT_GT(s.states_received, 200u);
+}
+
+TEST(Z1Robot, ClippingIsReportedAndApplied) {
+  Loopback lb;
+  const JointVector q0 = lb.arm->observe().q;
+  Action a;
+  a.q_target = q0;
+  ASSERT_EQ(lb.arm->step(a).status, StepStatus::kOk);
+  a.q_target[2] = 0.5;  // joint3 upper limit is 0
+  auto r = lb.arm->step(a);
+  EXPECT_EQ(r.status, StepStatus::kClipped);
+  EXPECT_LE(r.applied.q_target[2], 0.0);
+  for (int i = 0; i < 14; ++i) lb.arm->step(a);
+  EXPECT_NEAR(lb.emu.q()[2], 0.0, 0.005);  // went to the limit, not past it
+}
+
+TEST(Z1Robot, FarFirstCommandIsRefusedNotJumpedTo) {
+  Loopback lb;
+  const JointVector q0 = lb.arm->observe().q;
+  Action far;
+  far.q_target = q0;
+  far.q_target[1] += 0.5;
+  auto r = lb.arm->step(far);
+  EXPECT_EQ(r.status, StepStatus::kFault);
+  EXPECT_LT(max_abs_diff(r.applied.q_target, q0), 1e-5);  // still holding where measured
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  EXPECT_LT(max_abs_diff(lb.emu.q(), q0), 1e-4);
+  EXPECT_FALSE(lb.arm->faulted());  // refusal is not a latched fault
+  Action near = far;
+  near.q_target[1] = q0[1] + 0.2;
+  EXPECT_EQ(lb.arm->step(near).status, StepStatus::kOk);
+}
+
+TEST(Z1Robot, LinkLossFaultsWithin100msAndHolds) {
+  Loopback lb;
+  Action a;
+  a.q_target = lb.arm->observe().q;
+  ASSERT_EQ(lb.arm->step(a).status, StepStatus::kOk);
+  lb.emu.stop();
+  const double t0 = now_s();
+  StepStatus st = StepStatus::kOk;
+  for (int i = 0; i < 10 && st != StepStatus::kFault; ++i) st = lb.arm->step(a).status;
+  EXPECT_EQ(st, StepStatus::kFault);
+  EXPECT_LT(now_s() - t0, 0.100);
+  EXPECT_TRUE(lb.arm->faulted());
+  EXPECT_FALSE(lb.arm->clear_fault());  // still no states
+  // The link comes back: fresh states let the fault clear.
+  lb.emu.start();
+  ASSERT_TRUE(lb.arm->wait_for_state(1.0));
+  EXPECT_TRUE(lb.arm->clear_fault());
+  EXPECT_EQ(lb.arm->step(a).status, StepStatus::kOk);
+}
+
+TEST(Z1Robot, NoControllerMeansFaultAndUnknownContact) {
+  Z1Config c;
+  c.ctrl_port = 9;  // nothing listens: no states ever
+  c.state_port = 0;
+  c.state_timeout_s = 0.02;
+  Z1Robot arm(c);
+  EXPECT_FALSE(arm.wait_for_state(0.05));
+  Action a;
+  EXPECT_EQ(arm.step(a).status, StepStatus::kFault);
+  auto o = arm.observe();
+  EXPECT_EQ(o.contact.regime, ContactRegime::kUnknown);
+  EXPECT_FALSE(o.contact.held());
+  EXPECT_TRUE(o.third_person.empty());
+}
+
+TEST(Z1Robot, ContactIsSampledAtTheObservationTime) {
+  Z1Config c;
+  double asked = -1;
+  c.contact = [&](double t) {
+    asked = t;
+    return ContactReading{ContactRegime::kSealed, 0.005, 0.001};
+  };
+  Loopback lb(c);
+  const double before = now_s();
+  auto o = lb.arm->observe();
+  EXPECT_EQ(asked, o.time_s);
+  EXPECT_GE(o.time_s, before);
+  EXPECT_TRUE(o.contact.held());
+}
+
+TEST(SerialSuctionDriver, WritesTheCodeByteToATty) {
+  int master = -1, slave = -1;
+  char name[128];
+  ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
+  {
+    SerialSuctionDriver d(name);
+    EXPECT_TRUE(d.apply(SuctionCode::kSuck));
+    EXPECT_TRUE(d.apply(SuctionCode::kRelease));
+    std::uint8_t buf[4] = {};
+    ASSERT_EQ(::read(master, buf, 2), 2);
+    EXPECT_EQ(buf[0], 2);
+    EXPECT_EQ(buf[1], 1);
+  }
+  ::close(slave);
+  ::close(master);
+  EXPECT_THROW(SerialSuctionDriver("/dev/does-not-exist"), std::runtime_error);
+}
