@@ -289,8 +289,10 @@ Mat3 rotation_from_rpy(double roll, double pitch, double yaw) {
 std::array<double, 3> rpy_from_rotation(const Mat3& r) {
   const double sp = std::clamp(-r[2][0], -1.0, 1.0);
   const double pitch = std::asin(sp);
-  if (std::abs(sp) > 1 - 1e-12) {
-    // Gimbal lock: R = Rz(yaw) Ry(+-pi/2) Rx(roll) depends on yaw -+ roll only.
+  if (std::abs(sp) > 1 - 1e-9) {
+    // Gimbal lock (within 4.5e-5 rad of it, where roll and yaw become ill-conditioned and
+    // would split arbitrarily): R = Rz(yaw) Ry(+-pi/2) Rx(roll) depends on yaw -+ roll only,
+    // so report it all as yaw. A top-down cup pose reads (0, pi/2, yaw).
     const double yaw = std::atan2(-r[0][1], r[1][1]);
     return {0.0, pitch, yaw};
   }

@@ -63,6 +63,10 @@ TEST(Kinematics, RpyRoundTripsAndMatchesTheSdkOrder) {
 
 TEST(Kinematics, TopDownPosePointsTheCupDown) {
   const Transform t = top_down_pose(0.4, 0.1, 0.2, 0.3);
+  const auto rpy = rpy_from_rotation(t.rotation);  // gimbal lock: all of it is yaw
+  EXPECT_NEAR(rpy[0], 0.0, 1e-12);
+  EXPECT_NEAR(rpy[1], M_PI / 2, 1e-6);
+  EXPECT_NEAR(rpy[2], 0.3, 1e-9);
   const Vec3 ax = t.axis_x(), az = t.axis_z();
   EXPECT_NEAR(ax.z, -1.0, 1e-12);
   EXPECT_NEAR(az.x, std::cos(0.3), 1e-12);
