@@ -4,9 +4,10 @@ add_library(clap_eval statistics.cpp tables.cpp paper_reference.cpp study.cpp)
 target_link_libraries(clap_eval PUBLIC clap_common clap_runtime nlohmann_json::nlohmann_json
                       PRIVATE clap_warnings)
 if(TARGET clap_sim AND TARGET clap_tasks AND TARGET clap_policy AND TARGET clap_viz
-   AND TARGET clap_render)
-  target_sources(clap_eval PRIVATE trial.cpp evaluate.cpp)
-  target_link_libraries(clap_eval PUBLIC clap_sim clap_tasks clap_policy clap_viz clap_render)
+   AND TARGET clap_render AND TARGET clap_collect)
+  target_sources(clap_eval PRIVATE trial.cpp evaluate.cpp study_runner.cpp)
+  target_link_libraries(clap_eval PUBLIC clap_sim clap_tasks clap_policy clap_viz clap_render
+                        clap_collect)
 endif()
 
 clap_add_test(clap_eval_tests SOURCES tests/statistics_test.cpp LIBS clap_eval)

@@ -14,6 +14,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "clap/eval/statistics.h"
+
 namespace clap::eval {
 
 // What a preset runs (DESIGN.md §5). Every field is written to config.json.
@@ -49,5 +51,37 @@ class StageLedger {
  private:
   std::filesystem::path dir_;
 };
+
+}  // namespace clap::eval
+
+namespace clap::eval {
+
+struct StudyOptions {
+  StudyPreset preset;
+  std::filesystem::path out_dir;     // everything goes under here
+  std::string only_stage;            // run just this stage (others must be done), "" = all
+  bool force = false;                // re-run stages even if their marker matches
+  int threads = 2;
+};
+
+struct StudyReport {
+  std::vector<TrialResult> trials;   // every trial of every evaluation stage
+  std::filesystem::path report_md;   // OUT/report.md
+  int stages_run = 0, stages_skipped = 0;
+};
+
+// Runs (or resumes) the whole study:
+//   collect                     the corpus: reversed full trajectories + phase patches
+//   train-<variant>-multi       one multi-task checkpoint per Table II variant that needs a
+//                               model (`no-interrupt` runs the `full` checkpoint without abort:
+//                               the two differ only in when correction may occur, Sec. IV-C)
+//   train-<variant>-<task>      single-task checkpoints (Table I), where the preset says
+//   eval-<variant>-<regime>-<task>-<colours>   20 (preset) trials each
+//   report                      Tables I and II (Markdown, CSV, LaTeX), trials.jsonl,
+//                               config.json, the paper's figures beside ours
+StudyReport run_study(const StudyOptions& options);
+
+// Renders the report from per-trial results (also used by `clap report`).
+std::string study_report_markdown(const StudyPreset& preset, const std::vector<TrialResult>& trials);
 
 }  // namespace clap::eval

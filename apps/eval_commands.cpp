@@ -1,0 +1,236 @@
+// `clap eval`, `clap reproduce`, `clap demo`: closed-loop evaluation in
+// simulation (src/eval), the whole study of the paper, and the main job.
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "clap/common/files.h"
+#include "clap/eval/evaluate.h"
+#include "clap/eval/study.h"
+#include "clap/eval/tables.h"
+#include "clap/policy/native_policy.h"
+#include "command_registry.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+namespace eval = clap::eval;
+using clap::cli::CommandError;
+
+// The shipped default: a multi-task CLAP checkpoint trained in simulation.
+constexpr const char* kShippedCheckpoint = "models/clap-multitask/checkpoint.pt";
+
+// Looks for the shipped checkpoint beside the working directory, then beside
+// the executable (build/clap -> ../models).
+fs::path find_shipped_checkpoint() {
+  if (fs::exists(kShippedCheckpoint)) return kShippedCheckpoint;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec)
+    for (fs::path dir = exe.parent_path(); !dir.empty() && dir != dir.root_path();
+         dir = dir.parent_path())
+      if (fs::exists(dir / kShippedCheckpoint)) return dir / kShippedCheckpoint;
+  return {};
+}
+
+struct EvalArgs {
+  std::string checkpoint, task = "P2", colours = "mono", variant, regime = "multi", out;
+  int trials = 20, videos = 0, image_size = 96, threads = 2;
+  std::uint64_t seed = 0;
+  bool expert = false, json = false;
+  double budget_scale = 1.0;
+};
+
+void run_eval(const EvalArgs& a) {
+  if (a.expert == !a.checkpoint.empty())
+    throw CommandError("give exactly one of --checkpoint CKPT or --expert");
+  eval::PolicySource source;
+  source.expert = a.expert;
+  source.checkpoint = a.checkpoint.empty() ? fs::path() : clap::policy::checkpoint_file(a.checkpoint);
+  source.variant_override = a.variant;
+  source.threads = a.threads;
+  source.seed = a.seed;
+  eval::SettingSpec setting;
+  try {
+    setting.task = clap::sim::task_from_string(a.task);
+    setting.colours = clap::sim::colours_from_string(a.colours);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  setting.trials = a.trials;
+  setting.seed = a.seed;
+  setting.regime = a.regime;
+  setting.image_size = a.image_size;
+  setting.budget_scale = a.budget_scale;
+  eval::ArtefactOptions art;
+  art.out_dir = a.out;
+  art.video_trials = a.videos;
+  art.progress = !a.json;
+  eval::SettingResult r;
+  try {
+    r = eval::evaluate_setting(source, setting, art);
+  } catch (const clap::policy::CheckpointError& e) {
+    throw CommandError(e.what());
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  nlohmann::json summary = eval::summary_json(r);
+  summary["task"] = a.task;
+  summary["colours"] = a.colours;
+  summary["method"] = r.trials.empty() ? "" : r.trials.front().method;
+  summary["seed"] = a.seed;
+  if (!a.out.empty()) {
+    nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert},
+                             {"task", a.task},             {"colours", a.colours},
+                             {"trials", a.trials},         {"seed", a.seed},
+                             {"variant", a.variant},       {"regime", a.regime},
+                             {"image_size", a.image_size}, {"budget_scale", a.budget_scale}};
+    clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
+    clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
+  }
+  if (a.json) {
+    std::cout << summary.dump() << "\n";
+    return;
+  }
+  std::printf("%s %s %s: %d/%d succeeded (%.0f %%)", summary["method"].get<std::string>().c_str(),
+              a.task.c_str(), a.colours.c_str(), r.summary.successes, r.summary.trials,
+              100 * r.summary.success_rate);
+  if (r.summary.error_mm_mean)
+    std::printf(", error %.2f +- %.2f mm", *r.summary.error_mm_mean, *r.summary.error_mm_std);
+  std::printf(", %d aborts, inference %.1f ms mean\n", r.summary.aborts, r.mean_inference_ms);
+  for (const auto& [cls, n] : r.summary.failures) std::printf("  failures %c: %d\n", cls, n);
+  for (const auto& v : r.videos) std::printf("  video: %s\n", v.c_str());
+  for (const auto& t : r.traces) std::printf("  contact trace: %s\n", t.c_str());
+}
+
+struct DemoArgs {
+  std::string checkpoint, out = "out/demo", tasks = "P2,P4";
+  int trials = 1, threads = 2;
+  std::uint64_t seed = 7;
+};
+
+void run_demo(const DemoArgs& a) {
+  const fs::path ckpt = a.checkpoint.empty() ? find_shipped_checkpoint()
+                                             : clap::policy::checkpoint_file(a.checkpoint);
+  if (ckpt.empty() || !fs::exists(ckpt))
+    throw CommandError(std::string("no CLAP checkpoint found (looked for ") + kShippedCheckpoint +
+                       "); pass --checkpoint, or train one with `clap reproduce --preset quick`");
+  std::printf("CLAP demo: multi-task checkpoint %s\n", ckpt.c_str());
+  std::ostringstream table;
+  table << "| task | trial | success | error (mm) | failure | aborts | sim s |\n"
+        << "| --- | ---: | --- | ---: | --- | ---: | ---: |\n";
+  std::stringstream tasks(a.tasks);
+  std::string task;
+  std::vector<fs::path> videos, traces;
+  while (std::getline(tasks, task, ',')) {
+    eval::PolicySource source;
+    source.checkpoint = ckpt;
+    source.threads = a.threads;
+    source.seed = a.seed;
+    eval::SettingSpec setting;
+    try {
+      setting.task = clap::sim::task_from_string(task);
+    } catch (const std::invalid_argument& e) {
+      throw CommandError(e.what());
+    }
+    setting.trials = a.trials;
+    setting.seed = a.seed;
+    eval::ArtefactOptions art;
+    art.out_dir = a.out;
+    art.video_trials = a.trials;
+    art.trace_trials = a.trials;
+    const eval::SettingResult r = eval::evaluate_setting(source, setting, art);
+    for (size_t i = 0; i < r.trials.size(); ++i) {
+      const auto& t = r.trials[i];
+      char row[256];
+      std::snprintf(row, sizeof row, "| %s | %zu | %s | %.2f | %c | %d | %.1f |\n", t.task.c_str(), i,
+                    t.success ? "yes" : "no", t.error_mm, t.failure_class, t.aborts,
+                    t.sim_seconds);
+      table << row;
+    }
+    videos.insert(videos.end(), r.videos.begin(), r.videos.end());
+    traces.insert(traces.end(), r.traces.begin(), r.traces.end());
+  }
+  clap::write_text_atomically(fs::path(a.out) / "results.md", table.str());
+  std::printf("\n%s\n", table.str().c_str());
+  for (const auto& v : videos) std::printf("video:         %s\n", v.c_str());
+  for (const auto& t : traces) std::printf("contact trace: %s\n", t.c_str());
+  std::printf("table:         %s\n", (fs::path(a.out) / "results.md").c_str());
+}
+
+struct ReproduceArgs {
+  std::string preset = "smoke", out, only;
+  bool force = false;
+  int threads = 2;
+  std::uint64_t seed = 0;
+};
+
+void run_reproduce(const ReproduceArgs& a) {
+  eval::StudyOptions o;
+  try {
+    o.preset = eval::study_preset(a.preset);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  o.preset.seed = a.seed;
+  o.out_dir = a.out.empty() ? fs::path("out") / ("reproduce-" + a.preset) : fs::path(a.out);
+  o.only_stage = a.only;
+  o.force = a.force;
+  o.threads = a.threads;
+  const eval::StudyReport r = eval::run_study(o);
+  std::printf("%d stage(s) run, %d already done; %zu trials\n", r.stages_run, r.stages_skipped,
+              r.trials.size());
+  if (!r.report_md.empty()) std::printf("%s\n", clap::read_text(r.report_md).c_str());
+}
+
+}  // namespace
+
+CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
+  {
+    static EvalArgs a;
+    auto* c = app.add_subcommand("eval", "Evaluate a policy on one setting in simulation (Sec. IV-A)");
+    c->add_option("--checkpoint", a.checkpoint, "native policy checkpoint (file or training folder)");
+    c->add_flag("--expert", a.expert, "evaluate the scripted expert instead");
+    c->add_option("--task", a.task, "P1, P2 or P4")->capture_default_str();
+    c->add_option("--colours", a.colours, "mono or poly")->capture_default_str();
+    c->add_option("--trials", a.trials, "scenes from the evaluation-pose generator")
+        ->capture_default_str()->check(CLI::PositiveNumber);
+    c->add_option("--seed", a.seed, "scene and simulator seed")->capture_default_str();
+    c->add_option("--variant", a.variant, "runtime variant (e.g. no-interrupt over a full model)");
+    c->add_option("--regime", a.regime, "label for Table I: single or multi")->capture_default_str();
+    c->add_option("--out", a.out, "write trials.jsonl, summary.json, traces, videos here");
+    c->add_option("--videos", a.videos, "first N trials get an MP4 (needs --out)")->capture_default_str();
+    c->add_option("--image-size", a.image_size, "camera pixels given to the policy")->capture_default_str();
+    c->add_option("--budget-scale", a.budget_scale, "scale the task's time budget")->capture_default_str();
+    c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
+    c->add_flag("--json", a.json, "print the summary as one JSON object");
+    c->callback([] { run_eval(a); });
+  }
+  {
+    static DemoArgs a;
+    auto* c = app.add_subcommand("demo", "Closed-loop CLAP in simulation on P2 and P4: video, contact trace, table");
+    c->add_option("--checkpoint", a.checkpoint, "default: the shipped multi-task checkpoint");
+    c->add_option("--out", a.out, "output folder")->capture_default_str();
+    c->add_option("--tasks", a.tasks, "comma-separated tasks")->capture_default_str();
+    c->add_option("--trials", a.trials, "trials per task")->capture_default_str();
+    c->add_option("--seed", a.seed, "scene seed")->capture_default_str();
+    c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
+    c->callback([] { run_demo(a); });
+  }
+  {
+    static ReproduceArgs a;
+    auto* c = app.add_subcommand("reproduce", "Run the paper's study in simulation: collect, train, evaluate, report");
+    c->add_option("--preset", a.preset, "smoke, quick or paper")->capture_default_str();
+    c->add_option("--out", a.out, "study folder (default out/reproduce-<preset>)");
+    c->add_option("--only", a.only, "run one stage (e.g. collect, train-full-multi, report)");
+    c->add_flag("--force", a.force, "re-run stages that are already done");
+    c->add_option("--seed", a.seed, "root seed")->capture_default_str();
+    c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
+    c->callback([] { run_reproduce(a); });
+  }
+});
