@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <optional>
 
@@ -327,25 +329,48 @@ void ScriptedExpert::plan_after_seal(int block) {
   const std::optional<CupWaypoint> towards = step_away(above_goal);
   const CupWaypoint& leg_end = towards ? *towards : above_goal;
   if (!leg_clear(route.back(), leg_end)) {
-    double best = std::numeric_limits<double>::infinity();
-    std::optional<CupWaypoint> via;
-    const ReachableRegion region = pick_region();
+    // Waypoints on rings around each stack, inside the band the arm reaches
+    // at carrying height (a little wider than pick_region(): these are
+    // passed at carry height only); one waypoint if any works, else two.
+    std::vector<CupWaypoint> candidates;
+    const double yaw_mid = lerp(route.back(), leg_end, 0.5).yaw();
     for (const Vec3& o : stacks)
-      for (int k = 0; k < 16; ++k) {
-        const double ang = k * geom::kPi / 8;
-        const double vx = o.x + 0.17 * std::cos(ang), vy = o.y + 0.17 * std::sin(ang);
-        if (!region.contains(vx, vy)) continue;
-        const CupWaypoint v =
-            CupWaypoint::at(vx, vy, carry_z, lerp(route.back(), leg_end, 0.5).yaw());
-        if (!leg_clear(route.back(), v) || !leg_clear(v, leg_end)) continue;
-        const double len = geom::dist(route.back().position(), v.position()) +
-                           geom::dist(v.position(), leg_end.position());
-        if (len < best) {
-          best = len;
-          via = v;
+      for (double ring : {0.15, 0.19, 0.23})
+        for (int k = 0; k < 16; ++k) {
+          const double ang = k * geom::kPi / 8;
+          const double vx = o.x + ring * std::cos(ang), vy = o.y + ring * std::sin(ang);
+          const double r = std::hypot(vx, vy);
+          if (r < 0.19 || r > 0.445 || std::fabs(std::atan2(vy, vx)) > pick_region().azimuth_max)
+            continue;
+          candidates.push_back(CupWaypoint::at(vx, vy, carry_z, yaw_mid));
+        }
+    auto len = [](const CupWaypoint& a, const CupWaypoint& e) {
+      return geom::dist(a.position(), e.position());
+    };
+    double best = std::numeric_limits<double>::infinity();
+    std::vector<CupWaypoint> vias;
+    for (const CupWaypoint& v : candidates)
+      if (leg_clear(route.back(), v) && leg_clear(v, leg_end) &&
+          len(route.back(), v) + len(v, leg_end) < best) {
+        best = len(route.back(), v) + len(v, leg_end);
+        vias = {v};
+      }
+    if (vias.empty()) {
+      for (const CupWaypoint& v : candidates) {
+        if (!leg_clear(route.back(), v)) continue;
+        for (const CupWaypoint& w : candidates) {
+          const double l = len(route.back(), v) + len(v, w) + len(w, leg_end);
+          if (l < best && leg_clear(v, w) && leg_clear(w, leg_end)) {
+            best = l;
+            vias = {v, w};
+          }
         }
       }
-    if (via) route.push_back(*via);
+    }
+    route.insert(route.end(), vias.begin(), vias.end());
+    if (std::getenv("CLAP_EXPERT_DEBUG"))
+      std::fprintf(stderr, "block %d: %zu detour waypoints to (%.3f %.3f)\n", block, vias.size(),
+                   leg_end.position().x, leg_end.position().y);
   }
   if (towards) route.push_back(*towards);
   route.push_back(above_goal);

@@ -108,7 +108,7 @@ struct ExpertConfig {
   double wait_seal_s = 0.35;          // press time before the seal is checked
   double release_s = 0.35;            // time for the vacuum to break before retreating
   int max_grasp_attempts = 5;         // presses per block before giving up
-  double detour_clearance_m = 0.12;   // carried paths stay this far (xy) from two-block stacks
+  double detour_clearance_m = 0.115;   // carried paths stay this far (xy) from two-block stacks
   std::uint64_t seed = 0;             // disassembly targets and perturbations
 };
 
