@@ -335,13 +335,13 @@ void ScriptedExpert::plan_after_seal(int block) {
     std::vector<CupWaypoint> candidates;
     const double yaw_mid = lerp(route.back(), leg_end, 0.5).yaw();
     for (const Vec3& o : stacks)
-      for (double ring : {0.15, 0.19, 0.23})
+      for (double ring : {0.15, 0.19, 0.23, 0.27})
         for (int k = 0; k < 16; ++k) {
           const double ang = k * geom::kPi / 8;
           const double vx = o.x + ring * std::cos(ang), vy = o.y + ring * std::sin(ang);
           const double r = std::hypot(vx, vy);
-          if (r < 0.19 || r > 0.445 || std::fabs(std::atan2(vy, vx)) > pick_region().azimuth_max)
-            continue;
+          // joint1 turns +-150 deg: waypoints may lie beyond the region's +-60 deg.
+          if (r < 0.19 || r > 0.445 || std::fabs(std::atan2(vy, vx)) > 1.4) continue;
           candidates.push_back(CupWaypoint::at(vx, vy, carry_z, yaw_mid));
         }
     auto len = [](const CupWaypoint& a, const CupWaypoint& e) {
