@@ -473,7 +473,9 @@ void SimRobot::update_cup() {
       seal_ = SealState::kOpen;
     } else if (press >= cup.press_force_n) {
       const bool flush = best_fraction >= 1.0 && best_tilt < cup.seal_max_tilt_deg * M_PI / 180;
-      const bool fails = std::uniform_real_distribution<double>(0, 1)(seal_rng_) < cup.seal_failure_probability;
+      // The seeded draw is made for good-looking presses only (one draw a press).
+      const bool fails =
+          flush && std::uniform_real_distribution<double>(0, 1)(seal_rng_) < cup.seal_failure_probability;
       if (flush && !fails) {
         attach(best);
         seal_ = SealState::kSealed;
