@@ -35,5 +35,7 @@ struct Registrar {
 
 }  // namespace clap::cli
 
-#define CLAP_REGISTER_COMMANDS(name, fn) \
-  static const ::clap::cli::Registrar clap_commands_registrar_##name(#name, fn)
+// Variadic so that commas inside the lambda (braced initialisers) need no
+// extra parentheses.
+#define CLAP_REGISTER_COMMANDS(name, ...) \
+  static const ::clap::cli::Registrar clap_commands_registrar_##name(#name, __VA_ARGS__)
