@@ -92,7 +92,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   op.seed = derive_seed(o.seed, "operator");
   op.hunt = o.kind == Recording::kForwardFull;
   if (patch && o.placement == data::ContactPlacement::kOffCentre) {
-    op.contact_offset_m = off_centre_limit_m(simcfg.cup.lip_radius_m);
+    op.contact_offset_m = o.off_centre_m > 0 ? o.off_centre_m : off_centre_limit_m(simcfg.cup.lip_radius_m);
     Rng rng = make_rng(o.seed, "contact-edge");
     op.contact_direction_rad = (M_PI / 2.0) * double(std::uniform_int_distribution<int>(0, 3)(rng));
   } else if (patch) {
@@ -195,6 +195,17 @@ RecordResult record_demonstration(const RecordOptions& o) {
       e.pressure.regime.push_back(std::uint8_t(s.regime));
     }
     if (is_reverse(o.kind)) {
+      // A block that slipped off the cup under suction (sealed, then not) would
+      // reverse into a seal that forms by itself: a person redoes such a take.
+      for (std::size_t t = 1; t < e.length(); ++t) {
+        if (e.contact_regime[t - 1] == CLAP_REGIME_SEALED && e.contact_regime[t] != CLAP_REGIME_SEALED &&
+            e.suction_command[t] == std::uint8_t(SuctionCode::kSuck)) {
+          result.ok = false;
+          result.why = "the seal was lost under suction at frame " + std::to_string(t);
+          result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+          return result;
+        }
+      }
       if (o.keep_raw) result.raw = e;
       result.episode = data::reverse_episode(e);  // eq. (8), offline
     }

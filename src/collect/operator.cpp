@@ -60,8 +60,8 @@ JointVector damped_step(const std::array<std::array<double, kNumArmJoints>, 6>& 
 }  // namespace
 
 double off_centre_limit_m(double lip_radius_m) {
-  // 1.5 mm margin for tremor: past the edge the lip leaks (DESIGN §3).
-  return std::max(0.0, tasks::kHalfEdgeM - lip_radius_m - 0.0015);
+  // Past this the lip overhangs the edge and leaks (DESIGN §3).
+  return std::max(0.0, tasks::kHalfEdgeM - lip_radius_m);
 }
 
 HumanLikeOperator::HumanLikeOperator(const sim::SimRobot& robot, OperatorConfig config)

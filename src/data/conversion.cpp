@@ -64,13 +64,14 @@ std::vector<std::pair<std::size_t, std::size_t>> runs(std::size_t n, P pred) {
   return out;
 }
 
-// The seal-timing rule of conversion.h on an already time-reversed episode.
+// The seal-timing rule of conversion.h on an already time-reversed episode:
+// the regime stays as recorded, the command edges move so that the regime
+// lags them by the forward delays.
 void rederive_seal_timing(Episode& r, int d_seal, int d_vent) {
   const std::size_t T = r.length();
   const auto sealed_runs = runs(T, [&](std::size_t t) { return r.contact_regime[t] == kSealed; });
   if (sealed_runs.empty()) return;  // nothing held: the command is time-symmetric as recorded
   std::vector<std::uint8_t> command = r.suction_command;
-  std::vector<std::uint8_t> regime = r.contact_regime;
   // Suck runs that overlap a sealed run are replaced by the rule; others stay.
   for (const auto& [s0, s1] : runs(T, [&](std::size_t t) { return command[t] == kSuck; })) {
     bool overlaps = false;
@@ -78,18 +79,16 @@ void rederive_seal_timing(Episode& r, int d_seal, int d_vent) {
     if (overlaps) std::fill(command.begin() + s0, command.begin() + s1 + 1, kRelease);
   }
   for (const auto& [a, b] : sealed_runs) {
-    std::fill(command.begin() + a, command.begin() + b + 1, kSuck);
-    const std::size_t onset = a == 0 ? 0 : std::min(T, a + std::size_t(d_seal));
-    for (std::size_t t = a; t < onset; ++t) regime[t] = CLAP_REGIME_LEAKING;
-    const std::size_t end = std::min(T - 1, b + std::size_t(d_vent));
-    for (std::size_t t = onset; t <= end; ++t) regime[t] = kSealed;
+    // Suck comes into force d_seal frames before the seal (none before frame 0:
+    // a run from frame 0 was sealed before the episode began) ...
+    const std::size_t on = a >= std::size_t(d_seal) ? a - std::size_t(d_seal) : 0;
+    // ... and release d_vent frames before the line reads unsealed (a run to
+    // the last frame is still held at the end).
+    const std::size_t off = b + 1 >= T ? T - 1 : (b >= std::size_t(d_vent) ? b - std::size_t(d_vent) : 0);
+    if (off + 1 > on) std::fill(command.begin() + on, command.begin() + off + 1, kSuck);
   }
   r.suction_command = command;
-  r.contact_regime = regime;
-  for (std::size_t t = 0; t < T; ++t) {
-    r.action_suction[t] = t + 1 < T ? command[t + 1] : command[t];
-    r.u[t] = float(u_from_regime(ContactRegime(regime[t])));
-  }
+  for (std::size_t t = 0; t < T; ++t) r.action_suction[t] = t + 1 < T ? command[t + 1] : command[t];
 }
 
 }  // namespace

@@ -42,6 +42,11 @@ struct RecordOptions {
   sim::Colours colours = sim::Colours::kMono;
   std::uint64_t seed = 0;            // scene, operator, disassembly targets, start pose
   data::ContactPlacement placement = data::ContactPlacement::kCentred;  // patches
+  // Off-centre contact offset from the face centre. The rim reaches the edge at
+  // off_centre_limit_m (24 mm); beyond ~20 mm the simulated cup (peel model,
+  // sim_config.h) loses the block in transport in most takes, which a person
+  // would redo, so the default stops 6 mm short of the edge. 0 = the limit.
+  double off_centre_m = 0.018;
   int image_px = 96;                 // both cameras; 0 = none
   double max_seconds = 0.0;          // 0: 40 s a block + 20 s (forward hunting is slow)
   bool keep_raw = true;              // reverse kinds: also return the disassembly as recorded

@@ -61,7 +61,8 @@ struct OperatorConfig {
   std::uint64_t seed = 0;
 };
 
-// Half an edge minus the lip radius: the largest offset with the whole lip on the face.
+// Half an edge minus the lip radius: the largest offset with the whole lip on
+// the face ("until the rim reaches the edge", Sec. III-D).
 double off_centre_limit_m(double lip_radius_m);
 
 class HumanLikeOperator final : public tasks::ExpertPerturbation {

@@ -10,25 +10,27 @@
 //
 // Seal timing. The suction channel is reused as recorded (a grasp and a release
 // are each other's time reverse), but its *timing* is not time-symmetric:
-// forward, the line seals d_seal frames after "suck" comes into force and vents
-// d_vent frames after "release". Reversed naively, a sealed run would start
-// d_vent frames before the suck command that should have produced it. The rule
-// (applied per sealed run [a, b] of the reversed regime, a = first sealed frame,
-// b = last):
-//   - suction_command (the code in force) is "suck" exactly on [a, b]: the
-//     command switches where the reversed regime changes;
-//   - the regime then lags the command as forward execution would show it:
-//     sealed on [a + d_seal, b + d_vent] (clipped to the episode), "leaking"
-//     on [a, a + d_seal) (pump on, line still evacuating), and as recorded
-//     elsewhere; a run that touches frame 0 was sealed before the episode and
-//     gets no onset lag;
-//   - action_suction_t = suction_command_{t+1} (the code executed at t is the one
-//     in force at t+1), the last frame holds its own; u_t = 1 - h_t (eq. 2).
+// forward, the line reads sealed d_seal frames after "suck" comes into force
+// (the press reaching the face, then the line's rise) and unsealed d_vent
+// frames after "release". Reversed naively, a sealed run would start d_vent
+// frames before the suck command that should have produced it, and suck would
+// stay on d_seal frames past the seal's end. The rule, per sealed run [a, b]
+// of the reversed regime (a = first sealed frame, b = last):
+//   - the regime (and u_t = 1 - h_t, eq. 2) stays as recorded: it is the
+//     measurement, and it matches the frames (the block moves with the cup
+//     exactly while sealed);
+//   - suction_command (the code in force) is "suck" exactly on
+//     [a - d_seal, b - d_vent], so the regime lags the command as forward
+//     execution shows it: sealed d_seal frames after suck, unsealed d_vent
+//     frames after release. A run from frame 0 (held before the episode) gets
+//     suck from frame 0; a run to the last frame keeps suck to the end;
+//   - action_suction_t = suction_command_{t+1} (the code executed at t is the
+//     one in force at t+1); the last frame holds its own.
 // Suck runs that never sealed (a missed grasp) are reversed as recorded.
 // d_seal and d_vent are measured on the recording itself (median over its
-// edges) and fall back to the config when it has none. The rule is not an
-// involution unless d_seal == d_vent; the arm, image, pressure and time fields
-// are (reversing twice gives them back exactly).
+// edges; measure_seal_timing) and fall back to the config when it has none.
+// The reversed episode shows the same delays, so reversing twice gives every
+// field back exactly.
 #pragma once
 
 #include <cstddef>

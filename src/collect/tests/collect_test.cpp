@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <filesystem>
 #include <thread>
@@ -44,8 +45,9 @@ RecordResult first_ok(Recording kind) {
 }
 
 TEST(Operator, OffCentreLimitKeepsTheLipOnTheFace) {
-  EXPECT_NEAR(off_centre_limit_m(0.016), 0.040 - 0.016 - 0.0015, 1e-12);
+  EXPECT_NEAR(off_centre_limit_m(0.016), 0.040 - 0.016, 1e-12);
   EXPECT_EQ(off_centre_limit_m(0.05), 0.0);
+  EXPECT_LT(RecordOptions{}.off_centre_m, off_centre_limit_m(0.016));
 }
 
 TEST(Acquisition, ReversedDisassemblyEndsOnTheBuiltStructure) {
@@ -71,6 +73,19 @@ TEST(Acquisition, ReversedDisassemblyEndsOnTheBuiltStructure) {
       EXPECT_TRUE(e.suction_command[t] == 2 || e.suction_command[t - 1] == 2) << t;
     }
   }
+  // "Suck" comes on just above the face: the seal follows once the press lands
+  // (well under half a second); venting is fast. The reversed episode shows
+  // the same delays (forward-consistent, conversion.h).
+  const data::SealTiming raw_timing = data::measure_seal_timing(r.raw);
+  const data::SealTiming rev_timing = data::measure_seal_timing(e);
+  EXPECT_GE(raw_timing.seal_delay_frames, 1);
+  EXPECT_LE(raw_timing.seal_delay_frames, 12);
+  EXPECT_GE(raw_timing.vent_delay_frames, 0);
+  EXPECT_LE(raw_timing.vent_delay_frames, 2);
+  EXPECT_EQ(rev_timing.seal_delay_frames, raw_timing.seal_delay_frames);
+  EXPECT_EQ(rev_timing.vent_delay_frames, raw_timing.vent_delay_frames);
+  std::printf("seal delay %d frames, vent delay %d frames\n", raw_timing.seal_delay_frames,
+              raw_timing.vent_delay_frames);
   // The recorded pressure stream covers the episode at ~300 Hz.
   const double span_s = double(e.pressure.t_us.back() - e.pressure.t_us.front()) * 1e-6;
   EXPECT_NEAR(double(e.pressure.t_us.size()) / span_s, 300.0, 15.0);

@@ -69,12 +69,12 @@ TEST(Reversal, MeasuresTheForwardSealAndVentDelays) {
 TEST(Reversal, SealTimingRuleOnExactIndices) {
   const Episode r = reverse_episode(disassembly());
   // Naively reversed, "sealed" (recorded 5..8 -> 3..6) would start at frame 3
-  // while "suck" (recorded 3..7 -> 4..8) only comes into force at frame 4.
-  // The rule: suck on the reversed sealed run 3..6; sealed two frames later
-  // (5..6) and one frame of vent after release (7); leaking while evacuating.
-  const std::vector<std::uint8_t> command = {1, 1, 1, 2, 2, 2, 2, 1, 1, 1, 1, 1};
-  const std::vector<std::uint8_t> regime = {O, O, O, L, L, S, S, S, O, O, O, O};
-  const std::vector<std::uint8_t> action = {1, 1, 2, 2, 2, 2, 1, 1, 1, 1, 1, 1};
+  // while "suck" (recorded 3..7 -> 4..8) only comes into force at frame 4, and
+  // suck would stay on two frames after the seal ended. The rule keeps the
+  // regime and moves the command: suck on 3 - 2 .. 6 - 1 = 1..5.
+  const std::vector<std::uint8_t> command = {1, 2, 2, 2, 2, 2, 1, 1, 1, 1, 1, 1};
+  const std::vector<std::uint8_t> regime = {O, O, O, S, S, S, S, O, O, O, O, O};
+  const std::vector<std::uint8_t> action = {2, 2, 2, 2, 2, 1, 1, 1, 1, 1, 1, 1};
   EXPECT_EQ(r.suction_command, command);
   EXPECT_EQ(r.contact_regime, regime);
   EXPECT_EQ(r.action_suction, action);
@@ -83,12 +83,27 @@ TEST(Reversal, SealTimingRuleOnExactIndices) {
   const SealTiming st = measure_seal_timing(r);
   EXPECT_EQ(st.seal_delay_frames, 2);
   EXPECT_EQ(st.vent_delay_frames, 1);
-  // Never "sealed" before a suck command has been in force.
+  // Never "sealed" unless suck came into force at least d_seal frames before.
   for (std::size_t i = 0; i < 12; ++i) {
     if (r.contact_regime[i] == S) {
-      EXPECT_TRUE(i > 0 && (r.suction_command[i] == 2 || r.suction_command[i - 1] == 2)) << i;
+      EXPECT_TRUE(i >= 2 && r.suction_command[i - 2] == 2) << i;
     }
   }
+}
+
+TEST(Reversal, SealTimingRuleAtTheEpisodeEdges) {
+  // Held from the first frame (sealed 0..3, release in force from 4, vent 1):
+  // reversed, the run reaches the last frame and keeps suck to the end.
+  Episode e = testing::make_episode(8, 2, 2, 1, 1);
+  e.suction_command = {2, 2, 2, 2, 1, 1, 1, 1};
+  e.contact_regime = {S, S, S, S, S, O, O, O};
+  for (std::size_t t = 0; t < 8; ++t) e.action_suction[t] = e.suction_command[std::min<std::size_t>(t + 1, 7)];
+  ReversalConfig cfg;
+  cfg.default_seal_delay_frames = 3;  // no suck onset in the recording: the default is used
+  const Episode r = reverse_episode(e, cfg);
+  EXPECT_EQ(r.contact_regime, (std::vector<std::uint8_t>{O, O, O, S, S, S, S, S}));
+  EXPECT_EQ(r.suction_command, (std::vector<std::uint8_t>{2, 2, 2, 2, 2, 2, 2, 2}));  // 3 - 3 = 0 .. end
+  EXPECT_EQ(r.action_suction.back(), 2);
 }
 
 TEST(Reversal, PlainEq8ReusesTheCodesAsRecorded) {
@@ -116,10 +131,13 @@ TEST(Reversal, ReversedTwiceEqualsTheOriginal) {
     EXPECT_EQ(rr.pressure.voltage_v, e.pressure.voltage_v);
     for (std::size_t t = 0; t < e.length(); ++t) EXPECT_NEAR(rr.time_s[t], e.time_s[t], 1e-12);
   }
-  const Episode rr = reverse_episode(reverse_episode(e, plain), plain);
-  EXPECT_EQ(rr.suction_command, e.suction_command);
-  EXPECT_EQ(rr.contact_regime, e.contact_regime);
-  EXPECT_EQ(rr.action_suction, e.action_suction);
+  for (const ReversalConfig& cfg : {plain, ReversalConfig{}}) {
+    const Episode rr = reverse_episode(reverse_episode(e, cfg), cfg);
+    EXPECT_EQ(rr.suction_command, e.suction_command);
+    EXPECT_EQ(rr.contact_regime, e.contact_regime);
+    EXPECT_EQ(rr.action_suction, e.action_suction);
+    EXPECT_EQ(rr.u, e.u);
+  }
 }
 
 TEST(Reversal, RefusesAnInconsistentEpisode) {
