@@ -8,3 +8,5 @@ target_link_libraries(clap_bridge PUBLIC clap_headers clap_common Threads::Threa
 clap_add_test(clap_bridge_tests TIMEOUT 60
   SOURCES tests/msgpack_test.cpp tests/websocket_test.cpp tests/openpi_client_test.cpp tests/openpi_test_server.cpp
   LIBS clap_bridge)
+
+clap_add_bench(bridge_bench SOURCES bench/bridge_bench.cpp LIBS clap_bridge)

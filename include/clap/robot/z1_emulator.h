@@ -52,6 +52,7 @@ class Z1Emulator final {
 
   JointVector q() const;
   JointVector last_command() const;
+  z1::JointCmd last_joint_command(int joint) const;  // as received (gains included), 0..6
   z1::ArmFsmState fsm_state() const;
   std::uint64_t commands_received() const;
   std::uint64_t states_sent() const;
@@ -64,6 +65,7 @@ class Z1Emulator final {
   std::atomic<bool> running_{false};
   mutable std::mutex mu_;
   JointVector q_{}, q_cmd_{};
+  z1::JointCmd last_cmd_[z1::kWireJoints]{};
   bool tracking_ = false;
   z1::ArmFsmState fsm_ = z1::ArmFsmState::kPassive;
   std::uint64_t commands_ = 0, states_ = 0;

@@ -36,6 +36,10 @@ void Z1Emulator::stop() {
 std::uint16_t Z1Emulator::port() const { return socket_ ? socket_->port() : 0; }
 JointVector Z1Emulator::q() const { std::lock_guard lk(mu_); return q_; }
 JointVector Z1Emulator::last_command() const { std::lock_guard lk(mu_); return q_cmd_; }
+z1::JointCmd Z1Emulator::last_joint_command(int joint) const {
+  std::lock_guard lk(mu_);
+  return last_cmd_[std::clamp(joint, 0, z1::kWireJoints - 1)];
+}
 z1::ArmFsmState Z1Emulator::fsm_state() const { std::lock_guard lk(mu_); return fsm_; }
 std::uint64_t Z1Emulator::commands_received() const { std::lock_guard lk(mu_); return commands_; }
 std::uint64_t Z1Emulator::states_sent() const { std::lock_guard lk(mu_); return states_; }
@@ -58,6 +62,8 @@ void Z1Emulator::loop() {
       fsm_ = cmd->state;
       const bool joint_mode = cmd->state == z1::ArmFsmState::kLowCmd || cmd->state == z1::ArmFsmState::kJointCtrl;
       tracking_ = joint_mode && cmd->track;
+      if (joint_mode)
+        for (int j = 0; j < z1::kWireJoints; ++j) last_cmd_[j] = cmd->value.joint_cmd[j];
       if (tracking_)
         for (int j = 0; j < kNumArmJoints; ++j) q_cmd_[j] = cmd->value.joint_cmd[j].Pos;
       if (cfg_.reply_port == 0) peer = from;

@@ -80,10 +80,11 @@ TEST(Z1Robot, TracksAJointTargetVelocityLimited) {
   EXPECT_LT(max_abs_diff(lb.arm->observe().q, a.q_target), 0.005);
   EXPECT_EQ(lb.arm->observe().suction_command, SuctionCode::kSuck);
   EXPECT_EQ(lb.emu.fsm_state(), z1::ArmFsmState::kLowCmd);
-  // The I/O loop runs near 500 Hz: commands sent over ~0.5 s of stepping.
+  // The I/O loop runs far above the 30 Hz step rate (500 Hz nominal; >100 over ~0.5 s
+  // leaves room for a loaded CI machine).
   auto s = lb.arm->stats();
-  EXPECT_GT(s.commands_sent, 200u);
-  EXPECT_GT(s.states_received, 200u);
+  EXPECT_GT(s.commands_sent, 100u);
+  EXPECT_GT(s.states_received, 100u);
 }
 
 TEST(Z1Robot, ClippingIsReportedAndApplied) {
@@ -133,6 +134,13 @@ TEST(Z1Robot, LinkLossFaultsWithin100msAndHolds) {
   // The link comes back: fresh states let the fault clear.
   lb.emu.start();
   ASSERT_TRUE(lb.arm->wait_for_state(1.0));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  // While latched the arm is held at the last setpoint with the damping gains.
+  const auto held = lb.emu.last_joint_command(1);
+  EXPECT_EQ(held.K_P, Z1Config{}.hold_kp);
+  EXPECT_EQ(held.K_W, Z1Config{}.hold_kw);
+  EXPECT_NEAR(held.Pos, a.q_target[1], 1e-6);
+  EXPECT_EQ(lb.emu.last_joint_command(6).K_P, 0.0f);  // the gripper joint is never driven
   EXPECT_TRUE(lb.arm->clear_fault());
   EXPECT_EQ(lb.arm->step(a).status, StepStatus::kOk);
 }
@@ -165,6 +173,39 @@ TEST(Z1Robot, ContactIsSampledAtTheObservationTime) {
   EXPECT_EQ(asked, o.time_s);
   EXPECT_GE(o.time_s, before);
   EXPECT_TRUE(o.contact.held());
+}
+
+TEST(Z1Robot, ObservationIsStampedAtTheCameraExposure) {
+  // A fixed-frame camera: the stamp it reports must become the observation
+  // time, and the contact reading must be asked for at that time.
+  struct FixedCamera final : ImageSource {
+    double stamp;
+    explicit FixedCamera(double t) : stamp(t) {}
+    std::optional<StampedImage> latest() override {
+      StampedImage s;
+      s.image.width = 2;
+      s.image.height = 1;
+      s.image.rgb = {1, 2, 3, 4, 5, 6};
+      s.time_s = stamp;
+      return s;
+    }
+    std::string describe() const override { return "fixed"; }
+  };
+  Z1Config c;
+  const double exposure = now_s() - 0.010;
+  c.third_person = std::make_shared<FixedCamera>(exposure);
+  double asked = -1;
+  c.contact = [&](double t) {
+    asked = t;
+    return ContactReading{};
+  };
+  Loopback lb(c);
+  const auto o = lb.arm->observe();
+  EXPECT_EQ(o.time_s, exposure);
+  EXPECT_EQ(asked, exposure);
+  EXPECT_EQ(o.third_person.rgb.size(), 6u);
+  EXPECT_TRUE(o.wrist.empty());
+  EXPECT_FALSE(o.contact.held());  // a default reading is kUnknown, never held
 }
 
 TEST(SerialSuctionDriver, WritesTheCodeByteToATty) {
