@@ -11,6 +11,7 @@
 #include "clap/policy/transforms.h"
 #include "clap/viz/image_io.h"
 #include "command_registry.h"
+#include "clap/policy/synthetic.h"
 
 namespace {
 
@@ -184,6 +185,20 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   auto* info = pol->add_subcommand("info", "Variant, sizes, training state of a checkpoint");
   info->add_option("checkpoint", *info_ckpt, "Checkpoint file or training output folder")->required();
   info->callback([info_ckpt] { run_info(*info_ckpt); });
+
+  auto synth = std::make_shared<std::pair<std::string, int>>("", 4);
+  auto* sy = pol->add_subcommand("synth-episodes",
+                                 "Write synthetic demonstrations (HDF5) to smoke-test training without a simulator");
+  sy->add_option("--out", synth->first, "Output folder")->required();
+  sy->add_option("--count", synth->second, "Episodes")->check(CLI::PositiveNumber);
+  sy->callback([synth] {
+    std::filesystem::create_directories(synth->first);
+    for (int i = 0; i < synth->second; ++i) {
+      const auto path = std::filesystem::path(synth->first) / ("synthetic_" + std::to_string(i) + ".h5");
+      clap::data::write_episode(path, policy::synthetic_episode(static_cast<std::uint64_t>(i), 90, 96));
+    }
+    std::printf("wrote %d synthetic 90-frame episodes (96 px) to %s\n", synth->second, synth->first.c_str());
+  });
 
   struct InferArgs {
     std::string ckpt, episode, png;

@@ -11,7 +11,7 @@
 
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
-#include "synthetic.h"
+#include "clap/policy/synthetic.h"
 
 namespace {
 

@@ -1,5 +1,5 @@
 // Synthetic episodes for the policy's tests and benchmarks (see synthetic.h).
-#include "synthetic.h"
+#include "clap/policy/synthetic.h"
 
 #include <random>
 

@@ -11,15 +11,17 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <sstream>
 
 #include "clap/common/files.h"
+#include "clap/data/episode_io.h"
 #include "clap/common/progress.h"
 #include "clap/common/rng.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
-#include "clap/viz/image_io.h"
+#include "clap/viz/plot.h"
 #include "model.h"
 
 namespace clap::policy {
@@ -210,44 +212,20 @@ std::vector<LossRow> read_loss_csv(const std::filesystem::path& path, std::int64
   return rows;
 }
 
-// A plain loss-against-step curve (log scale) as PNG.
-void write_loss_png(const std::filesystem::path& path, const std::vector<LossRow>& rows) {
+// The loss against step (log scale) as PNG, with the learning rate's shape.
+void write_loss_png(const std::filesystem::path& path, const std::vector<LossRow>& rows,
+                    const std::string& title) {
   if (rows.size() < 2) return;
-  robot::Image img;
-  img.width = 640;
-  img.height = 360;
-  img.rgb.assign(static_cast<std::size_t>(img.width) * img.height * 3, 255);
-  const int m = 30;
-  double lo = 1e300, hi = -1e300;
-  for (const auto& r : rows)
-    if (r.loss > 0) lo = std::min(lo, std::log10(r.loss)), hi = std::max(hi, std::log10(r.loss));
-  if (!(hi > lo)) hi = lo + 1;
-  auto put = [&](int x, int y, std::uint8_t r, std::uint8_t g, std::uint8_t b) {
-    if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
-    auto* p = &img.rgb[(static_cast<std::size_t>(y) * img.width + x) * 3];
-    p[0] = r, p[1] = g, p[2] = b;
-  };
-  for (int x = m; x < img.width - m; ++x) put(x, img.height - m, 0, 0, 0);
-  for (int y = m; y < img.height - m; ++y) put(m, y, 0, 0, 0);
-  const double s0 = static_cast<double>(rows.front().step), s1 = static_cast<double>(rows.back().step);
-  int px = -1, py = -1;
-  for (const auto& r : rows) {
-    if (r.loss <= 0) continue;
-    const int x = m + static_cast<int>((r.step - s0) / std::max(1.0, s1 - s0) * (img.width - 2 * m));
-    const int y = img.height - m -
-                  static_cast<int>((std::log10(r.loss) - lo) / (hi - lo) * (img.height - 2 * m));
-    if (px >= 0) {
-      const int n = std::max(std::abs(x - px), std::abs(y - py)) + 1;
-      for (int i = 0; i <= n; ++i) put(px + (x - px) * i / n, py + (y - py) * i / n, 20, 60, 200);
-    }
-    px = x, py = y;
-  }
-  viz::write_png(path, img);
+  std::vector<double> steps, loss;
+  for (const auto& r : rows) steps.push_back(static_cast<double>(r.step + 1)), loss.push_back(r.loss);
+  viz::LinePlot plot(800, 400);
+  plot.title(title).x_label("step").y_label("flow-matching loss").log_y();
+  plot.add_series("train", steps, loss, viz::series_colour(0));
+  plot.save_png(path);
 }
 
-}  // namespace
-
-TrainReport train_on_episodes(const TrainOptions& opt, const std::vector<data::Episode>& episodes) {
+// The dataset is filled by `fill` (one episode in memory at a time when read from files).
+TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDataset&)>& fill) {
   namespace fs = std::filesystem;
   TrainConfig cfg = opt.config;
   validate(cfg);
@@ -266,7 +244,9 @@ TrainReport train_on_episodes(const TrainOptions& opt, const std::vector<data::E
     cfg.poison_loss_at_step = opt.config.poison_loss_at_step;
   }
   ModelConfig mc = opt.resume ? resume_meta.at("model").get<ModelConfig>() : model_preset(cfg.model);
-  const ChunkDataset ds(episodes, variant, mc, cfg.stride, cfg.task);
+  ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
+  fill(ds);
+  ds.finish();
 
   const auto tok = opt.resume ? WordTokenizer::from_json(resume_meta.at("tokenizer"))
                               : WordTokenizer::build(ds.instructions());
@@ -426,8 +406,17 @@ TrainReport train_on_episodes(const TrainOptions& opt, const std::vector<data::E
     report.last_loss = n ? sum / n : last_loss;
     if (!rows.empty()) report.first_loss = rows.front().loss;
   }
-  write_loss_png(opt.out_dir / "loss.png", rows);
+  write_loss_png(opt.out_dir / "loss.png", rows,
+                 "Training loss: " + variant.name + " (" + cfg.preset + ")");
   return report;
+}
+
+}  // namespace
+
+TrainReport train_on_episodes(const TrainOptions& options, const std::vector<data::Episode>& episodes) {
+  return train_impl(options, [&](ChunkDataset& ds) {
+    for (const auto& ep : episodes) ds.add(ep);
+  });
 }
 
 TrainReport train(const TrainOptions& options) {
@@ -435,7 +424,10 @@ TrainReport train(const TrainOptions& options) {
   std::string task = options.config.task;
   if (options.resume) task = detail::read_checkpoint_meta(options.out_dir / "checkpoint.pt")
                                  .at("train").at("task").get<std::string>();
-  return train_on_episodes(options, load_episodes(options.data_dir, task));
+  const auto files = episode_files(options.data_dir, task);
+  return train_impl(options, [&](ChunkDataset& ds) {
+    for (const auto& f : files) ds.add(data::read_episode(f));
+  });
 }
 
 }  // namespace clap::policy

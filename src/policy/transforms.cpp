@@ -174,73 +174,81 @@ const data::ImageSequence& find_camera(const data::Episode& ep,
 constexpr std::size_t kPrivilegedDim = 3 + 3 + 4 * 4;  // cup, pad, up to four blocks
 }  // namespace
 
+ChunkDataset::ChunkDataset(const VariantSpec& variant, const ModelConfig& config, int stride,
+                           const std::string& task)
+    : variant_(&variant), stride_(stride), task_(task), image_size_(config.image_size),
+      chunk_(config.chunk) {
+  if (stride < 1) throw std::invalid_argument("ChunkDataset: stride must be >= 1");
+}
+
 ChunkDataset::ChunkDataset(const std::vector<data::Episode>& episodes, const VariantSpec& variant,
                            const ModelConfig& config, int stride, const std::string& task)
-    : image_size_(config.image_size), chunk_(config.chunk) {
-  if (stride < 1) throw std::invalid_argument("ChunkDataset: stride must be >= 1");
-  std::set<std::string> tasks;
-  for (const auto& ep : episodes) {
-    if (!task.empty() && ep.meta.task != task) continue;
-    if (!variant.phase_patches && ep.meta.segment != data::SegmentKind::kFull) continue;
-    const std::size_t T = ep.length();
-    if (T == 0) continue;
-    const auto bad = [&](const std::string& what) {
-      return std::invalid_argument("episode (task " + ep.meta.task + ", seed " +
-                                   std::to_string(ep.meta.seed) + "): " + what);
-    };
-    if (ep.action_arm.size() != T || ep.action_suction.size() != T ||
-        ep.suction_command.size() != T || ep.u.size() != T)
-      throw bad("per-frame fields differ in length from qpos (" + std::to_string(T) + ")");
-    const auto& head = find_camera(ep, head_camera_keys(), "head");
-    const auto& wrist = find_camera(ep, wrist_camera_keys(), "wrist");
-    if (head.size() != T || wrist.size() != T)
-      throw bad("camera frame count differs from qpos length " + std::to_string(T));
-    const bool have_priv = ep.privileged_state.size() == T;
-    std::size_t instruction = 0;
-    {
-      const auto it = std::find(instructions_.begin(), instructions_.end(), ep.meta.instruction);
-      instruction = static_cast<std::size_t>(it - instructions_.begin());
-      if (it == instructions_.end()) instructions_.push_back(ep.meta.instruction);
+    : ChunkDataset(variant, config, stride, task) {
+  for (const auto& ep : episodes) add(ep);
+  finish();
+}
+
+void ChunkDataset::add(const data::Episode& ep) {
+  if (!task_.empty() && ep.meta.task != task_) return;
+  if (!variant_->phase_patches && ep.meta.segment != data::SegmentKind::kFull) return;
+  const std::size_t T = ep.length();
+  if (T == 0) return;
+  const auto bad = [&](const std::string& what) {
+    return std::invalid_argument("episode (task " + ep.meta.task + ", seed " +
+                                 std::to_string(ep.meta.seed) + "): " + what);
+  };
+  if (ep.action_arm.size() != T || ep.action_suction.size() != T ||
+      ep.suction_command.size() != T || ep.u.size() != T)
+    throw bad("per-frame fields differ in length from qpos (" + std::to_string(T) + ")");
+  const auto& head = find_camera(ep, head_camera_keys(), "head");
+  const auto& wrist = find_camera(ep, wrist_camera_keys(), "wrist");
+  if (head.size() != T || wrist.size() != T)
+    throw bad("camera frame count differs from qpos length " + std::to_string(T));
+  const bool have_priv = ep.privileged_state.size() == T;
+  const auto it = std::find(instructions_.begin(), instructions_.end(), ep.meta.instruction);
+  const auto instruction = static_cast<std::size_t>(it - instructions_.begin());
+  if (it == instructions_.end()) instructions_.push_back(ep.meta.instruction);
+  task_set_.insert(ep.meta.task);
+  tasks_.assign(task_set_.begin(), task_set_.end());
+  ++episodes_used_;
+  for (std::size_t t = 0; t < T; t += static_cast<std::size_t>(stride_)) {
+    Sample s;
+    s.frame = samples_.size();
+    // eq. (2): the state field carries the pressure (u_t = 1 - h_t) or the command.
+    const double u = variant_->semantics == StateSemantics::kPressure
+                         ? static_cast<double>(ep.u[t])
+                         : u_from_command(static_cast<SuctionCode>(ep.suction_command[t]));
+    s.state = make_state(ep.qpos[t], u);
+    s.actions.resize(static_cast<std::size_t>(chunk_) * kActionDim);
+    s.mask.resize(static_cast<std::size_t>(chunk_));
+    for (int k = 0; k < chunk_; ++k) {
+      const std::size_t idx = std::min(t + static_cast<std::size_t>(k), T - 1);
+      s.mask[k] = (t + k < T) ? 1.0f : 0.0f;
+      float* a = &s.actions[static_cast<std::size_t>(k) * kActionDim];
+      for (int j = 0; j < kNumArmJoints; ++j)
+        a[j] = static_cast<float>(ep.action_arm[idx][j] - ep.qpos[t][j]);
+      a[kNumArmJoints] = relaxed_suction_target(ep.action_suction[idx]);
     }
-    tasks.insert(ep.meta.task);
-    ++episodes_used_;
-    for (std::size_t t = 0; t < T; t += static_cast<std::size_t>(stride)) {
-      Sample s;
-      s.frame = samples_.size();
-      // eq. (2): the state field carries the pressure (u_t = 1 - h_t) or the command.
-      const double u = variant.semantics == StateSemantics::kPressure
-                           ? static_cast<double>(ep.u[t])
-                           : u_from_command(static_cast<SuctionCode>(ep.suction_command[t]));
-      s.state = make_state(ep.qpos[t], u);
-      s.actions.resize(static_cast<std::size_t>(chunk_) * kActionDim);
-      s.mask.resize(static_cast<std::size_t>(chunk_));
-      for (int k = 0; k < chunk_; ++k) {
-        const std::size_t idx = std::min(t + static_cast<std::size_t>(k), T - 1);
-        s.mask[k] = (t + k < T) ? 1.0f : 0.0f;
-        float* a = &s.actions[static_cast<std::size_t>(k) * kActionDim];
-        for (int j = 0; j < kNumArmJoints; ++j)
-          a[j] = static_cast<float>(ep.action_arm[idx][j] - ep.qpos[t][j]);
-        a[kNumArmJoints] = relaxed_suction_target(ep.action_suction[idx]);
-      }
-      s.instruction = instruction;
-      if (have_priv) {
-        s.privileged.assign(kPrivilegedDim, std::nanf(""));
-        const auto& row = ep.privileged_state[t];
-        std::copy_n(row.begin(), std::min(row.size(), kPrivilegedDim), s.privileged.begin());
-      }
-      for (const auto* cam : {&head, &wrist}) {
-        const auto px = resize_rgb(cam->frames.data() + t * cam->width * cam->height * 3,
-                                   cam->width, cam->height, image_size_);
-        pixels_.insert(pixels_.end(), px.begin(), px.end());
-      }
-      samples_.push_back(std::move(s));
+    s.instruction = instruction;
+    if (have_priv) {
+      s.privileged.assign(kPrivilegedDim, std::nanf(""));
+      const auto& row = ep.privileged_state[t];
+      std::copy_n(row.begin(), std::min(row.size(), kPrivilegedDim), s.privileged.begin());
     }
+    for (const auto* cam : {&head, &wrist}) {
+      const auto px = resize_rgb(cam->frames.data() + t * cam->width * cam->height * 3,
+                                 cam->width, cam->height, image_size_);
+      pixels_.insert(pixels_.end(), px.begin(), px.end());
+    }
+    samples_.push_back(std::move(s));
   }
-  tasks_.assign(tasks.begin(), tasks.end());
+}
+
+void ChunkDataset::finish() {
   if (samples_.empty())
     throw std::invalid_argument("no training samples: no episode matches task '" +
-                                (task.empty() ? std::string("any") : task) + "'" +
-                                (variant.phase_patches ? "" : " among full-task episodes"));
+                                (task_.empty() ? std::string("any") : task_) + "'" +
+                                (variant_->phase_patches ? "" : " among full-task episodes"));
 }
 
 const std::uint8_t* ChunkDataset::head(std::size_t i) const {
@@ -296,7 +304,8 @@ robot::Observation observation_from_episode(const data::Episode& ep, std::size_t
   return obs;
 }
 
-std::vector<data::Episode> load_episodes(const std::filesystem::path& dir, const std::string& task) {
+std::vector<std::filesystem::path> episode_files(const std::filesystem::path& dir,
+                                                 const std::string& task) {
   namespace fs = std::filesystem;
   if (!fs::is_directory(dir))
     throw std::invalid_argument("data folder '" + dir.string() + "' does not exist");
@@ -306,15 +315,19 @@ std::vector<data::Episode> load_episodes(const std::filesystem::path& dir, const
     if (e.is_regular_file() && (ext == ".h5" || ext == ".hdf5")) files.push_back(e.path());
   }
   std::sort(files.begin(), files.end());
-  std::vector<data::Episode> episodes;
-  for (const auto& f : files) {
-    if (!task.empty() && data::read_episode_meta(f).task != task) continue;
-    episodes.push_back(data::read_episode(f));
-  }
-  if (episodes.empty())
+  std::vector<fs::path> kept;
+  for (const auto& f : files)
+    if (task.empty() || data::read_episode_meta(f).task == task) kept.push_back(f);
+  if (kept.empty())
     throw std::invalid_argument("no episode files (*.h5, *.hdf5)" +
                                 (task.empty() ? std::string() : " of task " + task) + " in '" +
                                 dir.string() + "'");
+  return kept;
+}
+
+std::vector<data::Episode> load_episodes(const std::filesystem::path& dir, const std::string& task) {
+  std::vector<data::Episode> episodes;
+  for (const auto& f : episode_files(dir, task)) episodes.push_back(data::read_episode(f));
   return episodes;
 }
 

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <nlohmann/json_fwd.hpp>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -82,6 +83,12 @@ class ChunkDataset {
   // camera or has inconsistent lengths.
   ChunkDataset(const std::vector<data::Episode>& episodes, const VariantSpec& variant,
                const ModelConfig& config, int stride, const std::string& task);
+  // Incremental form (one episode in memory at a time): construct empty,
+  // add() each episode, then finish() (throws when no sample was kept).
+  ChunkDataset(const VariantSpec& variant, const ModelConfig& config, int stride,
+               const std::string& task);
+  void add(const data::Episode& episode);
+  void finish();
 
   std::size_t size() const { return samples_.size(); }
   int image_size() const { return image_size_; }
@@ -112,6 +119,10 @@ class ChunkDataset {
     std::size_t instruction;
     std::vector<float> privileged;
   };
+  const VariantSpec* variant_ = nullptr;
+  int stride_ = 1;
+  std::string task_;
+  std::set<std::string> task_set_;
   int image_size_ = 0;
   int chunk_ = 0;
   std::vector<std::uint8_t> pixels_;  // frames x 2 x size x size x 3
@@ -125,6 +136,11 @@ class ChunkDataset {
 // (replay, `clap policy infer`). Throws std::out_of_range past the end and
 // std::invalid_argument when a camera is missing.
 robot::Observation observation_from_episode(const data::Episode& episode, std::size_t t);
+
+// Every *.h5 / *.hdf5 under `dir` (sorted) whose metadata matches `task`
+// (all when empty). Throws when the folder does not exist or holds none.
+std::vector<std::filesystem::path> episode_files(const std::filesystem::path& dir,
+                                                 const std::string& task);
 
 // Every *.h5 / *.hdf5 under `dir` (sorted), read with data::read_episode.
 // `task` filters on the metadata before the images are read. Throws when the

@@ -7,11 +7,12 @@
 #include <random>
 
 #include "clap/common/files.h"
+#include "clap/data/episode_io.h"
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
 #include "model.h"
-#include "synthetic.h"
+#include "clap/policy/synthetic.h"
 
 namespace clap::policy {
 namespace {
@@ -218,13 +219,13 @@ TEST(Training, LossFallsAndSampledChunksMatchTargets) {
   const auto out = temp_dir("fit");
   std::vector<data::Episode> eps = {synthetic_episode(11), synthetic_episode(12)};
   auto o = smoke_options(out);
-  o.config.steps = 300;
-  o.config.decay_steps = 300;
+  o.config.steps = 500;
+  o.config.decay_steps = 500;
   o.config.warmup = 20;
   o.config.batch = 16;
-  o.config.checkpoint_every = 300;
+  o.config.checkpoint_every = 500;
   const auto report = train_on_episodes(o, eps);
-  EXPECT_EQ(report.final_step, 300);
+  EXPECT_EQ(report.final_step, 500);
   EXPECT_LT(report.last_loss, 0.25 * report.first_loss)
       << "first " << report.first_loss << " last " << report.last_loss;
 
@@ -232,23 +233,30 @@ TEST(Training, LossFallsAndSampledChunksMatchTargets) {
   EXPECT_EQ(policy->info().variant, "full");
   EXPECT_EQ(policy->info().semantics, StateSemantics::kPressure);
   double arm_err = 0, arm_scale = 0;
-  int suction_right = 0, n = 0;
+  int suction_right = 0, n = 0, scored = 0;
+  std::string codes;
   for (std::size_t t : {2u, 10u, 16u, 24u}) {
     const auto& ep = eps[0];
     const auto chunk = policy->infer(observation_at(ep, t));
     ASSERT_EQ(chunk.actions.size(), 50u);
+    codes += "t=" + std::to_string(t) + ": ";
+    for (const auto& a : chunk.actions) codes += static_cast<char>('0' + static_cast<int>(a.suction));
+    codes += "\n";
     for (int k = 0; k < 50 && t + k < ep.length(); ++k, ++n) {
       for (int j = 0; j < 6; ++j) {
         arm_err += std::abs(chunk.actions[k].q_target[j] - ep.action_arm[t + k][j]);
         arm_scale += std::abs(ep.action_arm[t + k][j] - ep.qpos[t][j]);
       }
+      // The code switches at frame 20; steps within 3 frames of it are not scored.
+      if (std::abs(static_cast<int>(t + k) - 20) < 3) continue;
+      ++scored;
       suction_right += static_cast<int>(chunk.actions[k].suction) == ep.action_suction[t + k];
     }
   }
   // Tolerance: absolute targets within 30 % of the mean displacement, and
-  // 85 % of the suction codes right (the switch point may shift a step).
+  // 90 % of the suction codes right at least 3 frames from the switch.
   EXPECT_LT(arm_err, 0.3 * arm_scale) << "mean abs err " << arm_err / (6 * n);
-  EXPECT_GT(suction_right, 0.85 * n) << suction_right << " / " << n;
+  EXPECT_GT(suction_right, 0.9 * scored) << suction_right << " / " << scored << "\n" << codes;
   EXPECT_TRUE(fs::exists(out / "loss.csv"));
   EXPECT_TRUE(fs::exists(out / "loss.png"));
   EXPECT_TRUE(fs::exists(out / "config.json"));
@@ -386,6 +394,25 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   auto plain = synthetic_episode(53);
   plain.privileged_state.clear();
   EXPECT_THROW(train_on_episodes(o, {plain}), std::invalid_argument);
+  fs::remove_all(out);
+}
+
+TEST(Training, ReadsHdf5EpisodesFromAFolderAndFiltersByTask) {
+  const auto data_dir = temp_dir("data"), out = temp_dir("fromfiles");
+  auto p1 = synthetic_episode(71), p2 = synthetic_episode(72);
+  p2.meta.task = "P2";
+  data::write_episode(data_dir / "episode_0.h5", p1);
+  data::write_episode(data_dir / "episode_1.h5", p2);
+  auto o = smoke_options(out);
+  o.data_dir = data_dir;
+  o.config.steps = 3;
+  o.config.task = "P2";
+  const auto r = train(o);
+  EXPECT_EQ(r.samples, 20u);  // one 40-frame episode at stride 2
+  EXPECT_EQ(read_checkpoint_summary(out).tasks, std::vector<std::string>{"P2"});
+  o.config.task = "P4";
+  EXPECT_THROW(train(o), std::invalid_argument);
+  fs::remove_all(data_dir);
   fs::remove_all(out);
 }
 
