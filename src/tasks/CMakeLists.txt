@@ -3,7 +3,7 @@
 # trial runner (the last two need clap_sim and clap_kinematics).
 set(CLAP_TASKS_SOURCES task_layout.cpp scene_random.cpp scene_json.cpp judge.cpp)
 set(CLAP_TASKS_HAVE_SIM OFF)
-if(TARGET clap_sim AND TARGET clap_kinematics AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/expert.cpp)
+if(TARGET clap_sim AND TARGET clap_kinematics)
   set(CLAP_TASKS_HAVE_SIM ON)
   list(APPEND CLAP_TASKS_SOURCES expert.cpp trial.cpp)
 else()
