@@ -7,4 +7,4 @@ target_link_libraries(clap_robot PUBLIC clap_headers clap_common Threads::Thread
 
 clap_add_test(clap_robot_tests TIMEOUT 60
   SOURCES tests/z1_protocol_test.cpp tests/z1_robot_test.cpp
-  LIBS clap_robot util)
+  LIBS clap_robot clap_pressure util)

@@ -225,7 +225,8 @@ StepResult Z1Robot::step(const Action& action) {
           return r;
         }
       armed_ = true;
-      seg_to_ = q;  // the first segment starts from the measured joints
+      seg_from_ = seg_to_ = q;  // the first segment starts from the measured joints
+      seg_t0_ = t;
     }
     // Velocity limit: the segment starts where the setpoint is now and moves
     // at most max_joint_speed * period per joint.

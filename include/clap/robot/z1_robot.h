@@ -27,6 +27,9 @@
 //   - a suction driver that fails to take the code: kFault.
 // Before the first accepted command the arm is held where it was measured.
 //
+// Destruction stops streaming without sending PASSIVE (which would drop the
+// arm under gravity): z1_ctrl keeps its last command.
+//
 // Construction throws std::runtime_error / std::invalid_argument for bad
 // configuration (bad address, port in use); nothing else throws.
 #pragma once

@@ -9,6 +9,8 @@
 #include <cmath>
 #include <thread>
 
+#include "clap/pressure/source.h"
+#include "clap/robot/pressure_contact.h"
 #include "clap/robot/z1_emulator.h"
 #include "clap/robot/z1_robot.h"
 
@@ -206,6 +208,38 @@ TEST(Z1Robot, ObservationIsStampedAtTheCameraExposure) {
   EXPECT_EQ(o.third_person.rgb.size(), 6u);
   EXPECT_TRUE(o.wrist.empty());
   EXPECT_FALSE(o.contact.held());  // a default reading is kUnknown, never held
+}
+
+TEST(Z1Robot, PressureSourceReadingIsSynchronisedAndStaleIsUnknown) {
+  // A replayed 300 Hz board stream, sealed throughout, from t = 100.0 to 100.1 s.
+  std::vector<pressure::TimedSample> samples;
+  for (int i = 0; i <= 30; ++i) {
+    pressure::TimedSample s;
+    s.sample.seq = static_cast<std::uint16_t>(i);
+    s.sample.t_us = static_cast<std::uint32_t>(i * 3333);
+    s.sample.board_time_us = i * 3333;
+    s.sample.voltage_uv = 5000;  // below tau_l = 0.01 V
+    s.sample.regime = ContactRegime::kSealed;
+    s.host_time_s = 100.0 + i / 300.0;
+    samples.push_back(s);
+  }
+  auto replay = std::make_shared<pressure::ReplayPressureSource>(samples);
+  struct StampCamera final : ImageSource {
+    double stamp = 0;
+    std::optional<StampedImage> latest() override { return StampedImage{{}, stamp}; }
+    std::string describe() const override { return "stamp"; }
+  };
+  auto cam = std::make_shared<StampCamera>();
+  Z1Config c;
+  c.contact = contact_from(replay);
+  c.third_person = cam;
+  Loopback lb(c);
+  cam->stamp = 100.05;
+  EXPECT_EQ(lb.arm->observe().contact.regime, ContactRegime::kSealed);
+  cam->stamp = 100.2;  // 100 ms after the last sample: stale
+  const auto stale = lb.arm->observe().contact;
+  EXPECT_EQ(stale.regime, ContactRegime::kUnknown);
+  EXPECT_FALSE(stale.held());
 }
 
 TEST(SerialSuctionDriver, WritesTheCodeByteToATty) {
