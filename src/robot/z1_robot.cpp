@@ -247,16 +247,16 @@ StepResult Z1Robot::step(const Action& action) {
   }
   r.status = clipped ? StepStatus::kClipped : StepStatus::kOk;
   // Pace against absolute deadlines: the call returns at the end of its period.
-  double t = now_s();
-  if (next_step_deadline_s_ <= 0.0 || t > next_step_deadline_s_ + period) {
-    if (next_step_deadline_s_ > 0.0) {
-      std::lock_guard lk(mu_);
-      ++stats_.step_overruns;
-    }
-    next_step_deadline_s_ = t + period;
-  } else {
-    next_step_deadline_s_ += period;
+  // This call's period ends one period after the previous deadline (absolute
+  // schedule). If that end has already passed the loop overran: count it and
+  // restart the schedule from now rather than bunching catch-up steps.
+  const double t = now_s();
+  const double deadline = next_step_deadline_s_ + period;
+  if (next_step_deadline_s_ > 0.0 && t > deadline) {
+    std::lock_guard lk(mu_);
+    ++stats_.step_overruns;
   }
+  next_step_deadline_s_ = (next_step_deadline_s_ <= 0.0 || t > deadline) ? t + period : deadline;
   std::this_thread::sleep_until(from_s(next_step_deadline_s_));
   return r;
 }

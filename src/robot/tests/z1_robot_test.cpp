@@ -77,7 +77,10 @@ TEST(Z1Robot, TracksAJointTargetVelocityLimited) {
   // One period moves at most 3.1415 rad/s * 1/30 s.
   EXPECT_NEAR(r.applied.q_target[0] - q0[0], 3.1415 / 30.0, 1e-6);
   EXPECT_NEAR(r.applied.q_target[3] - q0[3], -3.1415 / 30.0, 1e-6);
+  const double t_start = now_s();
   for (int i = 0; i < 14; ++i) ASSERT_EQ(lb.arm->step(a).status, StepStatus::kOk);
+  // step() paces itself against the wall clock: 14 more periods cannot take less.
+  EXPECT_GE(now_s() - t_start, 13.0 / 30.0);
   EXPECT_LT(max_abs_diff(lb.emu.q(), a.q_target), 0.005);
   EXPECT_LT(max_abs_diff(lb.arm->observe().q, a.q_target), 0.005);
   EXPECT_EQ(lb.arm->observe().suction_command, SuctionCode::kSuck);
@@ -87,6 +90,7 @@ TEST(Z1Robot, TracksAJointTargetVelocityLimited) {
   auto s = lb.arm->stats();
   EXPECT_GT(s.commands_sent, 100u);
   EXPECT_GT(s.states_received, 100u);
+  EXPECT_LE(s.step_overruns, 2u);  // back-to-back steps keep their absolute schedule
 }
 
 TEST(Z1Robot, ClippingIsReportedAndApplied) {
