@@ -77,6 +77,14 @@ JointVector Z1Robot::setpoint_at(double t) const {
   return q;
 }
 
+void Z1Robot::latch_fault(double t) {
+  // Freeze the setpoint where it is at this instant: the hold is at the last
+  // commanded position, not at a target the interpolation had not reached.
+  seg_from_ = seg_to_ = setpoint_at(t);
+  seg_t0_ = t;
+  fault_ = true;
+}
+
 void Z1Robot::io_loop() {
   const sockaddr_in ctrl = detail::make_address(cfg_.host, cfg_.ctrl_port);
   const auto dt = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / cfg_.io_hz));
@@ -87,7 +95,7 @@ void Z1Robot::io_loop() {
     {
       std::lock_guard lk(mu_);
       const double t = now_s();
-      if (have_state_ && !state_fresh(t) && !fault_) fault_ = true;
+      if (have_state_ && !state_fresh(t) && !fault_) latch_fault(t);
       if (have_setpoint_) {
         cmd = z1::make_command(cfg_.mode, true);
         const JointVector q = fault_ ? seg_to_ : setpoint_at(t);
@@ -208,7 +216,7 @@ StepResult Z1Robot::step(const Action& action) {
     const double t = now_s();
     r.applied = last_applied_;
     if (fault_ || !state_fresh(t)) {
-      if (have_state_) fault_ = true;
+      if (have_state_ && !fault_) latch_fault(t);
       r.status = StepStatus::kFault;
       return r;
     }

@@ -114,6 +114,7 @@ class Z1Robot final : public Robot {
   void io_loop();
   bool state_fresh(double now_s) const;
   JointVector setpoint_at(double now_s) const;  // under mu_
+  void latch_fault(double now_s);               // under mu_
 
   Z1Config cfg_;
   std::unique_ptr<detail::UdpSocket> socket_;
