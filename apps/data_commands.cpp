@@ -174,7 +174,9 @@ void add_dwell(CLI::App& data) {
   static std::vector<fs::path> dirs;
   static fs::path png, json_out;
   static double radius_mm = 20.0;
+  static std::string task;
   cmd->add_option("DIR", dirs, "folders (or files) of full-task episodes")->required();
+  cmd->add_option("--task", task, "only this task (P1, P2, P4); the paper's figures are P2");
   cmd->add_option("--out", png, "Fig. 5b as PNG");
   cmd->add_option("--json", json_out, "figures as JSON");
   cmd->add_option("--radius-mm", radius_mm, "ball radius around the release point")->check(CLI::PositiveNumber);
@@ -187,7 +189,7 @@ void add_dwell(CLI::App& data) {
     std::vector<const Episode*> fwd, rev;
     std::size_t ignored = 0;
     for (const Episode& e : episodes) {
-      if (e.meta.segment != SegmentKind::kFull) continue;
+      if (e.meta.segment != SegmentKind::kFull || (!task.empty() && e.meta.task != task)) continue;
       if (e.meta.direction == Direction::kForward && !e.meta.reversed) fwd.push_back(&e);
       else if (e.meta.direction == Direction::kReverse && e.meta.reversed) rev.push_back(&e);
       else ++ignored;  // a raw disassembly: its releases are drops, not placements
