@@ -14,6 +14,8 @@ PACKAGES=(
   libpng-dev libavcodec-dev libavformat-dev libswscale-dev libavutil-dev
   # learning and data
   libtorch-dev libopenblas0-openmp libhdf5-dev
+  # openpi bridge interop test: a Python websocket server with msgpack + numpy arrays
+  python3-msgpack python3-websockets python3-numpy
 )
 
 missing=()

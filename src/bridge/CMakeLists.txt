@@ -9,4 +9,11 @@ clap_add_test(clap_bridge_tests TIMEOUT 60
   SOURCES tests/msgpack_test.cpp tests/websocket_test.cpp tests/openpi_client_test.cpp tests/openpi_test_server.cpp
   LIBS clap_bridge)
 
+# Interop with real Python encoders (websockets + msgpack + numpy, as openpi's server).
+clap_add_test(clap_bridge_interop_tests TIMEOUT 60 SOURCES tests/openpi_interop_test.cpp LIBS clap_bridge)
+if(TARGET clap_bridge_interop_tests)
+  target_compile_definitions(clap_bridge_interop_tests PRIVATE
+    CLAP_OPENPI_REFERENCE_SERVER="${CMAKE_CURRENT_SOURCE_DIR}/tests/openpi_reference_server.py")
+endif()
+
 clap_add_bench(bridge_bench SOURCES bench/bridge_bench.cpp LIBS clap_bridge)
