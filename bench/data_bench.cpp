@@ -45,8 +45,16 @@ Episode synthetic_episode(std::size_t T = 900, int px = 96) {
     ImageSequence s;
     s.width = s.height = px;
     s.frames.resize(T * px * px * 3);
-    // Smooth content with a little noise, like a render (compresses like one).
-    for (std::size_t i = 0; i < s.frames.size(); ++i) s.frames[i] = std::uint8_t((i / 97) % 200 + rng() % 8);
+    // Flat shaded regions that move from frame to frame, like a render without
+    // shadows (renders carry no sensor noise), and a few noisy pixels.
+    for (std::size_t t = 0; t < T; ++t)
+      for (int y = 0; y < px; ++y)
+        for (int x = 0; x < px; ++x)
+          for (int c = 0; c < 3; ++c) {
+            const std::size_t i = ((t * px + std::size_t(y)) * px + std::size_t(x)) * 3 + std::size_t(c);
+            const int region = ((x + int(t)) / 16 + y / 16) % 5;
+            s.frames[i] = std::uint8_t(40 * region + 30 * c + (rng() % 64 == 0 ? rng() % 32 : 0));
+          }
     e.images[cam] = std::move(s);
   }
   return e;
