@@ -2,8 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <optional>
 
@@ -230,8 +228,11 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
   // The cup is round: any yaw seals; keep the wrist unturned.
   CupWaypoint above = CupWaypoint::at(b.position.x, b.position.y, transit, 0.0);
   above.yaw_offset = 0.0;
+  // The descent ends with the lip just on the face, so that suction is
+  // commanded at contact: a seal then forms within one or two control steps
+  // and eq. (9)'s N = 4 never fires on a grasp that takes (Sec. III-C).
   CupWaypoint near_face = above;
-  near_face.z = top + 0.008;
+  near_face.z = top + 0.0005;
   CupWaypoint pressed = above;
   pressed.z = top - config_.press_depth_m;
 
@@ -368,9 +369,6 @@ void ScriptedExpert::plan_after_seal(int block) {
       }
     }
     route.insert(route.end(), vias.begin(), vias.end());
-    if (std::getenv("CLAP_EXPERT_DEBUG"))
-      std::fprintf(stderr, "block %d: %zu detour waypoints to (%.3f %.3f)\n", block, vias.size(),
-                   leg_end.position().x, leg_end.position().y);
   }
   if (towards) route.push_back(*towards);
   route.push_back(above_goal);
