@@ -1,12 +1,13 @@
 # clap_bridge: the openpi pi0 / pi0.5 policy-server client behind policy::Policy:
 # a minimal msgpack codec with openpi-client's numpy convention, an RFC 6455
-# websocket over TCP, and the observation / action mapping. No torch.
-add_library(clap_bridge msgpack.cpp ndarray.cpp websocket.cpp openpi_client.cpp)
+# websocket over TCP, the observation / action mapping, and a fake openpi
+# server (tests, `clap bridge serve-fake`). No torch.
+add_library(clap_bridge msgpack.cpp ndarray.cpp websocket.cpp openpi_client.cpp fake_openpi_server.cpp)
 target_link_libraries(clap_bridge PUBLIC clap_headers clap_common Threads::Threads
                       PRIVATE nlohmann_json::nlohmann_json clap_warnings)
 
 clap_add_test(clap_bridge_tests TIMEOUT 60
-  SOURCES tests/msgpack_test.cpp tests/websocket_test.cpp tests/openpi_client_test.cpp tests/openpi_test_server.cpp
+  SOURCES tests/msgpack_test.cpp tests/websocket_test.cpp tests/openpi_client_test.cpp
   LIBS clap_bridge)
 
 # Interop with real Python encoders (websockets + msgpack + numpy, as openpi's server).

@@ -1,4 +1,4 @@
-// OpenPiClient against the C++ loopback openpi server: metadata, the request
+// OpenPiClient against the C++ fake openpi server on loopback: metadata, the request
 // layout (keys, dtypes, shapes, eq. 2's u_t), actions of several dtypes back to
 // absolute / delta joint targets and eq. 7 codes, traceback errors, reconnects,
 // and a dead server named by its address.
@@ -6,12 +6,10 @@
 
 #include "clap/bridge/ndarray.h"
 #include "clap/bridge/openpi_client.h"
-#include "openpi_test_server.h"
+#include "clap/bridge/fake_openpi_server.h"
 
 using namespace clap;
 using namespace clap::bridge;
-using clap::bridge::testing::OpenPiTestServer;
-using clap::bridge::testing::TestServerOptions;
 
 namespace {
 
@@ -27,7 +25,7 @@ robot::Observation sample_observation() {
   return o;  // no wrist image: sent as zeros
 }
 
-OpenPiConfig config_for(const OpenPiTestServer& s) {
+OpenPiConfig config_for(const FakeOpenPiServer& s) {
   OpenPiConfig c;
   c.port = s.port();
   c.timeout_s = 5.0;
@@ -37,9 +35,9 @@ OpenPiConfig config_for(const OpenPiTestServer& s) {
 }  // namespace
 
 TEST(OpenPiClient, MetadataAndRequestLayout) {
-  OpenPiTestServer server({});
+  FakeOpenPiServer server({});
   OpenPiClient client(config_for(server));
-  EXPECT_EQ(client.metadata().at("server").as_str(), "clap-openpi-test");
+  EXPECT_EQ(client.metadata().at("server").as_str(), "clap-fake-openpi");
   EXPECT_EQ(client.info().chunk_size, 50);
   EXPECT_EQ(to_doubles(ndarray_from(client.metadata().at("norm"))), (std::vector<double>{0.5, 1.5}));
   auto obs = sample_observation();
@@ -61,7 +59,7 @@ TEST(OpenPiClient, MetadataAndRequestLayout) {
 }
 
 TEST(OpenPiClient, CommandSemanticsAndPromptOverride) {
-  OpenPiTestServer server({});
+  FakeOpenPiServer server({});
   auto cfg = config_for(server);
   cfg.semantics = policy::StateSemantics::kCommand;
   cfg.prompt = "pick";
@@ -74,9 +72,9 @@ TEST(OpenPiClient, CommandSemanticsAndPromptOverride) {
 
 TEST(OpenPiClient, ActionsOfEachDtypeBecomeAbsoluteTargetsAndCodes) {
   for (const std::string dtype : {"<f4", "<f8", ">f8", "<f2"}) {
-    TestServerOptions o;
+    FakeServerOptions o;
     o.dtype = dtype;
-    OpenPiTestServer server(o);
+    FakeOpenPiServer server(o);
     OpenPiClient client(config_for(server));
     const auto obs = sample_observation();
     const auto chunk = client.infer(obs);
@@ -94,10 +92,10 @@ TEST(OpenPiClient, ActionsOfEachDtypeBecomeAbsoluteTargetsAndCodes) {
 }
 
 TEST(OpenPiClient, DeltaConventionAddsTheObservedJoints) {
-  TestServerOptions o;
+  FakeServerOptions o;
   o.fragment = 512;     // the reply arrives in many frames
   o.ping_first = true;  // and after a ping
-  OpenPiTestServer server(o);
+  FakeOpenPiServer server(o);
   auto cfg = config_for(server);
   cfg.convention = ActionConvention::kDelta;
   OpenPiClient client(cfg);
@@ -108,9 +106,9 @@ TEST(OpenPiClient, DeltaConventionAddsTheObservedJoints) {
 }
 
 TEST(OpenPiClient, TracebackBecomesAClearErrorThenReconnects) {
-  OpenPiTestServer server({});
+  FakeOpenPiServer server({});
   OpenPiClient client(config_for(server));
-  TestServerOptions bad;
+  FakeServerOptions bad;
   bad.error_mode = true;
   server.set_options(bad);
   try {
@@ -128,8 +126,24 @@ TEST(OpenPiClient, TracebackBecomesAClearErrorThenReconnects) {
   EXPECT_EQ(server.connections(), 2);
 }
 
+TEST(OpenPiClient, RequestWithoutStateIsAnsweredWithATraceback) {
+  FakeOpenPiServer server({});
+  auto cfg = config_for(server);
+  cfg.state_key = "observation/joints";  // the server looks for observation/state
+  OpenPiClient client(cfg);
+  try {
+    client.infer(sample_observation());
+    FAIL();
+  } catch (const OpenPiError& e) {
+    EXPECT_NE(std::string(e.what()).find("missing key 'observation/state'"), std::string::npos) << e.what();
+  }
+  FakeServerOptions bad;
+  bad.dtype = "<i4";
+  EXPECT_THROW(server.set_options(bad), std::invalid_argument);
+}
+
 TEST(OpenPiClient, DroppedConnectionIsReconnectedOnce) {
-  OpenPiTestServer server({});
+  FakeOpenPiServer server({});
   OpenPiClient client(config_for(server));
   client.infer(sample_observation());
   server.drop_clients();
@@ -152,7 +166,7 @@ TEST(OpenPiClient, DeadServerNamesTheAddress) {
 }
 
 TEST(OpenPiClient, HealthCheckAndMalformedReplies) {
-  OpenPiTestServer server({});
+  FakeOpenPiServer server({});
   EXPECT_TRUE(openpi_healthy("127.0.0.1", server.port()));
   const auto obs = sample_observation();
   OpenPiConfig cfg;

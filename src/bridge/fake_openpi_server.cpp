@@ -1,4 +1,4 @@
-#include "openpi_test_server.h"
+#include "clap/bridge/fake_openpi_server.h"
 
 #include <algorithm>
 #include <bit>
@@ -6,7 +6,7 @@
 
 #include "clap/bridge/ndarray.h"
 
-namespace clap::bridge::testing {
+namespace clap::bridge {
 
 namespace {
 std::uint16_t to_half(float f) {
@@ -37,28 +37,39 @@ NdArray encode_rows(const std::vector<double>& v, std::int64_t h, std::int64_t d
 }
 }  // namespace
 
-OpenPiTestServer::OpenPiTestServer(TestServerOptions o) : listener_("127.0.0.1", 0), opts_(std::move(o)) {
+namespace {
+void validate(const FakeServerOptions& o) {
+  if (o.horizon < 1) throw std::invalid_argument("fake openpi server: horizon must be >= 1");
+  if (o.action_dim < 7) throw std::invalid_argument("fake openpi server: action_dim must be >= 7 (6 joints + suction)");
+  const DtypeInfo d = parse_dtype(o.dtype);
+  if (d.kind != 'f') throw std::invalid_argument("fake openpi server: dtype must be a float dtype, not " + o.dtype);
+}
+}  // namespace
+
+FakeOpenPiServer::FakeOpenPiServer(FakeServerOptions o) : listener_(o.host, o.port), opts_(std::move(o)) {
+  validate(opts_);
   thread_ = std::thread([this] { serve(); });
 }
 
-OpenPiTestServer::~OpenPiTestServer() {
+FakeOpenPiServer::~FakeOpenPiServer() {
   running_ = false;
   thread_.join();
 }
 
-void OpenPiTestServer::set_options(const TestServerOptions& o) {
+void FakeOpenPiServer::set_options(const FakeServerOptions& o) {
+  validate(o);
   std::lock_guard lk(mu_);
   opts_ = o;
 }
 
-Value OpenPiTestServer::last_request() const {
+Value FakeOpenPiServer::last_request() const {
   std::lock_guard lk(mu_);
   return last_request_;
 }
 
-void OpenPiTestServer::drop_clients() { drop_ = true; }
+void FakeOpenPiServer::drop_clients() { drop_ = true; }
 
-void OpenPiTestServer::serve() {
+void FakeOpenPiServer::serve() {
   while (running_) {
     auto fd = listener_.accept_fd(0.05);
     if (!fd) continue;
@@ -72,9 +83,15 @@ void OpenPiTestServer::serve() {
     ++connections_;
     drop_ = false;
     try {
+      FakeServerOptions o0;
+      {
+        std::lock_guard lk(mu_);
+        o0 = opts_;
+      }
       Map meta;
-      meta.emplace_back(Value("server"), Value("clap-openpi-test"));
-      meta.emplace_back(Value("action_horizon"), Value(opts_.horizon));
+      meta.emplace_back(Value("server"), Value("clap-fake-openpi"));
+      meta.emplace_back(Value("action_horizon"), Value(o0.horizon));
+      meta.emplace_back(Value("action_dim"), Value(o0.action_dim));
       meta.emplace_back(Value("norm"), to_value(make_f32({2}, {0.5f, 1.5f})));
       ws->send_binary(pack(Value(std::move(meta))));
       while (running_ && !drop_) {
@@ -85,30 +102,36 @@ void OpenPiTestServer::serve() {
         } catch (const WebSocketError&) {
           break;  // closed by the client, or broken
         }
-        Value obs = unpack(m.payload);
-        TestServerOptions o;
-        {
-          std::lock_guard lk(mu_);
-          last_request_ = obs;
-          o = opts_;
-        }
-        if (o.error_mode) {
-          ws->send_text("Traceback (most recent call last):\n  File \"serve_policy.py\"\nValueError: test failure");
+        FakeServerOptions o;
+        Map reply;
+        try {
+          // A request that cannot be served is answered as openpi answers an
+          // exception in its policy: traceback text, then close 1011.
+          Value obs = unpack(m.payload);
+          ++requests_;
+          {
+            std::lock_guard lk(mu_);
+            last_request_ = obs;
+            o = opts_;
+          }
+          if (o.error_mode) throw std::runtime_error("ValueError: test failure");
+          const auto state = to_doubles(ndarray_from(obs.at("observation/state")));
+          if (state.size() < 6) throw std::runtime_error("observation/state has fewer than 6 values");
+          std::vector<double> rows(static_cast<std::size_t>(o.horizon) * o.action_dim, 0.0);
+          for (int k = 0; k < o.horizon; ++k) {
+            for (int j = 0; j < 6; ++j) rows[k * o.action_dim + j] = state[j] + 0.01 * (k + 1);
+            rows[k * o.action_dim + 6] = k < o.horizon / 2 ? 0.8 : 0.2;
+          }
+          Map timing;
+          timing.emplace_back(Value("infer_ms"), Value(1.25));
+          reply.emplace_back(Value("actions"), to_value(encode_rows(rows, o.horizon, o.action_dim, o.dtype)));
+          reply.emplace_back(Value("policy_timing"), Value(timing));
+          reply.emplace_back(Value("server_timing"), Value(std::move(timing)));
+        } catch (const std::exception& e) {
+          ws->send_text(std::string("Traceback (most recent call last):\n  File \"fake_openpi_server\"\n") + e.what());
           ws->close(1011, "Internal server error. Traceback included in previous frame.");
           break;
         }
-        const auto state = to_doubles(ndarray_from(obs.at("observation/state")));
-        std::vector<double> rows(static_cast<std::size_t>(o.horizon) * o.action_dim, 0.0);
-        for (int k = 0; k < o.horizon; ++k) {
-          for (int j = 0; j < 6; ++j) rows[k * o.action_dim + j] = state[j] + 0.01 * (k + 1);
-          rows[k * o.action_dim + 6] = k < o.horizon / 2 ? 0.8 : 0.2;
-        }
-        Map timing;
-        timing.emplace_back(Value("infer_ms"), Value(1.25));
-        Map reply;
-        reply.emplace_back(Value("actions"), to_value(encode_rows(rows, o.horizon, o.action_dim, o.dtype)));
-        reply.emplace_back(Value("policy_timing"), Value(timing));
-        reply.emplace_back(Value("server_timing"), Value(std::move(timing)));
         if (o.ping_first) ws->send_ping("are-you-there");
         ws->send(Opcode::kBinary, pack(Value(std::move(reply))), o.fragment);
       }
@@ -118,4 +141,4 @@ void OpenPiTestServer::serve() {
   }
 }
 
-}  // namespace clap::bridge::testing
+}  // namespace clap::bridge
