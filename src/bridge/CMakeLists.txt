@@ -10,6 +10,9 @@ clap_add_test(clap_bridge_tests TIMEOUT 60
   SOURCES tests/msgpack_test.cpp tests/websocket_test.cpp tests/openpi_client_test.cpp
   LIBS clap_bridge)
 
+# The real-arm path end to end on loopback: Z1Robot + emulator with OpenPiClient + fake server.
+clap_add_test(clap_bridge_loop_tests TIMEOUT 60 SOURCES tests/closed_loop_test.cpp LIBS clap_bridge clap_robot)
+
 # Interop with real Python encoders (websockets + msgpack + numpy, as openpi's server).
 clap_add_test(clap_bridge_interop_tests TIMEOUT 60 SOURCES tests/openpi_interop_test.cpp LIBS clap_bridge)
 if(TARGET clap_bridge_interop_tests)

@@ -111,7 +111,10 @@ nlohmann::json to_json(const Value& v) {
       return "<bad ndarray>";
     }
   }
-  if (is_npgeneric(v)) return scalar_from(v);
+  if (is_npgeneric(v)) {
+    const Value* d = v.find("data");
+    return d ? to_json(*d) : nlohmann::json(nullptr);
+  }
   if (v.is_nil()) return nullptr;
   if (v.is_bool()) return v.as_bool();
   if (auto* i = std::get_if<std::int64_t>(&v.storage())) return *i;
