@@ -103,7 +103,7 @@ TEST(Z1Robot, ClippingIsReportedAndApplied) {
   auto r = lb.arm->step(a);
   EXPECT_EQ(r.status, StepStatus::kClipped);
   EXPECT_LE(r.applied.q_target[2], 0.0);
-  for (int i = 0; i < 14; ++i) lb.arm->step(a);
+  for (int i = 0; i < 20; ++i) lb.arm->step(a);
   EXPECT_NEAR(lb.emu.q()[2], 0.0, 0.005);  // went to the limit, not past it
 }
 
@@ -131,11 +131,13 @@ TEST(Z1Robot, LinkLossFaultsWithin100msAndHolds) {
   ASSERT_EQ(lb.arm->step(a).status, StepStatus::kOk);
   lb.emu.stop();
   const double t0 = now_s();
-  StepStatus st = StepStatus::kOk;
-  for (int i = 0; i < 10 && st != StepStatus::kFault; ++i) st = lb.arm->step(a).status;
-  EXPECT_EQ(st, StepStatus::kFault);
-  EXPECT_LT(now_s() - t0, 0.100);
+  // The I/O thread latches the fault on its own (50 ms without a state), not
+  // only when step() is next called.
+  while (!lb.arm->faulted() && now_s() - t0 < 0.5) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   EXPECT_TRUE(lb.arm->faulted());
+  EXPECT_LT(now_s() - t0, 0.100);
+  EXPECT_GE(now_s() - t0, 0.040);  // and not before the timeout
+  EXPECT_EQ(lb.arm->step(a).status, StepStatus::kFault);
   EXPECT_FALSE(lb.arm->clear_fault());  // still no states
   // The link comes back: fresh states let the fault clear.
   lb.emu.start();
