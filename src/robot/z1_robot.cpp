@@ -138,6 +138,8 @@ void Z1Robot::io_loop() {
       }
       state_ = *st;
       state_time_s_ = now_s();
+      history_[history_next_ % kHistory] = {state_time_s_, measured_q(*st)};
+      ++history_next_;
       ++stats_.states_received;
       gripper_pos_ = st->joint_state[6].Pos;
       if (!have_state_) {
@@ -150,6 +152,26 @@ void Z1Robot::io_loop() {
       }
     }
   }
+}
+
+JointVector Z1Robot::q_at(double t) const {
+  // Linear interpolation between the two received states around t; before the
+  // kept history the oldest state, after the newest the newest (no extrapolation).
+  const std::size_t n = std::min<std::size_t>(history_next_, kHistory);
+  const auto& newest = history_[(history_next_ - 1) % kHistory];
+  if (t >= newest.time_s || n == 1) return newest.q;
+  for (std::size_t i = 1; i < n; ++i) {
+    const auto& later = history_[(history_next_ - i) % kHistory];
+    const auto& earlier = history_[(history_next_ - i - 1) % kHistory];
+    if (t >= earlier.time_s) {
+      const double span = later.time_s - earlier.time_s;
+      const double a = span > 0 ? (t - earlier.time_s) / span : 1.0;
+      JointVector q{};
+      for (int j = 0; j < kNumArmJoints; ++j) q[j] = earlier.q[j] + a * (later.q[j] - earlier.q[j]);
+      return q;
+    }
+  }
+  return history_[(history_next_ - n) % kHistory].q;
 }
 
 bool Z1Robot::wait_for_state(double timeout_s) {
@@ -199,7 +221,7 @@ Observation Z1Robot::observe() {
   if (wrist) o.wrist = std::move(wrist->image);
   {
     std::lock_guard lk(mu_);
-    if (have_state_) o.q = measured_q(state_);
+    if (have_state_) o.q = q_at(o.time_s);
     o.suction_command = last_applied_.suction;
   }
   if (cfg_.contact) o.contact = cfg_.contact(o.time_s);  // default-constructed: kUnknown

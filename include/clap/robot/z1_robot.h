@@ -34,6 +34,7 @@
 // configuration (bad address, port in use); nothing else throws.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -97,6 +98,9 @@ class Z1Robot final : public Robot {
   ~Z1Robot() override;
 
   RobotSchema schema() const override;
+  // time_s is the third-person camera's exposure stamp (else the wrist's,
+  // else now); q is interpolated at time_s from the last 0.25 s of states and
+  // the contact reading is sampled at time_s, so all three describe one instant.
   Observation observe() override;
   StepResult step(const Action& action) override;
 
@@ -115,6 +119,7 @@ class Z1Robot final : public Robot {
   bool state_fresh(double now_s) const;
   JointVector setpoint_at(double now_s) const;  // under mu_
   void latch_fault(double now_s);               // under mu_
+  JointVector q_at(double t) const;             // under mu_, have_state_
 
   Z1Config cfg_;
   std::unique_ptr<detail::UdpSocket> socket_;
@@ -134,6 +139,15 @@ class Z1Robot final : public Robot {
   JointVector seg_from_{}, seg_to_{};
   double seg_t0_ = 0.0;
   float gripper_pos_ = 0.0f;
+  // The last kHistory measured joint vectors (0.25 s at 500 Hz), so an
+  // observation stamped at a camera exposure carries q at that time.
+  struct TimedQ {
+    double time_s = 0.0;
+    JointVector q{};
+  };
+  static constexpr std::size_t kHistory = 128;
+  std::array<TimedQ, kHistory> history_{};
+  std::size_t history_next_ = 0;
   Action last_applied_{};
   double next_step_deadline_s_ = 0.0;
 };

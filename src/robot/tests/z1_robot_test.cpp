@@ -248,6 +248,29 @@ TEST(Z1Robot, PressureSourceReadingIsSynchronisedAndStaleIsUnknown) {
   EXPECT_FALSE(stale.held());
 }
 
+TEST(Z1Robot, JointsAreInterpolatedAtTheCameraExposure) {
+  struct StampCamera final : ImageSource {
+    double stamp = 0;
+    std::optional<StampedImage> latest() override { return StampedImage{{}, stamp}; }
+    std::string describe() const override { return "stamp"; }
+  };
+  auto cam = std::make_shared<StampCamera>();
+  Z1Config c;
+  c.third_person = cam;
+  Loopback lb(c);
+  cam->stamp = now_s();
+  const JointVector q0 = lb.arm->observe().q;
+  const double before = now_s();
+  Action a;
+  a.q_target = q0;
+  a.q_target[0] += 0.25;
+  for (int i = 0; i < 4; ++i) ASSERT_EQ(lb.arm->step(a).status, StepStatus::kOk);
+  cam->stamp = now_s();
+  EXPECT_GT(lb.arm->observe().q[0] - q0[0], 0.2);  // the arm has moved...
+  cam->stamp = before;
+  EXPECT_NEAR(lb.arm->observe().q[0], q0[0], 0.01);  // ...but at the earlier exposure it had not
+}
+
 TEST(SerialSuctionDriver, WritesTheCodeByteToATty) {
   int master = -1, slave = -1;
   char name[128];
@@ -257,7 +280,13 @@ TEST(SerialSuctionDriver, WritesTheCodeByteToATty) {
     EXPECT_TRUE(d.apply(SuctionCode::kSuck));
     EXPECT_TRUE(d.apply(SuctionCode::kRelease));
     std::uint8_t buf[4] = {};
-    ASSERT_EQ(::read(master, buf, 2), 2);
+    std::size_t got = 0;
+    for (int i = 0; i < 100 && got < 2; ++i) {  // a pty may hand the bytes over one at a time
+      const ssize_t n = ::read(master, buf + got, 2 - got);
+      if (n > 0) got += static_cast<std::size_t>(n);
+      else std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    ASSERT_EQ(got, 2u);
     EXPECT_EQ(buf[0], 2);
     EXPECT_EQ(buf[1], 1);
   }
