@@ -116,12 +116,14 @@ void Z1Robot::io_loop() {
     const auto bytes = z1::encode(cmd);
     const bool sent = socket_->send_to(ctrl, bytes);
     // 2. Read states until the next deadline (absolute: ros2_control's sleeping policy).
+    // A tick that starts after its deadline is an overrun; more than a period
+    // late restarts the schedule instead of bursting catch-up commands.
     deadline += dt;
-    auto now = Clock::now();
-    if (now > deadline + dt) {
+    const auto now = Clock::now();
+    if (now > deadline) {
       std::lock_guard lk(mu_);
       ++stats_.io_overruns;
-      deadline = now + dt;
+      if (now > deadline + dt) deadline = now + dt;
     }
     {
       std::lock_guard lk(mu_);

@@ -86,7 +86,7 @@ struct Z1Stats {
   std::uint64_t commands_sent = 0;
   std::uint64_t states_received = 0;
   std::uint64_t bad_datagrams = 0;
-  std::uint64_t io_overruns = 0;     // I/O ticks that started more than one period late
+  std::uint64_t io_overruns = 0;     // I/O ticks whose deadline had passed when they were scheduled
   std::uint64_t step_overruns = 0;   // step() calls that found their deadline passed
   double last_state_age_s = 1e9;
   z1::ArmFsmState reported_state = z1::ArmFsmState::kInvalid;
