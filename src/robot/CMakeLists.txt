@@ -8,3 +8,5 @@ target_link_libraries(clap_robot PUBLIC clap_headers clap_common Threads::Thread
 clap_add_test(clap_robot_tests TIMEOUT 60
   SOURCES tests/z1_protocol_test.cpp tests/z1_robot_test.cpp
   LIBS clap_robot clap_pressure util)
+
+clap_add_bench(z1_bench SOURCES bench/z1_bench.cpp LIBS clap_robot)
