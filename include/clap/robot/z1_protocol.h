@@ -6,6 +6,14 @@
 // our own declarations of that layout; the static_asserts pin every size so a
 // drift from the SDK's SENDCMD_LENGTH / RECVSTATE_LENGTH fails the build.
 //
+// Version: this is the layout of the SDK's include/unitree_arm_sdk/message/
+// arm_common.h (read at commit 2a627eac), i.e. SDK/z1_ctrl releases whose
+// SendCmd carries a `track` flag and whose JointState carries motor states.
+// Older releases (include/unitree_arm_sdk/common/arm_common.h) used another
+// protocol: an ArmFSMValue field instead of `track`, 16-byte joint states and
+// DANCE/GRIPPER states that put LOWCMD at 28. That protocol is NOT spoken
+// here: run a z1_ctrl of the matching release.
+//
 // Direction and ports (FACTS §2): the SDK sends SendCmd to z1_ctrl on 8071 and
 // listens for RecvState on 8072 (second arm: 8073 / 8074). Little-endian host
 // byte order on the wire (both ends are x86/ARM little-endian Linux).
