@@ -228,11 +228,12 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
   // The cup is round: any yaw seals; keep the wrist unturned.
   CupWaypoint above = CupWaypoint::at(b.position.x, b.position.y, transit, 0.0);
   above.yaw_offset = 0.0;
-  // The descent ends with the lip just on the face, so that suction is
-  // commanded at contact: a seal then forms within one or two control steps
-  // and eq. (9)'s N = 4 never fires on a grasp that takes (Sec. III-C).
+  // The descent ends with the lip already pressed lightly on the face, so
+  // that suction is commanded at contact: a seal then forms within one or two
+  // control steps and eq. (9)'s N = 4 never fires on a grasp that takes
+  // (Sec. III-C).
   CupWaypoint near_face = above;
-  near_face.z = top + 0.0005;
+  near_face.z = top - 0.0015;
   CupWaypoint pressed = above;
   pressed.z = top - config_.press_depth_m;
 
