@@ -1,5 +1,5 @@
 // z1 wire codec: the packed structs are the wire image, so encoding is a copy;
-// decoding checks the length and the 0xFE 0xFF header before trusting bytes.
+// decoding checks the length (and a command's 0xFE 0xFF header) before trusting bytes.
 #include "clap/robot/z1_protocol.h"
 
 #include <cstring>
@@ -56,8 +56,9 @@ std::vector<std::uint8_t> bytes_of(const T& v) {
   return out;
 }
 template <class T>
-std::optional<T> from_bytes(std::span<const std::uint8_t> b) {
-  if (b.size() != sizeof(T) || b[0] != kHead0 || b[1] != kHead1) return std::nullopt;
+std::optional<T> from_bytes(std::span<const std::uint8_t> b, bool check_head) {
+  if (b.size() != sizeof(T)) return std::nullopt;
+  if (check_head && (b[0] != kHead0 || b[1] != kHead1)) return std::nullopt;
   T v;
   std::memcpy(&v, b.data(), sizeof(T));
   return v;
@@ -66,7 +67,9 @@ std::optional<T> from_bytes(std::span<const std::uint8_t> b) {
 
 std::vector<std::uint8_t> encode(const SendCmd& cmd) { return bytes_of(cmd); }
 std::vector<std::uint8_t> encode(const RecvState& st) { return bytes_of(st); }
-std::optional<SendCmd> decode_command(std::span<const std::uint8_t> bytes) { return from_bytes<SendCmd>(bytes); }
-std::optional<RecvState> decode_state(std::span<const std::uint8_t> bytes) { return from_bytes<RecvState>(bytes); }
+std::optional<SendCmd> decode_command(std::span<const std::uint8_t> bytes) { return from_bytes<SendCmd>(bytes, true); }
+// The SDK sets 0xFE 0xFF on commands; what z1_ctrl puts in a state's head is
+// not documented, so states are recognised by their exact length alone.
+std::optional<RecvState> decode_state(std::span<const std::uint8_t> bytes) { return from_bytes<RecvState>(bytes, false); }
 
 }  // namespace clap::robot::z1

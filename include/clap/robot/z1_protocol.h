@@ -143,7 +143,9 @@ RecvState make_state(ArmFsmState state);
 
 std::vector<std::uint8_t> encode(const SendCmd& cmd);
 std::vector<std::uint8_t> encode(const RecvState& st);
-// nullopt when the datagram has the wrong length or header (never throws).
+// nullopt when the datagram has the wrong length, or for a command the wrong
+// 0xFE 0xFF header; a state's head is not checked (z1_ctrl's is undocumented).
+// Never throws.
 std::optional<SendCmd> decode_command(std::span<const std::uint8_t> bytes);
 std::optional<RecvState> decode_state(std::span<const std::uint8_t> bytes);
 

@@ -54,6 +54,10 @@ TEST(Z1Protocol, StateRoundTripAndRejections) {
   shorter.pop_back();
   EXPECT_FALSE(z1::decode_state(shorter));
   bytes[0] = 0x00;
-  EXPECT_FALSE(z1::decode_state(bytes));
+  EXPECT_TRUE(z1::decode_state(bytes));  // a state is recognised by length alone
+  auto cmd_bytes = z1::encode(z1::make_command(z1::ArmFsmState::kPassive, false));
+  EXPECT_TRUE(z1::decode_command(cmd_bytes));
+  cmd_bytes[1] = 0x00;
+  EXPECT_FALSE(z1::decode_command(cmd_bytes));  // a command must carry 0xFE 0xFF
   EXPECT_FALSE(z1::decode_command(z1::encode(s)));  // a state is not a command
 }
