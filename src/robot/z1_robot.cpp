@@ -38,8 +38,11 @@ void Z1Config::validate() const {
   if (!(max_joint_speed > 0.0)) bad("max_joint_speed must be > 0");
   if (mode != z1::ArmFsmState::kLowCmd && mode != z1::ArmFsmState::kJointCtrl)
     bad("mode must be LOWCMD or JOINTCTRL, got " + std::string(z1::to_string(mode)));
-  for (int j = 0; j < kNumArmJoints; ++j)
+  for (int j = 0; j < kNumArmJoints; ++j) {
     if (!(q_min[j] < q_max[j])) bad("q_min must be below q_max for joint" + std::to_string(j + 1));
+    if (!(kp[j] >= 0 && kw[j] >= 0 && hold_kp[j] >= 0 && hold_kw[j] >= 0))
+      bad("gains must be >= 0 (joint" + std::to_string(j + 1) + ")");
+  }
 }
 
 Z1Robot::Z1Robot(Z1Config config) : cfg_(std::move(config)) {
@@ -99,15 +102,15 @@ void Z1Robot::io_loop() {
       if (have_setpoint_) {
         cmd = z1::make_command(cfg_.mode, true);
         const JointVector q = fault_ ? seg_to_ : setpoint_at(t);
-        const float kp = fault_ ? cfg_.hold_kp : cfg_.kp;
-        const float kw = fault_ ? cfg_.hold_kw : cfg_.kw;
+        const auto& kp = fault_ ? cfg_.hold_kp : cfg_.kp;
+        const auto& kw = fault_ ? cfg_.hold_kw : cfg_.kw;
         for (int j = 0; j < kNumArmJoints; ++j) {
           auto& jc = cmd.value.joint_cmd[j];
           jc.Pos = static_cast<float>(q[j]);
           jc.W = 0.0f;
           jc.T = 0.0f;
-          jc.K_P = kp;
-          jc.K_W = kw;
+          jc.K_P = kp[j];
+          jc.K_W = kw[j];
         }
         // Joint 7 (stock gripper) is not ours: zero gains, its own position.
         cmd.value.joint_cmd[6] = {0.0f, 0.0f, gripper_pos_, 0.0f, 0.0f};

@@ -69,8 +69,13 @@ struct Z1Config {
   double max_first_offset_rad = 0.3;           // farther first command => refused
   double max_joint_speed = 3.1415;             // rad/s, every joint (FACTS §2)
   double connect_timeout_s = 1.0;              // wait_for_state() default
-  float kp = 20.0f, kw = 2.0f;                 // tracking gains sent with each joint
-  float hold_kp = 5.0f, hold_kw = 4.0f;        // gains while holding after a fault
+  // Joint gains in the SDK's own units: the defaults of z1_sdk's
+  // LowlevelCmd::setControlGain() (KP 20/30/30/20/15/10, KW 2000 per joint).
+  std::array<float, kNumArmJoints> kp{20, 30, 30, 20, 15, 10};
+  std::array<float, kNumArmJoints> kw{2000, 2000, 2000, 2000, 2000, 2000};
+  // While holding after a fault: half the stiffness, the same damping.
+  std::array<float, kNumArmJoints> hold_kp{10, 15, 15, 10, 7.5f, 5};
+  std::array<float, kNumArmJoints> hold_kw{2000, 2000, 2000, 2000, 2000, 2000};
   JointVector q_min{-2.6179939, 0.0, -2.8797933, -1.5184364, -1.3439035, -2.7925268};
   JointVector q_max{2.6179939, 2.9670597, 0.0, 1.5184364, 1.3439035, 2.7925268};
   ContactFn contact;                           // pressure board reading; empty => kUnknown

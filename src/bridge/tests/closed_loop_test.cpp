@@ -24,6 +24,7 @@ TEST(ClosedLoop, Z1EmulatorAndFakeOpenPiServer) {
   rc.ctrl_port = emu.port();
   rc.state_port = 0;
   rc.instruction = "stack the blocks";
+  rc.state_timeout_s = 0.25;  // not a link-loss test: tolerate a loaded machine
   robot::Z1Robot arm(rc);
   ASSERT_TRUE(arm.wait_for_state(1.0));
 

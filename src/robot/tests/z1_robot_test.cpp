@@ -24,7 +24,14 @@ double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock:
 struct Loopback {
   Z1Emulator emu;
   std::unique_ptr<Z1Robot> arm;
-  explicit Loopback(Z1Config cfg = {}) : emu(make_emu()) {
+  // Tests that are not about the 50 ms link-loss rule use a longer timeout so
+  // a loaded CI machine that starves a thread for a moment does not fault them.
+  static Z1Config tolerant() {
+    Z1Config c;
+    c.state_timeout_s = 0.25;
+    return c;
+  }
+  explicit Loopback(Z1Config cfg = tolerant()) : emu(make_emu()) {
     emu.start();
     cfg.ctrl_port = emu.port();
     cfg.state_port = 0;
@@ -125,7 +132,7 @@ TEST(Z1Robot, FarFirstCommandIsRefusedNotJumpedTo) {
 }
 
 TEST(Z1Robot, LinkLossFaultsWithin100msAndHolds) {
-  Loopback lb;
+  Loopback lb(Z1Config{});  // the default 50 ms rule
   Action a;
   a.q_target = lb.arm->observe().q;
   ASSERT_EQ(lb.arm->step(a).status, StepStatus::kOk);
@@ -145,8 +152,9 @@ TEST(Z1Robot, LinkLossFaultsWithin100msAndHolds) {
   std::this_thread::sleep_for(std::chrono::milliseconds(20));
   // While latched the arm is held at the last setpoint with the damping gains.
   const auto held = lb.emu.last_joint_command(1);
-  EXPECT_EQ(held.K_P, Z1Config{}.hold_kp);
-  EXPECT_EQ(held.K_W, Z1Config{}.hold_kw);
+  EXPECT_EQ(held.K_P, Z1Config{}.hold_kp[1]);
+  EXPECT_EQ(held.K_W, Z1Config{}.hold_kw[1]);
+  EXPECT_LT(held.K_P, Z1Config{}.kp[1]);  // softer than tracking
   EXPECT_NEAR(held.Pos, a.q_target[1], 1e-6);
   EXPECT_EQ(lb.emu.last_joint_command(6).K_P, 0.0f);  // the gripper joint is never driven
   EXPECT_TRUE(lb.arm->clear_fault());
@@ -169,7 +177,7 @@ TEST(Z1Robot, NoControllerMeansFaultAndUnknownContact) {
 }
 
 TEST(Z1Robot, ContactIsSampledAtTheObservationTime) {
-  Z1Config c;
+  Z1Config c = Loopback::tolerant();
   double asked = -1;
   c.contact = [&](double t) {
     asked = t;
@@ -199,7 +207,7 @@ TEST(Z1Robot, ObservationIsStampedAtTheCameraExposure) {
     }
     std::string describe() const override { return "fixed"; }
   };
-  Z1Config c;
+  Z1Config c = Loopback::tolerant();
   const double exposure = now_s() - 0.010;
   c.third_person = std::make_shared<FixedCamera>(exposure);
   double asked = -1;
@@ -236,7 +244,7 @@ TEST(Z1Robot, PressureSourceReadingIsSynchronisedAndStaleIsUnknown) {
     std::string describe() const override { return "stamp"; }
   };
   auto cam = std::make_shared<StampCamera>();
-  Z1Config c;
+  Z1Config c = Loopback::tolerant();
   c.contact = contact_from(replay);
   c.third_person = cam;
   Loopback lb(c);
@@ -255,7 +263,7 @@ TEST(Z1Robot, JointsAreInterpolatedAtTheCameraExposure) {
     std::string describe() const override { return "stamp"; }
   };
   auto cam = std::make_shared<StampCamera>();
-  Z1Config c;
+  Z1Config c = Loopback::tolerant();
   c.third_person = cam;
   Loopback lb(c);
   cam->stamp = now_s();
