@@ -67,7 +67,7 @@ nlohmann::json pose_json(const Transform& t, Frame frame) {
   return {{"frame", to_string(frame)},
           {"position_mm", {t.position.x * 1e3, t.position.y * 1e3, t.position.z * 1e3}},
           {"rotation", rot},
-          {"rpy", {rpy[0], rpy[1], rpy[2]}}};
+          {"rpy", {rpy[0] + 0.0, rpy[1] + 0.0, rpy[2] + 0.0}}};  // + 0.0: no "-0.0" in the output
 }
 
 void print_pose(const Transform& t, Frame frame) {
