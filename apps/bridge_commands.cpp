@@ -20,7 +20,7 @@ using namespace clap::bridge;
 
 void openpi_check(const OpenPiConfig& cfg) {
   try {
-    const bool healthy = openpi_healthy(cfg.host, cfg.port, cfg.timeout_s);
+    const bool healthy = openpi_healthy(cfg.host, cfg.port, cfg.connect_timeout_s);
     std::printf("health (GET /healthz on %s:%u): %s\n", cfg.host.c_str(), cfg.port, healthy ? "OK" : "not OK");
     OpenPiClient client(cfg);
     std::printf("metadata from %s:\n%s\n", cfg.address().c_str(), to_json_text(client.metadata()).c_str());
@@ -58,7 +58,7 @@ CLAP_REGISTER_COMMANDS(bridge, [](CLI::App& app) {
   auto cfg = std::make_shared<OpenPiConfig>();
   c->add_option("--host", cfg->host, "server address")->capture_default_str();
   c->add_option("--port", cfg->port, "server port (serve_policy.py: 8000)")->capture_default_str();
-  c->add_option("--timeout", cfg->timeout_s, "connect / reply timeout, s")->capture_default_str();
+  c->add_option("--timeout", cfg->connect_timeout_s, "connect / handshake / metadata timeout, s")->capture_default_str();
   c->callback([=] { openpi_check(*cfg); });
 
   auto* f = bridge->add_subcommand("serve-fake", "a fake openpi policy server (fixed action rule) on this machine");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <chrono>
 #include <cstring>
 
 #include "clap/bridge/ndarray.h"
@@ -132,6 +133,7 @@ void FakeOpenPiServer::serve() {
           ws->close(1011, "Internal server error. Traceback included in previous frame.");
           break;
         }
+        if (o.reply_delay_s > 0) std::this_thread::sleep_for(std::chrono::duration<double>(o.reply_delay_s));
         if (o.ping_first) ws->send_ping("are-you-there");
         ws->send(Opcode::kBinary, pack(Value(std::move(reply))), o.fragment);
       }

@@ -24,6 +24,7 @@ void OpenPiConfig::validate() const {
   if (host.empty()) bad("host is empty");
   if (port == 0) bad("port must be set (serve_policy.py listens on 8000)");
   if (!(timeout_s > 0)) bad("timeout_s must be > 0");
+  if (!(connect_timeout_s > 0)) bad("connect_timeout_s must be > 0");
   if (image_size < 8 || image_size > 4096) bad("image_size must be in [8, 4096]");
   if (suction_dim < kNumArmJoints) bad("suction_dim must come after the 6 joint columns");
 }
@@ -148,8 +149,9 @@ OpenPiClient::~OpenPiClient() {
 void OpenPiClient::connect() {
   ws_.reset();
   try {
-    auto ws = WebSocket::connect(cfg_.host, cfg_.port, "/", cfg_.timeout_s);
-    Message first = ws->receive();
+    auto ws = WebSocket::connect(cfg_.host, cfg_.port, "/", cfg_.connect_timeout_s);
+    Message first = ws->receive();  // openpi sends its metadata at once
+    ws->set_timeout(cfg_.timeout_s);
     if (first.type == Opcode::kText)
       throw OpenPiError("openpi server at " + cfg_.address() + " sent an error instead of metadata:\n" + first.text());
     metadata_ = unpack(first.payload);

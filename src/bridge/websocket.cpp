@@ -364,6 +364,10 @@ void WebSocket::close(int code, const std::string& reason) {
   fd_ = -1;
 }
 
+void WebSocket::set_timeout(double timeout_s) {
+  if (fd_ >= 0) set_timeouts(fd_, timeout_s);
+}
+
 bool WebSocket::wait_readable(double timeout_s) {
   if (fd_ < 0) return false;
   pollfd p{fd_, POLLIN, 0};

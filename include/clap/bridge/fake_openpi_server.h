@@ -29,6 +29,7 @@ struct FakeServerOptions {
   bool error_mode = false;
   std::size_t fragment = 0;     // > 0: replies split into frames of this size
   bool ping_first = false;      // ping before every reply
+  double reply_delay_s = 0.0;   // > 0: wait this long before replying (a slow or stuck policy)
 };
 
 class FakeOpenPiServer {

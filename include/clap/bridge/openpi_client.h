@@ -45,7 +45,8 @@ ActionConvention action_convention_from_string(const std::string& s);  // "absol
 struct OpenPiConfig {
   std::string host = "127.0.0.1";
   std::uint16_t port = 8000;                 // serve_policy.py's default
-  double timeout_s = 30.0;                   // connect and per-reply timeout (first inference compiles)
+  double connect_timeout_s = 5.0;            // TCP connect, handshake and metadata
+  double timeout_s = 120.0;                  // per reply: a server's first inference JIT-compiles
   int image_size = 224;                      // pi0 / pi0.5 input resolution (FACTS §4)
   policy::StateSemantics semantics = policy::StateSemantics::kPressure;  // u_t of eq. (2)
   ActionConvention convention = ActionConvention::kAbsolute;

@@ -67,6 +67,8 @@ class WebSocket {
   Message receive();
   // Sends a close frame (code, reason) and shuts the socket; idempotent.
   void close(int code = 1000, const std::string& reason = {});
+  // Changes the per-call send/receive timeout.
+  void set_timeout(double timeout_s);
   // True when bytes are waiting (a frame has started) within timeout_s.
   bool wait_readable(double timeout_s);
   const std::string& peer() const { return peer_; }

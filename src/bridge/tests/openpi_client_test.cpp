@@ -142,6 +142,23 @@ TEST(OpenPiClient, RequestWithoutStateIsAnsweredWithATraceback) {
   EXPECT_THROW(server.set_options(bad), std::invalid_argument);
 }
 
+TEST(OpenPiClient, StuckServerTimesOutNamingTheAddress) {
+  FakeServerOptions slow;
+  slow.reply_delay_s = 0.5;
+  FakeOpenPiServer server(slow);
+  auto cfg = config_for(server);
+  cfg.timeout_s = 0.1;
+  OpenPiClient client(cfg);
+  try {
+    client.infer(sample_observation());
+    FAIL();
+  } catch (const OpenPiError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("timed out"), std::string::npos) << m;
+    EXPECT_NE(m.find("ws://127.0.0.1:" + std::to_string(server.port())), std::string::npos) << m;
+  }
+}
+
 TEST(OpenPiClient, DroppedConnectionIsReconnectedOnce) {
   FakeOpenPiServer server({});
   OpenPiClient client(config_for(server));
@@ -155,7 +172,7 @@ TEST(OpenPiClient, DroppedConnectionIsReconnectedOnce) {
 TEST(OpenPiClient, DeadServerNamesTheAddress) {
   OpenPiConfig cfg;
   cfg.port = 1;
-  cfg.timeout_s = 1.0;
+  cfg.connect_timeout_s = 1.0;
   try {
     OpenPiClient client(cfg);
     FAIL();
