@@ -228,12 +228,15 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
   // The cup is round: any yaw seals; keep the wrist unturned.
   CupWaypoint above = CupWaypoint::at(b.position.x, b.position.y, transit, 0.0);
   above.yaw_offset = 0.0;
-  // The descent ends with the lip already pressed lightly on the face, so
-  // that suction is commanded at contact: a seal then forms within one or two
-  // control steps and eq. (9)'s N = 4 never fires on a grasp that takes
-  // (Sec. III-C).
+  // The descent ends with the lip 3 mm above the face and suction starts
+  // there: the press then meets the face at speed, so the contact force
+  // rises through the cup's press threshold once (a cup resting on the face
+  // flickers around it, and every crossing is a fresh seal attempt in the
+  // simulated line). The seal forms about 5 control steps after suction
+  // starts; an eq. (9) abort (N = 4) in the executor on the way merely
+  // re-infers, and infer() resumes the plan where it is.
   CupWaypoint near_face = above;
-  near_face.z = top - 0.0015;
+  near_face.z = top + 0.003;
   CupWaypoint pressed = above;
   pressed.z = top - config_.press_depth_m;
 
