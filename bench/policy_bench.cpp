@@ -65,7 +65,7 @@ void BM_TrainStep(benchmark::State& state) {
   o.config.batch = static_cast<int>(state.range(0));
   o.config.encoder = state.range(1) ? EncoderMode::kPretrained : EncoderMode::kEndToEnd;
   o.config.bf16 = state.range(2) != 0;
-  const std::int64_t steps = 6;
+  const std::int64_t steps = 8;
   o.config.steps = steps;
   const auto eps = episodes(2);
   double step_s = 0;
@@ -73,11 +73,11 @@ void BM_TrainStep(benchmark::State& state) {
   for (auto _ : state) {
     fs::remove_all(out);
     r = train_on_episodes(o, eps);
-    step_s = r.seconds / steps;
+    step_s = r.median_step_seconds;
     state.SetIterationTime(step_s);
   }
   state.counters["ms_per_step"] = step_s * 1e3;
-  state.counters["samples_per_s"] = r.samples_per_second;
+  state.counters["samples_per_s"] = o.config.batch / step_s;
   state.counters["trainable"] = static_cast<double>(r.trainable_parameters);
   // The presets' counts at this batch size: quick 3k steps @ 32, paper 30k @ 96.
   const auto quick = train_preset("quick"), paper = train_preset("paper");
@@ -87,10 +87,11 @@ void BM_TrainStep(benchmark::State& state) {
 }
 BENCHMARK(BM_TrainStep)
     ->ArgNames({"batch", "pretrained", "bf16", "threads"})
-    ->Args({32, 0, 1, 2})
-    ->Args({32, 1, 1, 2})
-    ->Args({32, 0, 0, 2})
-    ->Args({96, 0, 1, 2})
+    ->Args({32, 0, 1, 1})
+    ->Args({32, 1, 1, 1})
+    ->Args({32, 0, 0, 1})
+    ->Args({96, 0, 1, 1})
+    ->Args({96, 1, 1, 1})
     ->Args({96, 1, 1, 2})
     ->Iterations(1)
     ->UseManualTime()

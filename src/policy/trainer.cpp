@@ -400,6 +400,18 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   report.final_step = std::max(start, cfg.steps);
   report.samples_per_second = report.seconds > 0 ? trained * cfg.batch / report.seconds : 0;
   {
+    std::vector<double> durations;
+    for (std::size_t i = static_cast<std::size_t>(std::max<std::int64_t>(0, static_cast<std::int64_t>(rows.size()) - trained)) + 2;
+         i < rows.size(); ++i)
+      durations.push_back(rows[i].seconds - rows[i - 1].seconds);
+    if (!durations.empty()) {
+      std::nth_element(durations.begin(), durations.begin() + durations.size() / 2, durations.end());
+      report.median_step_seconds = durations[durations.size() / 2];
+    } else if (trained > 0) {
+      report.median_step_seconds = report.seconds / trained;
+    }
+  }
+  {
     const std::size_t n = std::min<std::size_t>(rows.size(), 10);
     double sum = 0;
     for (std::size_t i = rows.size() - n; i < rows.size(); ++i) sum += rows[i].loss;

@@ -110,6 +110,7 @@ struct TrainReport {
   double last_loss = 0.0;        // mean of the last few steps
   double seconds = 0.0;
   double samples_per_second = 0.0;
+  double median_step_seconds = 0.0;  // per optimiser step, the first two (warm-up) left out
   double encoder_pretrain_seconds = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
