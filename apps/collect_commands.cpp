@@ -156,6 +156,18 @@ void add_collect(CLI::App& app) {
     RecordOptions base;
     base.image_px = a.image_px;
     base.max_seconds = a.max_seconds;
+    // Validate names before anything touches the disk.
+    if (!a.preset.empty()) {
+      try {
+        corpus_preset(a.preset);
+      } catch (const std::invalid_argument& e) {
+        throw CommandError(e.what());
+      }
+    } else {
+      parse_task(a.task);
+      parse_colours(a.colours);
+    }
+    if (fs::exists(a.out) && !fs::is_directory(a.out)) throw CommandError(a.out.string() + " is not a directory");
     fs::create_directories(a.out);
     nlohmann::json cfg = to_json(a);
     cfg["operator"] = operator_json(base.op);
