@@ -1,29 +1,18 @@
 # clap_tasks: the tasks of Sec. IV-A (goal layouts, randomisation, evaluation
 # scenes, JSON), the judge of Sec. IV-A/IV-D, and the scripted expert with its
-# trial runner (the last two need clap_sim and clap_kinematics).
-set(CLAP_TASKS_SOURCES task_layout.cpp scene_random.cpp scene_json.cpp judge.cpp)
-set(CLAP_TASKS_HAVE_SIM OFF)
-if(TARGET clap_sim AND TARGET clap_kinematics)
-  set(CLAP_TASKS_HAVE_SIM ON)
-  list(APPEND CLAP_TASKS_SOURCES expert.cpp trial.cpp)
-else()
-  list(APPEND CLAP_TASKS_SOURCES scene_names_fallback.cpp)
+# trial runner. Needs clap_sim (scene names, SimRobot) and clap_kinematics (IK).
+if(NOT TARGET clap_sim OR NOT TARGET clap_kinematics)
+  message(STATUS "clap_tasks: skipped (clap_sim or clap_kinematics missing)")
+  return()
 endif()
-add_library(clap_tasks ${CLAP_TASKS_SOURCES})
-target_link_libraries(clap_tasks PUBLIC clap_common nlohmann_json::nlohmann_json
-                      PRIVATE clap_warnings)
-if(CLAP_TASKS_HAVE_SIM)
-  target_link_libraries(clap_tasks PUBLIC clap_sim clap_kinematics)
-  target_compile_definitions(clap_tasks PUBLIC CLAP_TASKS_HAVE_SIM=1)
-endif()
+add_library(clap_tasks task_layout.cpp scene_random.cpp scene_json.cpp judge.cpp expert.cpp
+            trial.cpp)
+target_link_libraries(clap_tasks PUBLIC clap_common clap_sim clap_kinematics
+                      nlohmann_json::nlohmann_json PRIVATE clap_warnings)
+# apps/sim_commands.cpp compiles its commands only where this is defined.
+target_compile_definitions(clap_tasks PUBLIC CLAP_TASKS_HAVE_SIM=1)
 
-set(CLAP_TASKS_TEST_SOURCES tests/layout_test.cpp tests/judge_test.cpp)
-set(CLAP_TASKS_TEST_LIBS clap_tasks)
-if(TARGET clap_kinematics)
-  list(APPEND CLAP_TASKS_TEST_SOURCES tests/reach_test.cpp)
-  list(APPEND CLAP_TASKS_TEST_LIBS clap_kinematics)
-endif()
-if(CLAP_TASKS_HAVE_SIM)
-  list(APPEND CLAP_TASKS_TEST_SOURCES tests/expert_test.cpp)
-endif()
-clap_add_test(clap_tasks_tests SOURCES ${CLAP_TASKS_TEST_SOURCES} LIBS ${CLAP_TASKS_TEST_LIBS})
+clap_add_test(clap_tasks_tests
+              SOURCES tests/layout_test.cpp tests/judge_test.cpp tests/reach_test.cpp
+                      tests/expert_test.cpp
+              LIBS clap_tasks)
