@@ -40,7 +40,7 @@ fs::path find_shipped_checkpoint() {
 
 struct EvalArgs {
   std::string checkpoint, task = "P2", colours = "mono", variant, regime = "multi", out;
-  int trials = 20, videos = 0, image_size = 96, threads = 2;
+  int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
   std::uint64_t seed = 0;
   bool expert = false, json = false;
   double budget_scale = 1.0;
@@ -110,7 +110,7 @@ void run_eval(const EvalArgs& a) {
 
 struct DemoArgs {
   std::string checkpoint, out = "out/demo", tasks = "P2,P4";
-  int trials = 1, threads = 2;
+  int trials = 1, threads = 1;
   std::uint64_t seed = 7;
 };
 

@@ -10,4 +10,8 @@ if(TARGET clap_sim AND TARGET clap_tasks AND TARGET clap_policy AND TARGET clap_
                         clap_collect)
 endif()
 
-clap_add_test(clap_eval_tests SOURCES tests/statistics_test.cpp LIBS clap_eval)
+set(CLAP_EVAL_TEST_SOURCES tests/statistics_test.cpp)
+if(TARGET clap_sim AND TARGET clap_tasks AND TARGET clap_policy AND TARGET clap_collect)
+  list(APPEND CLAP_EVAL_TEST_SOURCES tests/trial_test.cpp)
+endif()
+clap_add_test(clap_eval_tests SOURCES ${CLAP_EVAL_TEST_SOURCES} LIBS clap_eval)

@@ -115,7 +115,7 @@ void write_contact_trace_png(const fs::path& path, const std::vector<TraceSample
   viz::Canvas both(900, 600);
   both.blit(top.take(), 0, 0);
   both.blit(bottom.take(), 0, 300);
-  if (!abort_t.empty()) both.text(700, 310, "red: chunk aborted (eq. 9)", viz::colours::kRed);
+  if (!abort_t.empty()) both.text(8, 588, "red lines: chunk aborted (eq. 9)", viz::colours::kRed);
   both.save_png(path);
 }
 

@@ -49,6 +49,7 @@ StudyPreset study_preset(const std::string& name) {
     p.single_task_variants = {};
     p.colours = {"mono"};
     p.trials = 5;
+    p.image_size = 64;  // the quick corpus records 64 px
   } else if (name == "paper") {
     // The paper's counts: 20 trials per setting, both colour settings,
     // single- and multi-task (Sec. IV-A). Hours on a CPU.

@@ -174,7 +174,7 @@ StudyReport run_study(const StudyOptions& o) {
           PolicySource source;
           source.checkpoint = policy::checkpoint_file(ckpt);
           source.variant_override = variant;
-          source.threads = o.threads;
+          source.threads = 1;  // see PolicySource::threads
           source.seed = p.seed;
           SettingSpec setting;
           setting.task = sim::task_from_string(task);

@@ -28,7 +28,9 @@ struct PolicySource {
   // Runtime variant on top of the checkpoint's own (only `no-interrupt` over
   // a model trained as `full` differs at run time; see policy/config.h).
   std::string variant_override;
-  int threads = 2;
+  // One torch thread: inference shares two cores with physics and the
+  // renderer, and OpenMP threads that spin on a busy machine cost 10-100x.
+  int threads = 1;
   std::uint64_t seed = 0;            // flow-noise stream
 };
 

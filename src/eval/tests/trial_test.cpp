@@ -1,0 +1,117 @@
+// Closed-loop trials on the MuJoCo arm: the executor, the simulator and the
+// judge together.
+#include <gtest/gtest.h>
+
+#include "clap/eval/trial.h"
+#include "clap/sim/sim_robot.h"
+#include "clap/tasks/expert.h"
+#include "clap/tasks/scene_random.h"
+
+namespace clap::eval {
+namespace {
+
+// A policy that never looks at the pressure: it replays, open loop, the
+// actions of an earlier run by control tick (command semantics, eq. 2).
+class OpenLoopReplay final : public policy::Policy {
+ public:
+  explicit OpenLoopReplay(std::vector<robot::Action> actions) : actions_(std::move(actions)) {}
+  policy::PolicyInfo info() const override {
+    return {"open-loop-replay", "no-all", policy::StateSemantics::kCommand, policy::kChunkSize};
+  }
+  void reset() override { tick_ = 0; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    tick_ = static_cast<std::size_t>(obs.time_s * kControlHz + 0.5);
+    policy::ActionChunk c;
+    for (int k = 0; k < policy::kChunkSize; ++k)
+      c.actions.push_back(actions_[std::min(tick_ + k, actions_.size() - 1)]);
+    return c;
+  }
+
+ private:
+  std::vector<robot::Action> actions_;
+  std::size_t tick_ = 0;
+};
+
+sim::SceneSpec p1_scene() {
+  return tasks::evaluation_scenes(sim::Task::kP1, sim::Colours::kMono, 1, 11).front().spec;
+}
+
+TrialOptions fast_options() {
+  TrialOptions o;
+  o.sim.image_width = o.sim.image_height = 0;  // the judge needs no pixels
+  o.sim.cup.seal_failure_probability = 0.0;
+  return o;
+}
+
+TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
+  std::unique_ptr<tasks::ScriptedExpert> expert;
+  const TrialOutcome out = run_trial(
+      [&](const sim::SimRobot& robot) -> policy::Policy& {
+        expert = std::make_unique<tasks::ScriptedExpert>(robot);
+        return *expert;
+      },
+      p1_scene(), fast_options());
+  EXPECT_TRUE(out.result.success) << out.verdict.reason;
+  EXPECT_LT(out.result.error_mm, 20.0);
+  EXPECT_GT(out.stats.chunks, 1);
+  EXPECT_EQ(out.result.failure_class, '-');
+}
+
+// Issue: "a trial with the seal forced to fail is classified N for a
+// no-abort, command-semantics policy". The replayed motion is a successful
+// expert run; with every seal failing it is flown empty-handed.
+TEST(Trial, ForcedSealFailureWithoutFeedbackIsClassifiedN) {
+  std::vector<robot::Action> recorded;
+  {
+    std::unique_ptr<tasks::ScriptedExpert> expert;
+    TrialOptions o = fast_options();
+    const sim::SceneSpec scene = p1_scene();
+    sim::SimRobot robot(scene, o.sim);
+    robot.reset();
+    tasks::ScriptedExpert ex(robot);
+    runtime::ChunkExecutor exec(ex, robot, o.executor);
+    exec.set_step_callback([&](const robot::Action& a, const robot::Observation&) {
+      recorded.push_back(a);
+    });
+    robot::Observation obs = robot.observe();
+    while (!ex.done() && robot.time_s() < 30) exec.run_chunk(obs);
+    ASSERT_TRUE(ex.done());
+  }
+  OpenLoopReplay blind(recorded);
+  TrialOptions o = fast_options();
+  o.sim.cup.seal_failure_probability = 1.0;  // every press leaks
+  o.executor.abort_enabled = false;          // and nothing interrupts the chunk
+  o.max_seconds = recorded.size() / kControlHz + 1.0;
+  const TrialOutcome out = run_trial(blind, p1_scene(), o);
+  EXPECT_FALSE(out.result.success);
+  EXPECT_EQ(out.result.failure_class, 'N') << out.verdict.reason;
+  EXPECT_EQ(out.stats.aborts, 0);
+}
+
+// With abort on, the same missed grasp stops the chunk N = 4 steps after the
+// seal should have formed, and the next chunk starts within N + 1 steps.
+TEST(Trial, AbortReactsWithinNPlusOneSteps) {
+  std::vector<robot::Action> recorded;
+  {
+    TrialOptions o = fast_options();
+    sim::SimRobot robot(p1_scene(), o.sim);
+    robot.reset();
+    tasks::ScriptedExpert ex(robot);
+    runtime::ChunkExecutor exec(ex, robot, o.executor);
+    exec.set_step_callback([&](const robot::Action& a, const robot::Observation&) {
+      recorded.push_back(a);
+    });
+    robot::Observation obs = robot.observe();
+    while (!ex.done() && robot.time_s() < 30) exec.run_chunk(obs);
+  }
+  OpenLoopReplay blind(recorded);
+  TrialOptions o = fast_options();
+  o.sim.cup.seal_failure_probability = 1.0;
+  o.max_seconds = recorded.size() / kControlHz + 1.0;
+  const TrialOutcome out = run_trial(blind, p1_scene(), o);
+  ASSERT_GT(out.stats.aborts, 0);
+  for (int steps : out.abort_reaction_steps) EXPECT_LE(steps, o.executor.abort_after_steps + 1);
+}
+
+}  // namespace
+}  // namespace clap::eval
