@@ -12,3 +12,11 @@ endforeach()
 target_link_libraries(clap PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json clap_warnings)
 target_include_directories(clap PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 set_target_properties(clap PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+if(CLAP_BUILD_TESTS)
+  # The whole study on the smoke preset (issue acceptance; about a minute).
+  add_test(NAME reproduce_smoke
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tests/reproduce_smoke.sh $<TARGET_FILE:clap>
+                   ${CMAKE_BINARY_DIR}/test-reproduce-smoke)
+  set_tests_properties(reproduce_smoke PROPERTIES TIMEOUT 900)
+endif()

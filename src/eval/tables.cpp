@@ -186,7 +186,9 @@ Table paper_table2() {
   while (std::getline(ss, line)) {
     auto c = split_csv_line(line);
     if (c.size() < 12 || c[0] != "II") continue;
-    const double avg = std::stod(c[11]);
+    // Δ from the unrounded mean of the three rates (the paper prints -13.33,
+    // not the -13.34 that the rounded averages give).
+    const double avg = (std::stod(c[4]) + std::stod(c[5]) + std::stod(c[8])) / 3.0;
     if (c[3] == "full") ref = avg;
     t.rows.push_back({c[3], c[4], c[5], c[8], c[11], fmt(avg - ref), c[6], c[9]});
   }

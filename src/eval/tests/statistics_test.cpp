@@ -86,6 +86,7 @@ TEST(Tables, PaperTablesCarryThePublishedFigures) {
   ASSERT_EQ(p2.rows.size(), 6u);
   EXPECT_EQ(p2.rows[0][4], "96.67");
   EXPECT_EQ(p2.rows[5][5], "-26.67");
+  EXPECT_EQ(p2.rows[4][5], "-13.33");  // as printed in the paper
 }
 
 }  // namespace
