@@ -416,6 +416,20 @@ TEST(Training, ReadsHdf5EpisodesFromAFolderAndFiltersByTask) {
   fs::remove_all(out);
 }
 
+TEST(Training, EmaWeightsAreSavedAndServedWhenAsked) {
+  const auto out = temp_dir("ema");
+  auto o = smoke_options(out);
+  o.config.steps = 10;
+  o.config.ema_decay = 0.9;
+  (void)train_on_episodes(o, {synthetic_episode(81)});
+  auto with_ema = NativePolicy::load(out, {.threads = 1, .seed = 2, .use_ema = true});
+  auto raw = NativePolicy::load(out, {.threads = 1, .seed = 2, .use_ema = false});
+  EXPECT_TRUE(with_ema->summary().ema);
+  const auto obs = observation_at(synthetic_episode(81), 5);
+  EXPECT_NE(with_ema->infer(obs).actions[0].q_target, raw->infer(obs).actions[0].q_target);
+  fs::remove_all(out);
+}
+
 TEST(Inference, StaleOrUnknownPressureNeverReadsAsHeld) {
   const auto out = temp_dir("stale");
   auto o = smoke_options(out);
