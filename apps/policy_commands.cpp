@@ -203,7 +203,7 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   struct InferArgs {
     std::string ckpt, episode, png;
     std::int64_t frame = 0;
-    int threads = 2;
+    int threads = 1;
     std::uint64_t seed = 0;
   };
   auto ia = std::make_shared<InferArgs>();

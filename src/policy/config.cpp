@@ -140,7 +140,9 @@ TrainConfig train_preset(const std::string& name) {
     c.checkpoint_every = 1000;
     return c;
   }
-  if (name == "smoke") {  // seconds: the tests' preset
+  // smoke: seconds, the tests' preset: a 36 k-parameter model on tiny data
+  // tolerates (and needs, to move in 40 steps) a peak of 2e-3.
+  if (name == "smoke") {
     c.model = "tiny";
     c.steps = 40;
     c.batch = 8;

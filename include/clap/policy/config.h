@@ -90,6 +90,10 @@ struct TrainConfig {
   std::int64_t steps = 3000;     // optimiser steps
   int batch = 32;                // samples per step
   std::int64_t warmup = 150;     // linear warm-up steps, starting at peak / (warmup + 1)
+  // quick: a ~1 M-parameter model trained from scratch in 3k steps needs a
+  // far higher peak than the paper's 2.5e-5 (which fine-tunes a pretrained
+  // 3B model over 30k): 6e-4 is the usual AdamW range for small transformers,
+  // warm-up 5 % of the run, cosine floor peak / 10 as in the paper's ratio.
   double peak_lr = 6e-4;         // cosine peak
   double end_lr = 6e-5;          // cosine floor
   std::int64_t decay_steps = 3000;  // warm-up + cosine span; lr stays at end_lr after it
@@ -98,7 +102,7 @@ struct TrainConfig {
   double ema_decay = 0.0;        // 0 = EMA off (the paper); e.g. 0.999 to enable
   std::uint64_t seed = 0;        // root seed: batches, flow noise, init
   int stride = 3;                // observation subsampling (frames between samples)
-  int threads = 2;               // at::set_num_threads
+  int threads = 1;               // at::set_num_threads (1: the machine is shared, see bench)
   bool bf16 = true;              // CPU autocast to bfloat16
   EncoderMode encoder = EncoderMode::kEndToEnd;
   std::int64_t pretrain_steps = 400;  // encoder pretraining on privileged labels

@@ -66,7 +66,9 @@ CheckpointSummary read_checkpoint_summary(const std::filesystem::path& checkpoin
 class NativePolicy final : public Policy {
  public:
   struct Options {
-    int threads = 2;          // at::set_num_threads for inference
+    // at::set_num_threads for inference. 1 by default: on a shared 2-core
+    // machine two OpenMP threads measured 25x slower (barrier waits).
+    int threads = 1;
     std::uint64_t seed = 0;   // flow-noise stream; reset() restarts it
     bool use_ema = true;      // use EMA weights when the checkpoint has them
     double max_contact_age_s = 0.1;  // older pressure readings count as unknown (not held)
