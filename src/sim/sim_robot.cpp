@@ -207,6 +207,7 @@ void SimRobot::reset(const JointVector& q) {
   last_applied_ = robot::Action{qc, SuctionCode::kRelease};
   seal_ = SealState::kOpen;
   leak_latched_ = false;
+  press_draw_ = -1;
   lip_fraction_ = 0;
   vacuum_ = 0;
   held_block_ = -1;
@@ -372,7 +373,7 @@ void SimRobot::update_cup() {
   double best_fraction = 0, best_tilt = M_PI;
   bool clear = true;
   // Released: nothing to evaluate (a latched leak is cleared by the release itself).
-  const bool need_geometry = sucking && held_block_ < 0;
+  const bool need_geometry = (sucking || press_draw_ >= 0) && held_block_ < 0;
   // A block whose centre is farther than this from the lip centre cannot be near the lip.
   const double reach = h * std::sqrt(3.0) + cup.lip_radius_m + cup.relift_clearance_m;
   for (int b = 0; need_geometry && b < block_count(); ++b) {
@@ -430,6 +431,7 @@ void SimRobot::update_cup() {
 
   // 3./4. The seal state machine.
   double target = 0;
+  if (need_geometry && clear) press_draw_ = -1;
   if (!sucking) {
     seal_ = SealState::kOpen;
     leak_latched_ = false;
@@ -473,9 +475,11 @@ void SimRobot::update_cup() {
       seal_ = SealState::kOpen;
     } else if (press >= cup.press_force_n) {
       const bool flush = best_fraction >= 1.0 && best_tilt < cup.seal_max_tilt_deg * M_PI / 180;
-      // The seeded draw is made for good-looking presses only (one draw a press).
-      const bool fails =
-          flush && std::uniform_real_distribution<double>(0, 1)(seal_rng_) < cup.seal_failure_probability;
+      // The seeded draw is made for good-looking presses only, once per contact.
+      if (flush && press_draw_ < 0)
+        press_draw_ =
+            std::uniform_real_distribution<double>(0, 1)(seal_rng_) < cup.seal_failure_probability;
+      const bool fails = flush && press_draw_ == 1;
       if (flush && !fails) {
         attach(best);
         seal_ = SealState::kSealed;

@@ -228,15 +228,14 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
   // The cup is round: any yaw seals; keep the wrist unturned.
   CupWaypoint above = CupWaypoint::at(b.position.x, b.position.y, transit, 0.0);
   above.yaw_offset = 0.0;
-  // The descent ends with the lip 3 mm above the face and suction starts
-  // there: the press then meets the face at speed, so the contact force
-  // rises through the cup's press threshold once (a cup resting on the face
-  // flickers around it, and every crossing is a fresh seal attempt in the
-  // simulated line). The seal forms about 5 control steps after suction
-  // starts; an eq. (9) abort (N = 4) in the executor on the way merely
-  // re-infers, and infer() resumes the plan where it is.
+  // Press first, then suck (Sec. III-C): the descent ends just above the
+  // face, the cup is pressed on it with the driver released, and suction is
+  // commanded with the lip already on the face, so a seal that will form
+  // does so within one or two control steps and eq. (9)'s N = 4 fires only
+  // on a grasp that did not take. (The simulated line draws its seeded
+  // seal failure once per contact, so resting on the face is fair.)
   CupWaypoint near_face = above;
-  near_face.z = top + 0.003;
+  near_face.z = top + 0.0005;
   CupWaypoint pressed = above;
   pressed.z = top - config_.press_depth_m;
 
@@ -257,9 +256,8 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
           static_cast<int>(std::max(0.3 / kDt, seg_ticks(from, near_face))), SuctionCode::kRelease,
           false});
   }
-  // Suck while pressing: the line goes from open through the seal (eq. 1).
   push({ExpertPhase::kPress, block, near_face, pressed, false, {}, static_cast<int>(0.3 / kDt),
-        SuctionCode::kSuck, false});
+        SuctionCode::kRelease, false});
   push({ExpertPhase::kWaitSeal, block, pressed, pressed, false, {},
         static_cast<int>(config_.wait_seal_s / kDt), SuctionCode::kSuck, true});
 }

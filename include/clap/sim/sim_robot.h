@@ -118,6 +118,10 @@ class SimRobot final : public robot::Robot {
   robot::Action last_applied_;
   SealState seal_ = SealState::kOpen;
   bool leak_latched_ = false;   // a failed press; cleared by lifting clear of every face
+  // The seeded outcome of the current contact (-1: not drawn yet, 0: seals, 1: fails). Drawn
+  // once per contact, redrawn only after the lip is lifted clear: a cup resting on a face
+  // must not roll the dice again each time its press force crosses the threshold.
+  int press_draw_ = -1;
   double lip_fraction_ = 0.0;   // fraction of the lip on the best face, last physics step
   double vacuum_ = 0.0;
   int held_block_ = -1;

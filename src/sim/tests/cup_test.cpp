@@ -189,9 +189,10 @@ std::vector<bool> repeated_presses(std::uint64_t seed, double p, int n) {
   for (int i = 0; i < n; ++i) {
     move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kSuck, 5, 1);
     sealed.push_back(robot.held_block() == 0);
-    // Release (a seal would otherwise carry the block up) and lift clear.
+    // Release (a seal would otherwise carry the block up) and lift clear: the
+    // contact's seeded outcome is drawn once and redrawn only after the lift.
     move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kRelease, 1, 1);
-    move_lip(robot, kBx, kBy, kTop + 0.012, 0.0, SuctionCode::kSuck, 5, 1);
+    move_lip(robot, kBx, kBy, kTop + 0.012, 0.0, SuctionCode::kRelease, 5, 1);
   }
   return sealed;
 }
@@ -208,6 +209,25 @@ TEST(Cup, SealFailureProbabilityIsSeededAndNearItsValue) {
   // p = 0: every flush press seals.
   const auto sure = repeated_presses(11, 0.0, 4);
   EXPECT_EQ(std::count(sure.begin(), sure.end(), true), 4);
+}
+
+// A cup resting on a face keeps the outcome of its contact: releasing and
+// sucking again without lifting never re-rolls the seeded seal failure.
+TEST(Cup, ASealOutcomeIsDrawnOncePerContact) {
+  for (std::uint64_t seed : {3u, 4u, 5u, 6u}) {
+    SimConfig cfg = quiet_config(0.5);
+    cfg.seed = seed;
+    SimRobot robot(one_block_scene(kBx, kBy), cfg);
+    move_lip(robot, kBx, kBy, kTop + 0.012, 0.0, SuctionCode::kRelease, 30, 3);
+    move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kRelease, 10, 2);
+    move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kSuck, 5, 1);
+    const bool first = robot.held_block() == 0;
+    for (int i = 0; i < 6; ++i) {
+      move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kRelease, 2, 1);
+      move_lip(robot, kBx, kBy, kTop - 0.004, 0.0, SuctionCode::kSuck, 5, 1);
+      EXPECT_EQ(robot.held_block() == 0, first) << "seed " << seed << ", re-suck " << i;
+    }
+  }
 }
 
 TEST(Cup, ALiftedSealedBlockComesUpWithTheCup) {
