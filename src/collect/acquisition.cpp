@@ -1,6 +1,8 @@
 // Recording demonstrations in simulation: see acquisition.h.
 #include "clap/collect/acquisition.h"
 
+#include "clap/common/names.h"
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -336,25 +338,8 @@ CorpusPreset corpus_preset(const std::string& name) {
     p.placements_per_task = 48;
     p.image_px = 96;
   } else {
-    const char* names[] = {"smoke", "quick", "paper"};
-    std::size_t best = 0, best_d = 1000;
-    for (std::size_t i = 0; i < 3; ++i) {  // closest by edit distance
-      const std::string a = name, b = names[i];
-      std::vector<std::size_t> d(b.size() + 1);
-      for (std::size_t j = 0; j <= b.size(); ++j) d[j] = j;
-      for (std::size_t x = 1; x <= a.size(); ++x) {
-        std::size_t prev = d[0];
-        d[0] = x;
-        for (std::size_t j = 1; j <= b.size(); ++j) {
-          const std::size_t cur = d[j];
-          d[j] = std::min({d[j] + 1, d[j - 1] + 1, prev + (a[x - 1] == b[j - 1] ? 0 : 1)});
-          prev = cur;
-        }
-      }
-      if (d[b.size()] < best_d) best_d = d[b.size()], best = i;
-    }
     throw std::invalid_argument("unknown preset '" + name + "' (smoke, quick, paper); did you mean '" +
-                                names[best] + "'?");
+                                closest_name(name, {"smoke", "quick", "paper"}) + "'?");
   }
   return p;
 }

@@ -3,24 +3,12 @@
 #include <stdexcept>
 
 #include "clap/common/files.h"
+#include "clap/common/names.h"
 
 namespace clap::eval {
 
 namespace fs = std::filesystem;
 
-namespace {
-std::size_t edit_distance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j)
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] != b[j - 1])});
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
-}
-}  // namespace
 
 StudyPreset study_preset(const std::string& name) {
   const std::vector<std::string> all = {"full",        "no-interrupt", "no-fusion",
@@ -61,11 +49,8 @@ StudyPreset study_preset(const std::string& name) {
     p.colours = {"mono", "poly"};
     p.trials = 20;
   } else {
-    std::string best;
-    std::size_t best_d = 1000;
-    for (const char* c : {"smoke", "quick", "paper"})
-      if (edit_distance(name, c) < best_d) best_d = edit_distance(name, c), best = c;
-    throw std::invalid_argument("unknown study preset '" + name + "' (did you mean '" + best +
+    throw std::invalid_argument("unknown study preset '" + name + "' (did you mean '" +
+                                closest_name(name, {"smoke", "quick", "paper"}) +
                                 "'? presets: smoke, quick, paper)");
   }
   return p;
