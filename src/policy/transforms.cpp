@@ -316,8 +316,13 @@ std::vector<std::filesystem::path> episode_files(const std::filesystem::path& di
   }
   std::sort(files.begin(), files.end());
   std::vector<fs::path> kept;
-  for (const auto& f : files)
-    if (task.empty() || data::read_episode_meta(f).task == task) kept.push_back(f);
+  for (const auto& f : files) {
+    const data::EpisodeMeta meta = data::read_episode_meta(f);
+    // Raw disassemblies (collect writes them under raw/) train nothing: only
+    // their eq. (8) reversal does.
+    if (!data::is_training_episode(meta)) continue;
+    if (task.empty() || meta.task == task) kept.push_back(f);
+  }
   if (kept.empty())
     throw std::invalid_argument("no episode files (*.h5, *.hdf5)" +
                                 (task.empty() ? std::string() : " of task " + task) + " in '" +

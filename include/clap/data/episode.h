@@ -50,6 +50,12 @@ struct PressureStream {
   std::vector<std::uint8_t> regime; // clap_regime wire values
 };
 
+// A reverse-direction recording that has not been through eq. (8) is the
+// disassembly as recorded (kept for analyses), not a training episode.
+inline bool is_training_episode(const EpisodeMeta& meta) {
+  return !(meta.direction == Direction::kReverse && !meta.reversed);
+}
+
 // Per-frame fields are all length T (frames at 30 Hz).
 struct Episode {
   EpisodeMeta meta;

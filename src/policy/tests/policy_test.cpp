@@ -403,6 +403,12 @@ TEST(Training, ReadsHdf5EpisodesFromAFolderAndFiltersByTask) {
   p2.meta.task = "P2";
   data::write_episode(data_dir / "episode_0.h5", p1);
   data::write_episode(data_dir / "episode_1.h5", p2);
+  // A raw disassembly (reverse direction, eq. 8 not applied) is never trained on.
+  auto raw = synthetic_episode(73);
+  raw.meta.task = "P2";
+  raw.meta.direction = data::Direction::kReverse;
+  raw.meta.reversed = false;
+  data::write_episode(data_dir / "raw" / "episode_1.h5", raw);
   auto o = smoke_options(out);
   o.data_dir = data_dir;
   o.config.steps = 3;
