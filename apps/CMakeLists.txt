@@ -19,4 +19,10 @@ if(CLAP_BUILD_TESTS)
            COMMAND bash ${CMAKE_SOURCE_DIR}/tests/reproduce_smoke.sh $<TARGET_FILE:clap>
                    ${CMAKE_BINARY_DIR}/test-reproduce-smoke)
   set_tests_properties(reproduce_smoke PROPERTIES TIMEOUT 900)
+  # The README's main job on the shipped checkpoint, one short trial.
+  add_test(NAME demo_smoke
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tests/demo_smoke.sh $<TARGET_FILE:clap>
+                   ${CMAKE_BINARY_DIR}/test-demo-smoke
+           WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  set_tests_properties(demo_smoke PROPERTIES TIMEOUT 600)
 endif()

@@ -25,7 +25,12 @@ void write_atomically(const fs::path& path, const std::function<void(const fs::p
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   fs::create_directories(dir);
   std::random_device rd;
-  const fs::path tmp = dir / ("." + path.filename().string() + ".tmp" + std::to_string(rd()));
+  // Appended piecewise: GCC 12 warns falsely (-Wrestrict) on a chained "." + string.
+  std::string name = ".";
+  name += path.filename().string();
+  name += ".tmp";
+  name += std::to_string(rd());
+  const fs::path tmp = dir / name;
   try {
     write(tmp);
     fsync_path(tmp);
