@@ -147,10 +147,12 @@ void run_demo(const DemoArgs& a) {
     const eval::SettingResult r = eval::evaluate_setting(source, setting, art);
     for (size_t i = 0; i < r.trials.size(); ++i) {
       const auto& t = r.trials[i];
+      // Error only for successes, as the paper reports it (Table I).
+      char err[32] = "-";
+      if (t.success) std::snprintf(err, sizeof err, "%.2f", t.error_mm);
       char row[256];
-      std::snprintf(row, sizeof row, "| %s | %zu | %s | %.2f | %c | %d | %.1f |\n", t.task.c_str(), i,
-                    t.success ? "yes" : "no", t.error_mm, t.failure_class, t.aborts,
-                    t.sim_seconds);
+      std::snprintf(row, sizeof row, "| %s | %zu | %s | %s | %c | %d | %.1f |\n", t.task.c_str(), i,
+                    t.success ? "yes" : "no", err, t.failure_class, t.aborts, t.sim_seconds);
       table << row;
     }
     videos.insert(videos.end(), r.videos.begin(), r.videos.end());
