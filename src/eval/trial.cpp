@@ -86,7 +86,9 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
       out.abort_reaction_steps.push_back(steps_before + 1 - pending_abort_start);
       pending_abort_start = -1;
     }
-    if (report.end == runtime::ChunkEnd::kRobotFault) break;
+    if (report.end == runtime::ChunkEnd::kRobotFault ||
+        report.end == runtime::ChunkEnd::kPolicyFault)
+      break;
     if (report.end == runtime::ChunkEnd::kAborted) {
       if (!out.trace.empty()) out.trace.back().aborted_here = true;
       pending_abort_start = steps_before + report.unheld_run_start;

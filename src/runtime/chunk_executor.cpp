@@ -10,6 +10,7 @@ std::string_view to_string(ChunkEnd end) {
     case ChunkEnd::kCompleted: return "completed";
     case ChunkEnd::kAborted: return "aborted";
     case ChunkEnd::kRobotFault: return "robot-fault";
+    case ChunkEnd::kPolicyFault: return "policy-fault";
   }
   return "?";
 }
@@ -23,7 +24,16 @@ ChunkExecutor::ChunkExecutor(policy::Policy& policy, robot::Robot& robot, Execut
 ChunkReport ChunkExecutor::run_chunk(robot::Observation& observation) {
   ChunkReport report;
   const auto t0 = std::chrono::steady_clock::now();
-  const policy::ActionChunk chunk = policy_.infer(observation);
+  policy::ActionChunk chunk;
+  try {
+    chunk = policy_.infer(observation);
+  } catch (const std::exception& e) {
+    // The loop never throws: a remote policy (openpi bridge) can fail at any
+    // time, and the caller decides whether to stop or retry.
+    report.end = ChunkEnd::kPolicyFault;
+    report.error = e.what();
+    return report;
+  }
   report.inference_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 

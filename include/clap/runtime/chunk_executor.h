@@ -12,7 +12,7 @@
 //
 // The executor drives robot::Robot only, so the same code runs the simulated
 // and the real arm. Nothing here throws inside the loop; faults are reported
-// as ChunkEnd::kRobotFault.
+// as ChunkEnd::kRobotFault, and a policy that throws as ChunkEnd::kPolicyFault.
 #pragma once
 
 #include <functional>
@@ -48,7 +48,9 @@ class AbortMonitor {
   int consecutive_ = 0;
 };
 
-enum class ChunkEnd { kCompleted, kAborted, kRobotFault };
+// kPolicyFault: infer() threw (e.g. a remote policy server died); nothing of
+// the chunk was executed and ChunkReport::error says why.
+enum class ChunkEnd { kCompleted, kAborted, kRobotFault, kPolicyFault };
 std::string_view to_string(ChunkEnd end);
 
 // What happened to one chunk, for logs and the reaction-time figures.
@@ -60,6 +62,7 @@ struct ChunkReport {
   // Step index (1-based within the chunk) at which the current run of
   // unheld-under-suck steps began; 0 if none. With an abort it is k* - N + 1.
   int unheld_run_start = 0;
+  std::string error;  // kPolicyFault: the policy's message
 };
 
 // Called after every executed step with the action applied and the

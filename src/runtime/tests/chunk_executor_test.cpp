@@ -136,5 +136,25 @@ TEST(ChunkExecutor, ASealThatFormsWithinTwoStepsDoesNotAbort) {
   EXPECT_EQ(exec.run_chunk(obs).end, ChunkEnd::kCompleted);
 }
 
+class ThrowingPolicy final : public policy::Policy {
+ public:
+  policy::PolicyInfo info() const override { return {"throwing", "", {}, 50}; }
+  policy::ActionChunk infer(const robot::Observation&) override {
+    throw std::runtime_error("server at 127.0.0.1:8000 closed the connection");
+  }
+};
+
+TEST(ChunkExecutor, APolicyThatThrowsEndsTheChunkWithoutMoving) {
+  ReplayRobot robot(std::vector<ContactRegime>(60, ContactRegime::kSealed));
+  ThrowingPolicy policy;
+  ChunkExecutor exec(policy, robot, {});
+  robot::Observation obs = robot.observe();
+  const ChunkReport r = exec.run_chunk(obs);
+  EXPECT_EQ(r.end, ChunkEnd::kPolicyFault);
+  EXPECT_EQ(r.steps_executed, 0);
+  EXPECT_TRUE(robot.applied.empty());
+  EXPECT_NE(r.error.find("8000"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace clap::runtime
