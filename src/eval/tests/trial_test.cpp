@@ -43,6 +43,24 @@ TrialOptions fast_options() {
   return o;
 }
 
+// The actions of a sealed, successful expert run on the P1 scene (empty if
+// the expert did not finish).
+std::vector<robot::Action> successful_expert_run() {
+  std::vector<robot::Action> recorded;
+  const TrialOptions o = fast_options();
+  sim::SimRobot robot(p1_scene(), o.sim);
+  robot.reset();
+  tasks::ScriptedExpert ex(robot);
+  runtime::ChunkExecutor exec(ex, robot, o.executor);
+  exec.set_step_callback([&](const robot::Action& a, const robot::Observation&) {
+    recorded.push_back(a);
+  });
+  robot::Observation obs = robot.observe();
+  while (!ex.done() && robot.time_s() < 30) exec.run_chunk(obs);
+  if (!ex.done()) recorded.clear();
+  return recorded;
+}
+
 TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
   std::unique_ptr<tasks::ScriptedExpert> expert;
   const TrialOutcome out = run_trial(
@@ -61,22 +79,8 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
 // no-abort, command-semantics policy". The replayed motion is a successful
 // expert run; with every seal failing it is flown empty-handed.
 TEST(Trial, ForcedSealFailureWithoutFeedbackIsClassifiedN) {
-  std::vector<robot::Action> recorded;
-  {
-    std::unique_ptr<tasks::ScriptedExpert> expert;
-    TrialOptions o = fast_options();
-    const sim::SceneSpec scene = p1_scene();
-    sim::SimRobot robot(scene, o.sim);
-    robot.reset();
-    tasks::ScriptedExpert ex(robot);
-    runtime::ChunkExecutor exec(ex, robot, o.executor);
-    exec.set_step_callback([&](const robot::Action& a, const robot::Observation&) {
-      recorded.push_back(a);
-    });
-    robot::Observation obs = robot.observe();
-    while (!ex.done() && robot.time_s() < 30) exec.run_chunk(obs);
-    ASSERT_TRUE(ex.done());
-  }
+  const std::vector<robot::Action> recorded = successful_expert_run();
+  ASSERT_FALSE(recorded.empty());
   OpenLoopReplay blind(recorded);
   TrialOptions o = fast_options();
   o.sim.cup.seal_failure_probability = 1.0;  // every press leaks
@@ -91,19 +95,8 @@ TEST(Trial, ForcedSealFailureWithoutFeedbackIsClassifiedN) {
 // With abort on, the same missed grasp stops the chunk N = 4 steps after the
 // seal should have formed, and the next chunk starts within N + 1 steps.
 TEST(Trial, AbortReactsWithinNPlusOneSteps) {
-  std::vector<robot::Action> recorded;
-  {
-    TrialOptions o = fast_options();
-    sim::SimRobot robot(p1_scene(), o.sim);
-    robot.reset();
-    tasks::ScriptedExpert ex(robot);
-    runtime::ChunkExecutor exec(ex, robot, o.executor);
-    exec.set_step_callback([&](const robot::Action& a, const robot::Observation&) {
-      recorded.push_back(a);
-    });
-    robot::Observation obs = robot.observe();
-    while (!ex.done() && robot.time_s() < 30) exec.run_chunk(obs);
-  }
+  const std::vector<robot::Action> recorded = successful_expert_run();
+  ASSERT_FALSE(recorded.empty());
   OpenLoopReplay blind(recorded);
   TrialOptions o = fast_options();
   o.sim.cup.seal_failure_probability = 1.0;
