@@ -25,6 +25,17 @@ namespace clap::cli {
 namespace {
 namespace fs = std::filesystem;
 
+// `count` scenes from `seed`: evaluation scenes (between the training grid)
+// or training scenes, one derived seed each.
+std::vector<tasks::GeneratedScene> scene_set(sim::Task t, sim::Colours col, int count,
+                                             std::uint64_t seed, bool eval) {
+  if (eval) return tasks::evaluation_scenes(t, col, count, seed);
+  std::vector<tasks::GeneratedScene> scenes;
+  for (int i = 0; i < count; ++i)
+    scenes.push_back(tasks::random_scene(t, col, derive_seed(seed, "train/" + std::to_string(i))));
+  return scenes;
+}
+
 struct SceneArgs {
   std::string task = "P2";
   std::string colours = "mono";
@@ -193,14 +204,7 @@ void add_sim_commands(CLI::App& app) {
       } catch (const std::invalid_argument& e) {
         throw CommandError(e.what());
       }
-      std::vector<tasks::GeneratedScene> scenes;
-      if (*eval) {
-        scenes = tasks::evaluation_scenes(t, col, *count, *seed);
-      } else {
-        for (int i = 0; i < *count; ++i)
-          scenes.push_back(
-              tasks::random_scene(t, col, derive_seed(*seed, "train/" + std::to_string(i))));
-      }
+      const std::vector<tasks::GeneratedScene> scenes = scene_set(t, col, *count, *seed, *eval);
       tasks::write_scenes_file(*out, scenes);
       std::printf("%s: %d %s scenes of %s (%s)\n", out->c_str(), *count,
                   *eval ? "evaluation" : "training", task->c_str(), colours->c_str());
@@ -320,14 +324,7 @@ void add_sim_commands(CLI::App& app) {
       } catch (const std::invalid_argument& e) {
         throw CommandError(e.what());
       }
-      std::vector<tasks::GeneratedScene> scenes;
-      if (*eval) {
-        scenes = tasks::evaluation_scenes(t, col, *count, *seed);
-      } else {
-        for (int i = 0; i < *count; ++i)
-          scenes.push_back(
-              tasks::random_scene(t, col, derive_seed(*seed, "train/" + std::to_string(i))));
-      }
+      const std::vector<tasks::GeneratedScene> scenes = scene_set(t, col, *count, *seed, *eval);
       int ok = 0;
       double error_sum = 0;
       for (const auto& g : scenes) {

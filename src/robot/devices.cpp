@@ -1,6 +1,8 @@
 // SerialSuctionDriver: the one-byte code protocol assumed in devices.h.
 #include "clap/robot/devices.h"
 
+#include "clap/pressure/serial_reader.h"
+
 #include <fcntl.h>
 #include <termios.h>
 #include <unistd.h>
@@ -11,22 +13,10 @@
 
 namespace clap::robot {
 
-namespace {
-speed_t baud_constant(int baud) {
-  switch (baud) {
-    case 9600: return B9600;
-    case 19200: return B19200;
-    case 38400: return B38400;
-    case 57600: return B57600;
-    case 115200: return B115200;
-    case 230400: return B230400;
-    default: throw std::invalid_argument("unsupported suction driver baud rate " + std::to_string(baud));
-  }
-}
-}  // namespace
 
 SerialSuctionDriver::SerialSuctionDriver(const std::string& device, int baud) : device_(device) {
-  const speed_t speed = baud_constant(baud);
+  // The one baud table of the project (the pressure board's reader owns it).
+  const auto speed = static_cast<speed_t>(pressure::baud_to_termios(baud));
   fd_ = ::open(device.c_str(), O_RDWR | O_NOCTTY | O_CLOEXEC | O_NONBLOCK);
   if (fd_ < 0) throw std::runtime_error("cannot open suction driver " + device + ": " + std::strerror(errno));
   termios tio{};
