@@ -20,7 +20,7 @@ namespace policy = clap::policy;
 
 struct TrainArgs {
   std::string data, out, variant = "full", preset = "quick", task, model, encoder;
-  std::int64_t steps = 0;
+  std::int64_t steps = 0, pretrain_steps = -1;
   int batch = 0, threads = 0;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0;
@@ -36,6 +36,7 @@ void run_train(const TrainArgs& a) {
     if (!a.encoder.empty()) o.config.encoder = policy::encoder_mode_from_string(a.encoder);
     if (a.steps > 0) o.config.steps = a.steps, o.config.decay_steps = std::max(a.steps, o.config.warmup);
     if (a.batch > 0) o.config.batch = a.batch;
+    if (a.pretrain_steps >= 0) o.config.pretrain_steps = a.pretrain_steps;
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
     if (a.ema >= 0) o.config.ema_decay = a.ema;
@@ -64,7 +65,9 @@ void run_train(const TrainArgs& a) {
               static_cast<long long>(r.parameters), static_cast<long long>(r.trainable_parameters));
   std::printf("loss %.4f -> %.4f, %.1f s, %.1f samples/s", r.first_loss, r.last_loss, r.seconds,
               r.samples_per_second);
-  if (r.encoder_pretrain_seconds > 0) std::printf(", encoder pretraining %.1f s", r.encoder_pretrain_seconds);
+  if (r.encoder_pretrain_seconds > 0)
+    std::printf(", encoder pretraining and caching %.1f s (block x/y RMS error %.1f mm on training frames)",
+                r.encoder_pretrain_seconds, r.encoder_block_rmse_mm);
   std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());
 }
 
@@ -171,6 +174,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--encoder", args->encoder, "end-to-end | pretrained (frozen, tokens cached)");
   train->add_option("--steps", args->steps, "Override the preset's step count");
   train->add_option("--batch", args->batch, "Override the preset's batch size");
+  train->add_option("--pretrain-steps", args->pretrain_steps,
+                    "Override the encoder's pretraining steps (--encoder pretrained)");
   train->add_option("--lr", args->lr, "Override the peak learning rate (end = peak / 10)");
   train->add_option("--ema", args->ema, "EMA decay (0 = off, the paper's setting)");
   train->add_option("--threads", args->threads, "Torch threads");

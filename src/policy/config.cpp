@@ -65,10 +65,11 @@ const VariantSpec& variant_by_name(const std::string& name) {
 ModelConfig model_preset(const std::string& name) {
   ModelConfig c;
   c.preset = name;
-  if (name == "small") return c;  // defaults: ~1.2 M parameters (FACTS §7 size)
+  if (name == "small") return c;  // defaults: D 128, 96 px, 18 visual + 10 action tokens
   if (name == "tiny") {
     c.image_size = 32;
     c.patch = 8;  // 16 tokens per camera
+    c.action_group = 1;
     c.width = 32;
     c.backbone_layers = 1;
     c.expert_layers = 1;
@@ -78,6 +79,8 @@ ModelConfig model_preset(const std::string& name) {
   }
   if (name == "base") {  // for a GPU: same code, larger
     c.image_size = 128;
+    c.patch = 16;
+    c.action_group = 1;
     c.width = 256;
     c.backbone_layers = 4;
     c.expert_layers = 4;
@@ -91,12 +94,16 @@ void validate(const ModelConfig& c) {
     if (!ok) throw std::invalid_argument("invalid model configuration: " + what);
   };
   need(c.image_size >= 8, "image_size must be >= 8");
-  need(c.patch == 8 || c.patch == 16, "patch must be 8 or 16 (two stride-2/4 convolutions)");
+  need(c.patch == 8 || c.patch == 16 || c.patch == 32, "patch must be 8, 16 or 32");
+  need(c.encoder == "convnet" || c.encoder == "patchify",
+       "encoder must be convnet or patchify, got '" + c.encoder + "'");
   need(c.image_size % c.patch == 0, "image_size must be a multiple of patch");
   need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
   need(c.backbone_layers >= 1 && c.expert_layers >= 1, "need at least one layer of each");
   need(c.mlp_ratio >= 1 && c.max_text_tokens >= 1, "mlp_ratio and max_text_tokens must be >= 1");
   need(c.chunk >= 1 && c.euler_steps >= 1, "chunk and euler_steps must be >= 1");
+  need(c.action_group >= 1 && c.chunk % c.action_group == 0,
+       "action_group must be >= 1 and divide chunk");
 }
 
 std::string to_string(EncoderMode mode) {
@@ -112,7 +119,14 @@ EncoderMode encoder_mode_from_string(const std::string& name) {
 TrainConfig train_preset(const std::string& name) {
   TrainConfig c;
   c.preset = name;
-  if (name == "quick") return c;
+  // quick and paper train on frozen, cached tokens of an encoder pretrained
+  // on the simulator's labels: on 2 CPU cores that is what lets the paper's
+  // 30k x 96 samples fit in an hour (bench/policy_bench, docs/results.md).
+  c.encoder = EncoderMode::kPretrained;
+  if (name == "quick") {
+    c.pretrain_steps = 1000;
+    return c;
+  }
   // The paper's counts (Sec. IV-A). Its peak 2.5e-5 fine-tunes a pretrained
   // 3B model; kept verbatim here so the preset means what the paper says.
   if (name == "paper") {
@@ -123,6 +137,7 @@ TrainConfig train_preset(const std::string& name) {
     c.end_lr = 2.5e-6;
     c.decay_steps = 30000;
     c.checkpoint_every = 1000;
+    c.pretrain_steps = 2000;
     return c;
   }
   // smoke: seconds, the tests' preset: a 36 k-parameter model on tiny data
@@ -137,6 +152,7 @@ TrainConfig train_preset(const std::string& name) {
     c.decay_steps = 40;
     c.stride = 2;
     c.bf16 = false;
+    c.encoder = EncoderMode::kEndToEnd;  // seconds, and data without labels works too
     c.pretrain_steps = 20;
     c.checkpoint_every = 10;
     return c;
@@ -172,10 +188,12 @@ double learning_rate(const TrainConfig& c, std::int64_t step) {
 
 void to_json(nlohmann::json& j, const ModelConfig& c) {
   j = {{"preset", c.preset},       {"image_size", c.image_size},
+       {"encoder", c.encoder},
        {"patch", c.patch},         {"width", c.width},
        {"heads", c.heads},         {"backbone_layers", c.backbone_layers},
        {"expert_layers", c.expert_layers}, {"mlp_ratio", c.mlp_ratio},
        {"max_text_tokens", c.max_text_tokens}, {"chunk", c.chunk},
+       {"action_group", c.action_group},
        {"euler_steps", c.euler_steps}};
 }
 
@@ -183,6 +201,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.preset = j.at("preset").get<std::string>();
   c.image_size = j.at("image_size");
   c.patch = j.at("patch");
+  c.encoder = j.value("encoder", std::string("patchify"));  // the only encoder before "convnet"
   c.width = j.at("width");
   c.heads = j.at("heads");
   c.backbone_layers = j.at("backbone_layers");
@@ -190,6 +209,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.mlp_ratio = j.at("mlp_ratio");
   c.max_text_tokens = j.at("max_text_tokens");
   c.chunk = j.at("chunk");
+  c.action_group = j.value("action_group", 1);  // checkpoints before grouping: one per action
   c.euler_steps = j.at("euler_steps");
 }
 

@@ -81,11 +81,23 @@ Tensor ExpertLayerImpl::forward(const Tensor& x, const AttentionImpl::KeyValue& 
 }
 
 ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
-  // Two strided convolutions make a patch: 4 x 4 then (patch / 4) x (patch / 4).
-  const int mid = std::max(16, c.width / 4);
-  conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(3, mid, 4).stride(4)));
-  conv2 = register_module(
-      "conv2", nn::Conv2d(nn::Conv2dOptions(mid, c.width, c.patch / 4).stride(c.patch / 4)));
+  if (c.encoder == "convnet") {
+    // Halve the resolution log2(patch) times; channels double from 16 up to D.
+    stages = register_module("stages", nn::ModuleList());
+    int in = 3;
+    for (int size = 1, i = 0; size < c.patch; size *= 2, ++i) {
+      const bool last = size * 2 == c.patch;
+      const int out = last ? c.width : std::min(c.width, 16 << i);
+      stages->push_back(nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(2).padding(1)));
+      in = out;
+    }
+  } else {
+    // Two strided convolutions make a patch: 4 x 4 then (patch / 4) x (patch / 4).
+    const int mid = std::max(16, c.width / 4);
+    conv1 = register_module("conv1", nn::Conv2d(nn::Conv2dOptions(3, mid, 4).stride(4)));
+    conv2 = register_module(
+        "conv2", nn::Conv2d(nn::Conv2dOptions(mid, c.width, c.patch / 4).stride(c.patch / 4)));
+  }
   position = register_parameter("position",
                                 torch::randn({2, c.tokens_per_camera(), c.width}) * 0.02);
   ln = register_module("ln", nn::LayerNorm(nn::LayerNormOptions({c.width})));
@@ -95,7 +107,14 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist) {
   const auto B = head.size(0);
   // Both cameras through the shared convs in one batch; pixels to [-1, 1].
   auto x = torch::cat({head, wrist}, 0).permute({0, 3, 1, 2}).to(torch::kFloat) / 127.5 - 1.0;
-  x = conv2->forward(gelu_tanh(conv1->forward(x)));       // (2B, D, g, g)
+  if (stages) {
+    for (std::size_t i = 0; i < stages->size(); ++i) {
+      x = stages[i]->as<nn::Conv2d>()->forward(x);
+      if (i + 1 < stages->size()) x = gelu_tanh(x);
+    }
+  } else {
+    x = conv2->forward(gelu_tanh(conv1->forward(x)));
+  }
   x = x.flatten(2).transpose(1, 2);                        // (2B, g*g, D)
   const auto per_camera = x.reshape({2, B, x.size(1), x.size(2)}) + position.unsqueeze(1);
   return ln->forward(torch::cat({per_camera[0], per_camera[1]}, 1));  // (B, L, D)
@@ -141,14 +160,15 @@ PolicyModelImpl::PolicyModelImpl(const ModelConfig& c, FusionMode mode, int voca
   backbone = register_module("backbone", nn::ModuleList());
   for (int i = 0; i < c.backbone_layers; ++i) backbone->push_back(BackboneLayer(D, c.heads, hidden));
   backbone_ln = register_module("backbone_ln", nn::LayerNorm(nn::LayerNormOptions({D})));
-  action_in = register_module("action_in", nn::Linear(kActionDim, D));
+  const int group_values = kActionDim * c.action_group;
+  action_in = register_module("action_in", nn::Linear(group_values, D));
   time_mlp1 = register_module("time_mlp1", nn::Linear(2 * D, D));
   time_mlp2 = register_module("time_mlp2", nn::Linear(D, D));
-  action_position = register_parameter("action_position", torch::randn({c.chunk, D}) * 0.02);
+  action_position = register_parameter("action_position", torch::randn({c.action_tokens(), D}) * 0.02);
   expert = register_module("expert", nn::ModuleList());
   for (int i = 0; i < c.expert_layers; ++i) expert->push_back(ExpertLayer(D, c.heads, hidden));
   expert_ln = register_module("expert_ln", nn::LayerNorm(nn::LayerNormOptions({D})));
-  action_out = register_module("action_out", nn::Linear(D, kActionDim));
+  action_out = register_module("action_out", nn::Linear(D, group_values));
 }
 
 PrefixCache PolicyModelImpl::encode_prefix(const PolicyInputs& in, bool bypass_fusion) {
@@ -179,18 +199,21 @@ PrefixCache PolicyModelImpl::encode_prefix(const PolicyInputs& in, bool bypass_f
 
 Tensor PolicyModelImpl::velocity(const PrefixCache& prefix, const Tensor& x_tau, const Tensor& tau) {
   const int D = config.width;
+  const auto B = x_tau.size(0), K = x_tau.size(1);
+  // (B, K, 7) -> (B, K / G, 7 G): G consecutive actions per expert token.
+  const auto grouped = x_tau.reshape({B, config.action_tokens(), kActionDim * config.action_group});
   // Sinusoidal embedding of tau (pi0), then an MLP over [action, time] per token.
   const auto freqs = torch::exp(torch::arange(D / 2, torch::kFloat) *
                                 (-std::log(10000.0) / static_cast<double>(D / 2)));
   const auto angles = tau.to(torch::kFloat).unsqueeze(1) * 1000.0 * freqs.unsqueeze(0);  // (B, D/2)
   const auto temb = torch::cat({torch::sin(angles), torch::cos(angles)}, 1)
                         .unsqueeze(1)
-                        .expand({x_tau.size(0), x_tau.size(1), D});
-  auto h = torch::cat({action_in->forward(x_tau), temb.to(x_tau.scalar_type())}, 2);
+                        .expand({B, grouped.size(1), D});
+  auto h = torch::cat({action_in->forward(grouped), temb.to(x_tau.scalar_type())}, 2);
   h = time_mlp2->forward(torch::silu(time_mlp1->forward(h))) + action_position;
   for (std::size_t i = 0; i < expert->size(); ++i)
     h = expert[i]->as<ExpertLayer>()->forward(h, prefix.kv[i], prefix.key_bias);
-  return action_out->forward(expert_ln->forward(h));
+  return action_out->forward(expert_ln->forward(h)).reshape({B, K, kActionDim});
 }
 
 Tensor PolicyModelImpl::flow_loss(const PrefixCache& prefix, const Tensor& actions,

@@ -5,6 +5,7 @@
 //   prefix = [V~_t, instruction tokens, state token (eq. 2), (+ u_t token: no-fusion)]
 //   prefix --Backbone (pre-norm transformer)--> features, cached per observation
 //   (x_tau (B,K,7), tau (B)) --ActionExpert (self + cross attention)--> velocity (B,K,7)
+//   the expert's tokens each carry action_group consecutive actions (K / G tokens)
 //
 // Flow matching as in pi0: x_tau = tau * noise + (1 - tau) * a, target
 // velocity noise - a; inference integrates from tau = 1 (noise) to 0 in
@@ -70,13 +71,15 @@ struct ExpertLayerImpl : torch::nn::Module {
 };
 TORCH_MODULE(ExpertLayer);
 
-// A conv patchifier per camera (shared weights, per-camera position
-// embeddings): (B, S, S, 3) uint8 -> (B, (S/patch)^2, D).
+// A conv encoder per camera (shared weights, per-camera position
+// embeddings): (B, S, S, 3) uint8 -> (B, (S/patch)^2, D). ModelConfig::encoder
+// picks a stride-2 conv stack or the two-conv patchifier.
 struct ImageEncoderImpl : torch::nn::Module {
   explicit ImageEncoderImpl(const ModelConfig& config);
   // head, wrist: (B, S, S, 3) uint8. Returns V_t (B, L, D).
   torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist);
-  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};
+  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};  // "patchify"
+  torch::nn::ModuleList stages{nullptr};              // "convnet"
   torch::Tensor position;  // (2, tokens_per_camera, D)
   torch::nn::LayerNorm ln{nullptr};
 };

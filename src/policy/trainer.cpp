@@ -131,10 +131,10 @@ Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size
 }
 
 // Pretrains the image encoder to regress the privileged simulator labels
-// (cup, pad, block poses) from both cameras, then freezes it and caches its
-// tokens per frame. Returns the seconds spent.
-double pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainConfig& cfg,
-                                  bool pretrain) {
+// (transforms.h: privileged_labels) from both cameras, then freezes it and
+// caches its tokens per frame. Fills the report's pretraining fields.
+void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainConfig& cfg,
+                                bool pretrain, TrainReport& report, bool show_progress) {
   const auto t0 = std::chrono::steady_clock::now();
   const auto N = td.pixels.size(0);
   if (pretrain) {
@@ -148,28 +148,59 @@ double pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const Trai
     const auto count = have.sum(0).clamp_min(1).to(torch::kFloat);
     const auto mean = filled.sum(0) / count;
     const auto var = (torch::where(have, td.privileged - mean, torch::zeros_like(filled)).pow(2)).sum(0) / count;
-    const auto target_all = torch::where(have, (td.privileged - mean) / (var.sqrt() + 1e-3),
-                                         torch::zeros_like(filled));
+    const auto scale = var.sqrt() + 1e-3;
+    const auto target_all = torch::where(have, (td.privileged - mean) / scale, torch::zeros_like(filled));
     const auto& mc = model->config;
     torch::manual_seed(derive_seed(cfg.seed, "encoder-head"));
     torch::nn::Linear head(mc.visual_tokens() * mc.width, td.privileged.size(1));
     std::vector<Tensor> params = model->encoder->parameters();
     for (auto& p : head->parameters()) params.push_back(p);
     torch::optim::AdamW opt(params, torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
+    // Block x, y columns (metres) for the figure people ask for: how far off
+    // the encoder places a block. privileged_labels: 9 + 5 i + {0, 1}.
+    std::vector<std::int64_t> block_xy;
+    for (std::int64_t b = 0; b < 4; ++b)
+      for (std::int64_t c : {0, 1})
+        if (9 + 5 * b + c < td.privileged.size(1)) block_xy.push_back(9 + 5 * b + c);
+    const auto xy_cols = torch::tensor(block_xy, torch::kInt64);
+    const int batch = std::min(cfg.batch, 64);
+    const std::int64_t tail = std::max<std::int64_t>(1, cfg.pretrain_steps / 10);
+    double tail_loss = 0, tail_sq_m = 0, tail_n = 0;
+    std::unique_ptr<Progress> progress;
+    if (show_progress) progress = std::make_unique<Progress>("pretrain encoder", cfg.pretrain_steps);
     for (std::int64_t s = 0; s < cfg.pretrain_steps; ++s) {
-      const auto idx = batch_indices(derive_seed(cfg.seed, "encoder-pretrain"), s, cfg.batch, N);
+      const auto idx = batch_indices(derive_seed(cfg.seed, "encoder-pretrain"), s, batch, N);
       const auto px = td.pixels.index_select(0, idx);
       opt.zero_grad();
-      Tensor loss;
+      Tensor loss, residual, m;
       {
         AutocastScope autocast(cfg.bf16);
         const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1));
         const auto pred = head->forward(v.flatten(1)).to(torch::kFloat);
-        const auto m = have.index_select(0, idx).to(torch::kFloat);
-        loss = ((pred - target_all.index_select(0, idx)).pow(2) * m).sum() / m.sum().clamp_min(1);
+        m = have.index_select(0, idx).to(torch::kFloat);
+        residual = (pred - target_all.index_select(0, idx)) * m;
+        loss = residual.pow(2).sum() / m.sum().clamp_min(1);
       }
       loss.backward();
       opt.step();
+      if (s >= cfg.pretrain_steps - tail) {
+        torch::NoGradGuard no_grad;
+        const auto metres = residual.detach().index_select(1, xy_cols) * scale.index_select(0, xy_cols);
+        tail_loss += loss.item<double>();
+        tail_sq_m += metres.pow(2).sum().item<double>();
+        tail_n += m.index_select(1, xy_cols).sum().item<double>();
+      }
+      if (progress && (s % 10 == 0 || s + 1 == cfg.pretrain_steps)) {
+        std::ostringstream d;
+        d.precision(4);
+        d << "label loss " << loss.item<double>();
+        progress->update(s + 1, d.str());
+      }
+    }
+    if (progress) progress->finish();
+    if (cfg.pretrain_steps > 0) {
+      report.encoder_pretrain_loss = tail_loss / static_cast<double>(std::min(tail, cfg.pretrain_steps));
+      report.encoder_block_rmse_mm = tail_n > 0 ? 1e3 * std::sqrt(tail_sq_m / tail_n) : 0.0;
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
@@ -180,7 +211,7 @@ double pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const Trai
     chunks.push_back(model->encoder->forward(px.select(1, 0), px.select(1, 1)).to(torch::kBFloat16));
   }
   td.tokens = torch::cat(chunks, 0);
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.encoder_pretrain_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 struct LossRow {
@@ -287,7 +318,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   }
   if (cfg.encoder == EncoderMode::kPretrained) {
     torch::manual_seed(derive_seed(cfg.seed, "encoder-pretrain"));
-    report.encoder_pretrain_seconds = pretrain_and_cache_encoder(model, td, cfg, !opt.resume);
+    pretrain_and_cache_encoder(model, td, cfg, !opt.resume, report, opt.show_progress);
   }
   std::vector<Tensor> params;
   for (auto& p : model->parameters())
@@ -318,7 +349,10 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"episodes", ds.episodes_used()},
                           {"parameters", report.parameters},
                           {"trainable_parameters", report.trainable_parameters},
-                          {"resumed_from_step", start}};
+                          {"resumed_from_step", start},
+                          {"encoder_pretrain_seconds", report.encoder_pretrain_seconds},
+                          {"encoder_pretrain_label_loss", report.encoder_pretrain_loss},
+                          {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }
 

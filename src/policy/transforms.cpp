@@ -171,8 +171,33 @@ const data::ImageSequence& find_camera(const data::Episode& ep,
                               " camera; images present: [" + have + "]");
 }
 
-constexpr std::size_t kPrivilegedDim = 3 + 3 + 4 * 4;  // cup, pad, up to four blocks
 }  // namespace
+
+std::vector<float> privileged_labels(const std::vector<float>& row) {
+  // Yaw is regressed as harmonics that respect the objects' symmetry: a
+  // square block looks the same every 90 deg (4 psi); the pads every 180 deg
+  // (P4's long pad) or 90 deg (the square one), so both harmonics. The raw
+  // angle would jump at +-pi and ask the encoder to tell apart views that are
+  // identical. Blocks are sorted by world x: in the mono setting nothing in
+  // an image says which block is "block 0", so index order is no target.
+  std::vector<float> out(kPrivilegedLabelDim, std::nanf(""));
+  if (row.size() < 6) return out;
+  std::copy_n(row.begin(), 3, out.begin());  // cup tip xyz
+  const float pad_yaw = row[5];
+  const float pad[6] = {row[3], row[4], std::cos(2 * pad_yaw), std::sin(2 * pad_yaw),
+                        std::cos(4 * pad_yaw), std::sin(4 * pad_yaw)};
+  std::copy_n(pad, 6, out.begin() + 3);
+  std::vector<std::array<float, 4>> blocks;
+  for (std::size_t b = 6; b + 4 <= row.size() && blocks.size() < 4; b += 4)
+    blocks.push_back({row[b], row[b + 1], row[b + 2], row[b + 3]});
+  std::sort(blocks.begin(), blocks.end(), [](const auto& a, const auto& b) { return a[0] < b[0]; });
+  for (std::size_t i = 0; i < blocks.size(); ++i) {
+    const auto& k = blocks[i];
+    const float f[5] = {k[0], k[1], k[2], std::cos(4 * k[3]), std::sin(4 * k[3])};
+    std::copy_n(f, 5, out.begin() + 9 + 5 * static_cast<std::ptrdiff_t>(i));
+  }
+  return out;
+}
 
 ChunkDataset::ChunkDataset(const VariantSpec& variant, const ModelConfig& config, int stride,
                            const std::string& task)
@@ -231,9 +256,7 @@ void ChunkDataset::add(const data::Episode& ep) {
     }
     s.instruction = instruction;
     if (have_priv) {
-      s.privileged.assign(kPrivilegedDim, std::nanf(""));
-      const auto& row = ep.privileged_state[t];
-      std::copy_n(row.begin(), std::min(row.size(), kPrivilegedDim), s.privileged.begin());
+      s.privileged = privileged_labels(ep.privileged_state[t]);
     }
     for (const auto* cam : {&head, &wrist}) {
       const auto px = resize_rgb(cam->frames.data() + t * cam->width * cam->height * 3,

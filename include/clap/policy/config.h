@@ -57,7 +57,16 @@ inline constexpr int kActionDim = kNumArmJoints + 1;  // 6 arm displacements + r
 struct ModelConfig {
   std::string preset = "small";  // name of the size preset it came from
   int image_size = 96;           // square input resolution, pixels (both cameras)
-  int patch = 16;                // patch edge in pixels (two stride-4 convs when 16)
+  int patch = 32;                // token edge in pixels: (image_size / patch)^2 tokens per camera
+  // "convnet": log2(patch) stride-2 3 x 3 convolutions (96 px -> 3 x 3 at
+  // patch 32), deep enough to localise a block inside its token when frozen;
+  // "patchify": a 4 x 4 stride-4 conv then a (patch / 4) one (older checkpoints).
+  std::string encoder = "convnet";
+  // Consecutive actions one action-expert token carries: the expert runs on
+  // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
+  // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
+  // expert's cost five-fold on a CPU; 1 gives one token per action as pi0.
+  int action_group = 5;
   int width = 128;               // D, token width
   int heads = 8;                 // H of eqs. (4)-(5) and of every attention layer
   int backbone_layers = 2;       // transformer layers over [V~, text, state]
@@ -66,6 +75,7 @@ struct ModelConfig {
   int max_text_tokens = 12;      // instruction tokens kept (padded / truncated)
   int chunk = kChunkSize;        // K predicted actions
   int euler_steps = 10;          // flow integration steps at inference
+  int action_tokens() const { return chunk / action_group; }
   int tokens_per_camera() const { return (image_size / patch) * (image_size / patch); }
   int visual_tokens() const { return 2 * tokens_per_camera(); }  // L (head + wrist)
 };

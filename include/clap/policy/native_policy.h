@@ -113,7 +113,12 @@ struct TrainReport {
   double seconds = 0.0;
   double samples_per_second = 0.0;
   double median_step_seconds = 0.0;  // per optimiser step, the first two (warm-up) left out
-  double encoder_pretrain_seconds = 0.0;
+  double encoder_pretrain_seconds = 0.0;  // pretraining and token caching (pretrained mode)
+  // Pretrained mode, over the last tenth of pretraining (training frames, so
+  // an optimistic figure): the standardised label loss and the RMS error of
+  // the blocks' x, y in millimetres.
+  double encoder_pretrain_loss = 0.0;
+  double encoder_block_rmse_mm = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;

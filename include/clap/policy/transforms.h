@@ -67,6 +67,13 @@ std::array<float, kStateDim> make_state(const JointVector& q, double u);
 const std::vector<std::string>& head_camera_keys();
 const std::vector<std::string>& wrist_camera_keys();
 
+// Pretraining targets for the image encoder from one privileged_state row
+// (data/episode.h: cup xyz, pad x y yaw, per block x y z yaw): cup xyz; pad
+// x, y, cos/sin 2 yaw, cos/sin 4 yaw; up to four blocks sorted by x, each
+// x, y, z, cos/sin 4 yaw. Missing blocks are NaN (masked out of the loss).
+inline constexpr std::size_t kPrivilegedLabelDim = 3 + 6 + 5 * 4;
+std::vector<float> privileged_labels(const std::vector<float>& row);
+
 // Training pairs (observation at t, chunk of K targets) from episodes.
 //
 // Targets (the training transform of eq. 8's absolute targets): arm k =

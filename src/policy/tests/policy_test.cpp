@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <numbers>
 #include <random>
 
 #include "clap/common/files.h"
@@ -114,6 +115,65 @@ TEST(PressureQueryFusion, ZeroedBranchHasSameParametersButNoEffect) {
 }
 
 // --- eq. (7) and the variant table ------------------------------------------
+
+// --- model shapes -------------------------------------------------------------
+
+TEST(PolicyModel, GroupedActionTokensKeepTheChunkAndTheConvEncoderItsGrid) {
+  torch::manual_seed(3);
+  auto c = model_preset("small");
+  ASSERT_EQ(c.encoder, "convnet");
+  ASSERT_EQ(c.action_tokens(), c.chunk / c.action_group);
+  detail::PolicyModel model(c, FusionMode::kPressureQuery, 5);
+  torch::NoGradGuard ng;
+  const auto px = torch::randint(0, 255, {2, c.image_size, c.image_size, 3}).to(torch::kUInt8);
+  const auto visual = model->encoder->forward(px, px);
+  EXPECT_EQ(visual.sizes(), (std::vector<std::int64_t>{2, c.visual_tokens(), c.width}));
+  auto in = random_inputs(c, 2, torch::tensor({{0.f}, {1.f}}));
+  in.visual = visual;
+  const auto x = torch::randn({2, c.chunk, kActionDim});
+  const auto v = model->velocity(model->encode_prefix(in), x, torch::full({2}, 0.5));
+  EXPECT_EQ(v.sizes(), x.sizes());
+  // Step k of the chunk depends on its own group's noise, and (through
+  // attention) on the others': changing one action changes the output.
+  auto x2 = x.clone();
+  x2[0][7][2] += 1.0;
+  const auto v2 = model->velocity(model->encode_prefix(in), x2, torch::full({2}, 0.5));
+  EXPECT_GT((v2[0] - v[0]).abs().max().item<double>(), 1e-5);
+  EXPECT_LT((v2[1] - v[1]).abs().max().item<double>(), 1e-6);  // rows independent
+  // Checkpoints from before grouping read back as one token per action.
+  nlohmann::json j = c;
+  j.erase("action_group");
+  j.erase("encoder");
+  const auto old = j.get<ModelConfig>();
+  EXPECT_EQ(old.action_group, 1);
+  EXPECT_EQ(old.encoder, "patchify");
+  c.action_group = 7;
+  EXPECT_THROW(validate(c), std::invalid_argument);  // 7 does not divide 50
+}
+
+TEST(PrivilegedLabels, RespectSymmetryAndIgnoreBlockIndices) {
+  // cup xyz, pad x y yaw, two blocks x y z yaw
+  const std::vector<float> row = {0.1f, 0.2f, 0.3f, 0.4f, 0.0f, 0.3f,
+                                  0.5f, 0.1f, 0.04f, 0.2f, 0.3f, -0.1f, 0.04f, -1.0f};
+  const auto a = privileged_labels(row);
+  ASSERT_EQ(a.size(), kPrivilegedLabelDim);
+  // A square block turned by 90 deg and a pad turned by 180 deg look the same.
+  auto turned = row;
+  turned[9] += static_cast<float>(std::numbers::pi / 2);
+  turned[5] += static_cast<float>(std::numbers::pi);
+  const auto b = privileged_labels(turned);
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (!std::isnan(a[i])) EXPECT_NEAR(a[i], b[i], 1e-5) << i;
+  // Swapping the blocks' indices changes nothing: they are sorted by x.
+  std::vector<float> swapped(row.begin(), row.begin() + 6);
+  swapped.insert(swapped.end(), row.begin() + 10, row.end());
+  swapped.insert(swapped.end(), row.begin() + 6, row.begin() + 10);
+  const auto c = privileged_labels(swapped);
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (!std::isnan(a[i])) EXPECT_FLOAT_EQ(a[i], c[i]) << i;
+  EXPECT_FLOAT_EQ(a[9], 0.3f);   // the block with the smaller x comes first
+  EXPECT_TRUE(std::isnan(a[9 + 5 * 2]));  // no third block
+}
 
 TEST(SuctionThreshold, Eq7) {
   EXPECT_EQ(suction_code_from_scalar(0.49), SuctionCode::kRelease);
