@@ -93,6 +93,7 @@ BENCHMARK(BM_TrainStep)
     ->Args({96, 0, 1, 1})
     ->Args({96, 1, 1, 1})
     ->Args({96, 1, 1, 2})
+    ->Args({96, 1, 0, 2})
     ->Iterations(1)
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond);

@@ -84,7 +84,7 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
   if (c.encoder == "convnet") {
     // Halve the resolution log2(patch) times; channels double from 16 up to D.
     stages = register_module("stages", nn::ModuleList());
-    int in = 3;
+    int in = 3 + 2;  // RGB and the pixel's (x, y) in [-1, 1] (CoordConv)
     for (int size = 1, i = 0; size < c.patch; size *= 2, ++i) {
       const bool last = size * 2 == c.patch;
       const int out = last ? c.width : std::min(c.width, 16 << i);
@@ -108,6 +108,14 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist) {
   // Both cameras through the shared convs in one batch; pixels to [-1, 1].
   auto x = torch::cat({head, wrist}, 0).permute({0, 3, 1, 2}).to(torch::kFloat) / 127.5 - 1.0;
   if (stages) {
+    // Coordinate planes let the convolutions say WHERE a block is, not only
+    // that it is there: translation-equivariant filters cannot regress
+    // absolute position on their own (Liu et al., CoordConv, 2018), and
+    // placing a block to millimetres is a question of position.
+    const auto n = x.size(0), h = x.size(2), w = x.size(3);
+    const auto ys = torch::linspace(-1.0, 1.0, h).view({1, 1, h, 1}).expand({n, 1, h, w});
+    const auto xs = torch::linspace(-1.0, 1.0, w).view({1, 1, 1, w}).expand({n, 1, h, w});
+    x = torch::cat({x, xs, ys}, 1);
     for (std::size_t i = 0; i < stages->size(); ++i) {
       x = stages[i]->as<nn::Conv2d>()->forward(x);
       if (i + 1 < stages->size()) x = gelu_tanh(x);

@@ -182,4 +182,19 @@ struct LoadedCheckpoint {
 };
 LoadedCheckpoint load_checkpoint(const std::filesystem::path& path);
 
+// Encoder pretraining (trainer.cpp). privileged_labels' blocks start at this column.
+inline constexpr std::int64_t kLabelBlocks = 9;
+struct LabelLoss {
+  torch::Tensor loss;         // mean squared standardised error
+  double block_xy_sq_m2 = 0;  // sum of squared block x/y errors (metres^2), matched blocks
+  double block_xy_count = 0;  // how many x/y values that sum holds
+};
+// Squared error over the cup and pad labels, plus the blocks matched to the
+// predicted slots by the permutation (of 24) with the lowest error:
+// identical blocks have no order, so the encoder is not asked for one.
+// pred, target: (B, kPrivilegedLabelDim) standardised; have: bool, same
+// shape; scale: per-column standard deviation (metres for x, y).
+LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target,
+                     const torch::Tensor& have, const torch::Tensor& scale);
+
 }  // namespace clap::policy::detail

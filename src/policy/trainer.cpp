@@ -8,6 +8,7 @@
 #include <ATen/CPUGeneratorImpl.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -23,6 +24,40 @@
 #include "clap/policy/transforms.h"
 #include "clap/viz/plot.h"
 #include "model.h"
+
+namespace clap::policy::detail {
+
+LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target, const torch::Tensor& have,
+                     const torch::Tensor& scale) {
+  static const torch::Tensor perms = [] {
+    std::vector<std::int64_t> flat;
+    std::array<std::int64_t, 4> p = {0, 1, 2, 3};
+    do {
+      for (std::int64_t i = 0; i < 4; ++i) flat.push_back(i * 4 + p[i]);
+    } while (std::next_permutation(p.begin(), p.end()));
+    return torch::tensor(flat, torch::kInt64);  // 24 x 4 indices into a 4 x 4 cost matrix
+  }();
+  const auto B = pred.size(0);
+  const auto m = have.to(torch::kFloat);
+  const auto fixed = ((pred - target).pow(2) * m).narrow(1, 0, kLabelBlocks).sum();
+  const auto P = pred.narrow(1, kLabelBlocks, 20).view({B, 4, 1, 5});
+  const auto T = target.narrow(1, kLabelBlocks, 20).view({B, 1, 4, 5});
+  const auto M = m.narrow(1, kLabelBlocks, 20).view({B, 1, 4, 5});
+  const auto sq = (P - T).pow(2) * M;                                   // (B, 4 pred, 4 true, 5)
+  const auto cost = sq.sum(-1).view({B, 16}).index_select(1, perms).view({B, 24, 4}).sum(-1);
+  const auto [best, which] = cost.min(1);                               // (B)
+  LabelLoss out;
+  out.loss = (fixed + best.sum()) / m.sum().clamp_min(1);
+  torch::NoGradGuard no_grad;
+  const auto xy_scale = scale.narrow(0, kLabelBlocks, 2).view({1, 1, 1, 2});
+  const auto xy = (sq.detach().narrow(-1, 0, 2) * xy_scale.pow(2)).sum(-1).view({B, 16});
+  const auto chosen = perms.view({24, 4}).index_select(0, which);       // (B, 4)
+  out.block_xy_sq_m2 = xy.gather(1, chosen).sum().item<double>();
+  out.block_xy_count = M.narrow(-1, 0, 2).sum().item<double>();
+  return out;
+}
+
+}  // namespace clap::policy::detail
 
 namespace clap::policy {
 
@@ -143,11 +178,25 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       throw std::invalid_argument(
           "--encoder pretrained needs episodes with privileged_state (simulator labels); "
           "this data has none: use --encoder end-to-end");
-    // Standardise each label over the frames that have it.
+    if (td.privileged.size(1) != static_cast<std::int64_t>(kPrivilegedLabelDim))
+      throw std::invalid_argument("privileged labels have " + std::to_string(td.privileged.size(1)) +
+                                  " columns, expected " + std::to_string(kPrivilegedLabelDim));
+    // Standardise each label over the frames that have it; the four block
+    // slots share one mean and scale per attribute, so that the loss below
+    // can match predicted and true blocks in any order.
     const auto filled = torch::where(have, td.privileged, torch::zeros_like(td.privileged));
     const auto count = have.sum(0).clamp_min(1).to(torch::kFloat);
-    const auto mean = filled.sum(0) / count;
-    const auto var = (torch::where(have, td.privileged - mean, torch::zeros_like(filled)).pow(2)).sum(0) / count;
+    auto mean = filled.sum(0) / count;
+    auto var = (torch::where(have, td.privileged - mean, torch::zeros_like(filled)).pow(2)).sum(0) / count;
+    {
+      const auto bf = filled.narrow(1, detail::kLabelBlocks, 20).view({N, 4, 5});
+      const auto bh = have.narrow(1, detail::kLabelBlocks, 20).view({N, 4, 5});
+      const auto bc = bh.sum(std::vector<std::int64_t>{0, 1}).clamp_min(1).to(torch::kFloat);
+      const auto bm = bf.sum(std::vector<std::int64_t>{0, 1}) / bc;
+      const auto bv = torch::where(bh, bf - bm, torch::zeros_like(bf)).pow(2).sum(std::vector<std::int64_t>{0, 1}) / bc;
+      mean.narrow(0, detail::kLabelBlocks, 20).copy_(bm.repeat({4}));
+      var.narrow(0, detail::kLabelBlocks, 20).copy_(bv.repeat({4}));
+    }
     const auto scale = var.sqrt() + 1e-3;
     const auto target_all = torch::where(have, (td.privileged - mean) / scale, torch::zeros_like(filled));
     const auto& mc = model->config;
@@ -156,13 +205,6 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     std::vector<Tensor> params = model->encoder->parameters();
     for (auto& p : head->parameters()) params.push_back(p);
     torch::optim::AdamW opt(params, torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
-    // Block x, y columns (metres) for the figure people ask for: how far off
-    // the encoder places a block. privileged_labels: 9 + 5 i + {0, 1}.
-    std::vector<std::int64_t> block_xy;
-    for (std::int64_t b = 0; b < 4; ++b)
-      for (std::int64_t c : {0, 1})
-        if (9 + 5 * b + c < td.privileged.size(1)) block_xy.push_back(9 + 5 * b + c);
-    const auto xy_cols = torch::tensor(block_xy, torch::kInt64);
     const int batch = std::min(cfg.batch, 64);
     const std::int64_t tail = std::max<std::int64_t>(1, cfg.pretrain_steps / 10);
     double tail_loss = 0, tail_sq_m = 0, tail_n = 0;
@@ -172,28 +214,24 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       const auto idx = batch_indices(derive_seed(cfg.seed, "encoder-pretrain"), s, batch, N);
       const auto px = td.pixels.index_select(0, idx);
       opt.zero_grad();
-      Tensor loss, residual, m;
+      detail::LabelLoss loss;
       {
         AutocastScope autocast(cfg.bf16);
         const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1));
         const auto pred = head->forward(v.flatten(1)).to(torch::kFloat);
-        m = have.index_select(0, idx).to(torch::kFloat);
-        residual = (pred - target_all.index_select(0, idx)) * m;
-        loss = residual.pow(2).sum() / m.sum().clamp_min(1);
+        loss = detail::label_loss(pred, target_all.index_select(0, idx), have.index_select(0, idx), scale);
       }
-      loss.backward();
+      loss.loss.backward();
       opt.step();
       if (s >= cfg.pretrain_steps - tail) {
-        torch::NoGradGuard no_grad;
-        const auto metres = residual.detach().index_select(1, xy_cols) * scale.index_select(0, xy_cols);
-        tail_loss += loss.item<double>();
-        tail_sq_m += metres.pow(2).sum().item<double>();
-        tail_n += m.index_select(1, xy_cols).sum().item<double>();
+        tail_loss += loss.loss.item<double>();
+        tail_sq_m += loss.block_xy_sq_m2;
+        tail_n += loss.block_xy_count;
       }
       if (progress && (s % 10 == 0 || s + 1 == cfg.pretrain_steps)) {
         std::ostringstream d;
         d.precision(4);
-        d << "label loss " << loss.item<double>();
+        d << "label loss " << loss.loss.item<double>();
         progress->update(s + 1, d.str());
       }
     }

@@ -58,8 +58,9 @@ struct ModelConfig {
   std::string preset = "small";  // name of the size preset it came from
   int image_size = 96;           // square input resolution, pixels (both cameras)
   int patch = 32;                // token edge in pixels: (image_size / patch)^2 tokens per camera
-  // "convnet": log2(patch) stride-2 3 x 3 convolutions (96 px -> 3 x 3 at
-  // patch 32), deep enough to localise a block inside its token when frozen;
+  // "convnet": log2(patch) stride-2 3 x 3 convolutions over RGB plus two
+  // pixel-coordinate planes (96 px -> 3 x 3 at patch 32), deep enough to
+  // localise a block inside its token when frozen;
   // "patchify": a 4 x 4 stride-4 conv then a (patch / 4) one (older checkpoints).
   std::string encoder = "convnet";
   // Consecutive actions one action-expert token carries: the expert runs on

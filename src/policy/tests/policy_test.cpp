@@ -163,16 +163,48 @@ TEST(PrivilegedLabels, RespectSymmetryAndIgnoreBlockIndices) {
   turned[5] += static_cast<float>(std::numbers::pi);
   const auto b = privileged_labels(turned);
   for (std::size_t i = 0; i < a.size(); ++i)
-    if (!std::isnan(a[i])) EXPECT_NEAR(a[i], b[i], 1e-5) << i;
+    if (!std::isnan(a[i])) {
+      EXPECT_NEAR(a[i], b[i], 1e-5) << i;
+    }
   // Swapping the blocks' indices changes nothing: they are sorted by x.
   std::vector<float> swapped(row.begin(), row.begin() + 6);
   swapped.insert(swapped.end(), row.begin() + 10, row.end());
   swapped.insert(swapped.end(), row.begin() + 6, row.begin() + 10);
   const auto c = privileged_labels(swapped);
   for (std::size_t i = 0; i < a.size(); ++i)
-    if (!std::isnan(a[i])) EXPECT_FLOAT_EQ(a[i], c[i]) << i;
+    if (!std::isnan(a[i])) {
+      EXPECT_FLOAT_EQ(a[i], c[i]) << i;
+    }
   EXPECT_FLOAT_EQ(a[9], 0.3f);   // the block with the smaller x comes first
   EXPECT_TRUE(std::isnan(a[9 + 5 * 2]));  // no third block
+}
+
+TEST(PrivilegedLabels, PretrainingLossMatchesBlocksInAnyOrder) {
+  torch::manual_seed(4);
+  const auto D = static_cast<std::int64_t>(kPrivilegedLabelDim);
+  const auto target = torch::randn({3, D});
+  auto have = torch::ones({3, D}, torch::kBool);
+  have[2].narrow(0, detail::kLabelBlocks + 10, 10).fill_(false);  // a two-block scene
+  const auto scale = torch::full({D}, 0.1);
+  // A prediction that is right up to the order of the blocks costs nothing.
+  auto shuffled = target.clone();
+  const auto blocks = target.narrow(1, detail::kLabelBlocks, 20).view({3, 4, 5});
+  shuffled.narrow(1, detail::kLabelBlocks, 20).copy_(
+      blocks.index_select(1, torch::tensor({2, 0, 3, 1})).reshape({3, 20}));
+  // (row 2 keeps its two real blocks in slots 0, 1, swapped)
+  shuffled[2].narrow(0, detail::kLabelBlocks, 10).copy_(
+      torch::cat({target[2].narrow(0, detail::kLabelBlocks + 5, 5), target[2].narrow(0, detail::kLabelBlocks, 5)}));
+  const auto exact = detail::label_loss(shuffled, target, have, scale);
+  EXPECT_LT(exact.loss.item<double>(), 1e-10);
+  EXPECT_LT(exact.block_xy_sq_m2, 1e-12);
+  EXPECT_EQ(exact.block_xy_count, 2 * 4 + 2 * 4 + 2 * 2);
+  // Moving one block's x by 2 standard units costs 4 / (number of labels),
+  // and 0.2 m on that block's x in metres.
+  auto off = shuffled.clone();
+  off[0][detail::kLabelBlocks] += 2.0;
+  const auto moved = detail::label_loss(off, target, have, scale);
+  EXPECT_NEAR(moved.loss.item<double>(), 4.0 / have.sum().item<double>(), 1e-6);
+  EXPECT_NEAR(moved.block_xy_sq_m2, 0.2 * 0.2, 1e-6);
 }
 
 TEST(SuctionThreshold, Eq7) {
