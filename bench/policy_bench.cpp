@@ -65,7 +65,7 @@ void BM_TrainStep(benchmark::State& state) {
   o.config.batch = static_cast<int>(state.range(0));
   o.config.encoder = state.range(1) ? EncoderMode::kPretrained : EncoderMode::kEndToEnd;
   o.config.bf16 = state.range(2) != 0;
-  const std::int64_t steps = 8;
+  const std::int64_t steps = 40;
   o.config.steps = steps;
   const auto eps = episodes(2);
   double step_s = 0;

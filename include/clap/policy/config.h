@@ -72,8 +72,8 @@ struct ModelConfig {
   int heads = 8;                 // H of eqs. (4)-(5) and of every attention layer
   int backbone_layers = 2;       // transformer layers over [V~, text, state]
   int expert_layers = 2;         // action-expert layers (self + cross attention)
-  int mlp_ratio = 4;             // hidden width / D in the MLPs
-  int max_text_tokens = 12;      // instruction tokens kept (padded / truncated)
+  int mlp_ratio = 3;             // hidden width / D in the MLPs
+  int max_text_tokens = 11;      // instruction tokens kept (padded / truncated); P4 has 11 words
   int chunk = kChunkSize;        // K predicted actions
   int euler_steps = 10;          // flow integration steps at inference
   int action_tokens() const { return chunk / action_group; }
