@@ -193,8 +193,9 @@ struct LabelLoss {
 // predicted slots by the permutation (of 24) with the lowest error:
 // identical blocks have no order, so the encoder is not asked for one.
 // pred, target: (B, kPrivilegedLabelDim) standardised; have: bool, same
-// shape; scale: per-column standard deviation (metres for x, y).
+// shape; scale: per-column standard deviation (metres for x, y). The
+// block_xy figures are filled only when `measure` (they cost two syncs).
 LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target,
-                     const torch::Tensor& have, const torch::Tensor& scale);
+                     const torch::Tensor& have, const torch::Tensor& scale, bool measure = true);
 
 }  // namespace clap::policy::detail

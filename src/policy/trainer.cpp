@@ -28,7 +28,7 @@
 namespace clap::policy::detail {
 
 LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target, const torch::Tensor& have,
-                     const torch::Tensor& scale) {
+                     const torch::Tensor& scale, bool measure) {
   static const torch::Tensor perms = [] {
     std::vector<std::int64_t> flat;
     std::array<std::int64_t, 4> p = {0, 1, 2, 3};
@@ -48,6 +48,7 @@ LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target, con
   const auto [best, which] = cost.min(1);                               // (B)
   LabelLoss out;
   out.loss = (fixed + best.sum()) / m.sum().clamp_min(1);
+  if (!measure) return out;
   torch::NoGradGuard no_grad;
   const auto xy_scale = scale.narrow(0, kLabelBlocks, 2).view({1, 1, 1, 2});
   const auto xy = (sq.detach().narrow(-1, 0, 2) * xy_scale.pow(2)).sum(-1).view({B, 16});
@@ -191,9 +192,10 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     {
       const auto bf = filled.narrow(1, detail::kLabelBlocks, 20).view({N, 4, 5});
       const auto bh = have.narrow(1, detail::kLabelBlocks, 20).view({N, 4, 5});
-      const auto bc = bh.sum(std::vector<std::int64_t>{0, 1}).clamp_min(1).to(torch::kFloat);
-      const auto bm = bf.sum(std::vector<std::int64_t>{0, 1}) / bc;
-      const auto bv = torch::where(bh, bf - bm, torch::zeros_like(bf)).pow(2).sum(std::vector<std::int64_t>{0, 1}) / bc;
+      const std::vector<std::int64_t> frames_and_slots = {0, 1};
+      const auto bc = bh.sum(frames_and_slots).clamp_min(1).to(torch::kFloat);
+      const auto bm = bf.sum(frames_and_slots) / bc;
+      const auto bv = torch::where(bh, bf - bm, torch::zeros_like(bf)).pow(2).sum(frames_and_slots) / bc;
       mean.narrow(0, detail::kLabelBlocks, 20).copy_(bm.repeat({4}));
       var.narrow(0, detail::kLabelBlocks, 20).copy_(bv.repeat({4}));
     }
@@ -211,6 +213,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     std::unique_ptr<Progress> progress;
     if (show_progress) progress = std::make_unique<Progress>("pretrain encoder", cfg.pretrain_steps);
     for (std::int64_t s = 0; s < cfg.pretrain_steps; ++s) {
+      const bool in_tail = s >= cfg.pretrain_steps - tail;  // the steps the report averages
       const auto idx = batch_indices(derive_seed(cfg.seed, "encoder-pretrain"), s, batch, N);
       const auto px = td.pixels.index_select(0, idx);
       opt.zero_grad();
@@ -219,11 +222,12 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
         AutocastScope autocast(cfg.bf16);
         const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1));
         const auto pred = head->forward(v.flatten(1)).to(torch::kFloat);
-        loss = detail::label_loss(pred, target_all.index_select(0, idx), have.index_select(0, idx), scale);
+        loss = detail::label_loss(pred, target_all.index_select(0, idx), have.index_select(0, idx),
+                                  scale, /*measure=*/in_tail);
       }
       loss.loss.backward();
       opt.step();
-      if (s >= cfg.pretrain_steps - tail) {
+      if (in_tail) {
         tail_loss += loss.loss.item<double>();
         tail_sq_m += loss.block_xy_sq_m2;
         tail_n += loss.block_xy_count;
