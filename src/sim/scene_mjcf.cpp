@@ -8,6 +8,8 @@
 // class E, Sec. IV-D).
 #include "clap/sim/scene_mjcf.h"
 
+#include "clap/sim/camera_geometry.h"
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -165,13 +167,14 @@ std::string scene_mjcf(const SceneSpec& spec, const SimConfig& config) {
      << "castshadow=\"false\"/>\n"
      << "    <geom name=\"table\" type=\"plane\" size=\"1.2 1.2 0.05\" material=\"table\" contype=\"1\" "
      << "conaffinity=\"3\" friction=\"0.8 0.005 0.0001\"/>\n";
-  // Third-person D435: beside the arm on its right, ahead of the base and high, looking
-  // back across the workspace: the whole reachable tabletop (lip radius 0.15..0.5 m in front
-  // of the base) is in view (tested), and the arm, standing at the far left of the image,
-  // hides less of it than from behind.
-  const V3 head_pos{0.62, -0.62, 0.78}, head_target{0.27, 0.0, 0.0};
+  // Third-person D435 (camera_geometry.h): the whole reachable tabletop (lip radius
+  // 0.15..0.5 m in front of the base) is in view (tested), and the arm, standing at the
+  // far left of the image, hides less of it than from behind.
+  const auto& cam = kHeadCameraPose;
+  const V3 head_pos{cam.position[0], cam.position[1], cam.position[2]};
+  const V3 head_target{cam.target[0], cam.target[1], cam.target[2]};
   os << "    <camera name=\"" << kHeadCamera << "\" pos=\"" << head_pos << "\" xyaxes=\""
-     << look_at_xyaxes(head_pos, head_target) << "\" fovy=\"58\"/>\n";
+     << look_at_xyaxes(head_pos, head_target) << "\" fovy=\"" << cam.fovy_deg << "\"/>\n";
   const auto& pad = spec.pad;
   os << "    <geom name=\"pad\" type=\"box\" size=\"" << pad.size[0] / 2 << ' ' << pad.size[1] / 2 << ' '
      << kPadThicknessM / 2 << "\" pos=\"" << pad.position[0] << ' ' << pad.position[1] << ' ' << kPadThicknessM / 2

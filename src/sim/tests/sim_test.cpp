@@ -3,12 +3,15 @@
 #include <gtest/gtest.h>
 #include <mujoco/mujoco.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <random>
 
 #include "clap/common/rng.h"
 #include "clap/kinematics/z1_kinematics.h"
+#include "clap/sim/camera_geometry.h"
 #include "clap/sim/scene_mjcf.h"
 #include "clap/sim/sim_robot.h"
 #include "sim_harness.h"
@@ -160,6 +163,29 @@ TEST(SimRobot, HeadCameraSeesTheWholeReachableTabletop) {
     }
 }
 
+TEST(CameraGeometry, TheHeadCameraIsWhereProjectAssumesIt) {
+  SimRobot robot(one_block_scene(), quiet_config());
+  const mjModel* m = robot.model();
+  const mjData* d = robot.data();
+  const int cam = mj_name2id(m, mjOBJ_CAMERA, kHeadCamera);
+  ASSERT_GE(cam, 0);
+  const auto axes = camera_axes(kHeadCameraPose);
+  const mjtNum* r = d->cam_xmat + 9 * cam;  // columns: camera x (right), y (up), z (backwards)
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(d->cam_xpos[3 * cam + i], kHeadCameraPose.position[static_cast<std::size_t>(i)], 1e-9);
+    EXPECT_NEAR(r[3 * i + 0], axes.right[static_cast<std::size_t>(i)], 1e-6);
+    EXPECT_NEAR(r[3 * i + 1], axes.up[static_cast<std::size_t>(i)], 1e-6);
+    EXPECT_NEAR(r[3 * i + 2], -axes.forward[static_cast<std::size_t>(i)], 1e-6);
+  }
+  EXPECT_NEAR(m->cam_fovy[cam], kHeadCameraPose.fovy_deg, 1e-9);
+  // The target is the image centre; a point behind the camera has no image.
+  const auto centre = project(kHeadCameraPose, kHeadCameraPose.target);
+  ASSERT_TRUE(centre.has_value());
+  EXPECT_NEAR((*centre)[0], 0.0, 1e-12);
+  EXPECT_NEAR((*centre)[1], 0.0, 1e-12);
+  EXPECT_FALSE(project(kHeadCameraPose, {1.0, -1.0, 1.0}).has_value());
+}
+
 TEST(SimRobot, BoardStreamRunsAt300HzWithMicrosecondStamps) {
   SimRobot robot(one_block_scene(), quiet_config());
   for (int k = 0; k < 30; ++k) robot.step({home_joints(), SuctionCode::kRelease});
@@ -202,6 +228,32 @@ TEST(SimRobot, ObservationCarriesBothCameraImages) {
   };
   EXPECT_GT(redness(above.wrist), redness(far.wrist) + 10.0);
   EXPECT_NE(above.third_person.rgb, above.wrist.rgb);
+}
+
+TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheHeadImage) {
+  SimConfig cfg = quiet_config();
+  cfg.image_width = cfg.image_height = 96;
+  for (const auto& [x, y] : {std::pair{0.35, 0.0}, std::pair{0.2, -0.3}, std::pair{0.45, 0.3}}) {
+    std::unique_ptr<SimRobot> robot;
+    try {
+      robot = std::make_unique<SimRobot>(one_block_scene(x, y), cfg);
+    } catch (const std::runtime_error& e) {
+      GTEST_SKIP() << "no headless GL here: " << e.what();
+    }
+    const auto image = robot->observe().third_person;
+    const auto at = project(kHeadCameraPose, {x, y, kBlockEdgeM / 2});
+    ASSERT_TRUE(at.has_value());
+    const auto pixel = [&](double u, double v) {  // image coordinates in [-1, 1] -> RGB
+      const int col = std::clamp(static_cast<int>((u + 1) / 2 * image.width), 0, image.width - 1);
+      const int row = std::clamp(static_cast<int>((v + 1) / 2 * image.height), 0, image.height - 1);
+      const auto* p = &image.rgb[(static_cast<std::size_t>(row) * image.width + col) * 3];
+      return std::array<int, 3>{p[0], p[1], p[2]};
+    };
+    const auto red = [](std::array<int, 3> c) { return c[0] > 100 && c[0] > 2 * c[1] && c[0] > 2 * c[2]; };
+    EXPECT_TRUE(red(pixel((*at)[0], (*at)[1]))) << "block at " << x << ", " << y;
+    // Ten pixels (about two block widths) to the side is table, not block.
+    EXPECT_FALSE(red(pixel((*at)[0] + 20.0 / image.width, (*at)[1]))) << x << ", " << y;
+  }
 }
 #endif
 
