@@ -1,5 +1,7 @@
 // `clap train`, `clap policy info`, `clap policy infer`: the native
 // pressure-aware policy (src/policy).
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -9,6 +11,8 @@
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
+#include "clap/sim/camera_geometry.h"
+#include "clap/sim/scene_spec.h"
 #include "clap/viz/image_io.h"
 #include "command_registry.h"
 #include "clap/policy/synthetic.h"
@@ -21,7 +25,7 @@ namespace policy = clap::policy;
 struct TrainArgs {
   std::string data, out, variant = "full", preset = "quick", task, model, encoder;
   std::int64_t steps = 0, pretrain_steps = -1;
-  int batch = 0, threads = 0;
+  int batch = 0, threads = 0, keypoints = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0;
   bool resume = false, fp32 = false;
@@ -37,6 +41,7 @@ void run_train(const TrainArgs& a) {
     if (a.steps > 0) o.config.steps = a.steps, o.config.decay_steps = std::max(a.steps, o.config.warmup);
     if (a.batch > 0) o.config.batch = a.batch;
     if (a.pretrain_steps >= 0) o.config.pretrain_steps = a.pretrain_steps;
+    if (a.keypoints >= 0) o.config.keypoints = a.keypoints;
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
     if (a.ema >= 0) o.config.ema_decay = a.ema;
@@ -65,9 +70,16 @@ void run_train(const TrainArgs& a) {
               static_cast<long long>(r.parameters), static_cast<long long>(r.trainable_parameters));
   std::printf("loss %.4f -> %.4f, %.1f s, %.1f samples/s", r.first_loss, r.last_loss, r.seconds,
               r.samples_per_second);
-  if (r.encoder_pretrain_seconds > 0)
-    std::printf(", encoder pretraining and caching %.1f s (block x/y RMS error %.1f mm on training frames)",
+  if (r.encoder_pretrain_seconds > 0) {
+    std::printf(", encoder pretraining and caching %.1f s (block x/y RMS error %.1f mm on training frames",
                 r.encoder_pretrain_seconds, r.encoder_block_rmse_mm);
+    if (r.encoder_block_rmse_mm_held_out > 0)
+      std::printf(", %.1f mm on held-out episodes", r.encoder_block_rmse_mm_held_out);
+    if (r.encoder_block_keypoint_px_held_out > 0)
+      std::printf("; block keypoints %.2f px off there (median; 90th percentile %.2f px)",
+                  r.encoder_block_keypoint_px_held_out, r.encoder_block_keypoint_px90_held_out);
+    std::printf(")");
+  }
   std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());
 }
 
@@ -120,8 +132,50 @@ void write_attention_png(const std::string& path, const clap::robot::Image& head
   clap::viz::write_png(path, out);
 }
 
+// The head image with the keypoint heatmaps blended in (blocks red, pad
+// green, cup tip blue) and, when the episode carries simulator labels, the
+// true projected points as white crosses.
+void write_keypoints_png(const std::string& path, const clap::robot::Image& head,
+                         const policy::KeypointMaps& maps, const std::vector<float>* privileged) {
+  if (maps.maps == 0) throw CommandError("this checkpoint's model has no keypoint maps (keypoints < 3)");
+  // Drawn at least 384 px wide (nearest neighbour): a 96 px frame is too small to read.
+  const int scale = std::max(1, 384 / std::max(1, head.width));
+  clap::robot::Image out;
+  out.width = head.width * scale;
+  out.height = head.height * scale;
+  out.rgb.resize(static_cast<std::size_t>(out.width) * out.height * 3);
+  const int M = maps.size;
+  for (int y = 0; y < out.height; ++y)
+    for (int x = 0; x < out.width; ++x) {
+      auto* p = &out.rgb[(static_cast<std::size_t>(y) * out.width + x) * 3];
+      std::copy_n(&head.rgb[(static_cast<std::size_t>(y / scale) * head.width + x / scale) * 3], 3, p);
+      const int cell = (y * M / out.height) * M + x * M / out.width;
+      for (int c = 0; c < 3; ++c) {
+        const float w = 0.8f * maps.heat[static_cast<std::size_t>(c * M * M + cell)];
+        p[c] = static_cast<std::uint8_t>(p[c] * (1 - w) + 255 * w);
+      }
+    }
+  if (privileged) {
+    std::vector<std::array<double, 3>> points;
+    const auto& r = *privileged;
+    if (r.size() >= 6) points.push_back({r[0], r[1], r[2]}), points.push_back({r[3], r[4], clap::sim::kPadThicknessM});
+    for (std::size_t b = 6; b + 3 < r.size(); b += 4) points.push_back({r[b], r[b + 1], r[b + 2]});
+    for (const auto& w : points) {
+      const auto uv = clap::sim::project(clap::sim::kHeadCameraPose, w);
+      if (!uv) continue;
+      const int cx = static_cast<int>(((*uv)[0] + 1) / 2 * out.width);
+      const int cy = static_cast<int>(((*uv)[1] + 1) / 2 * out.height);
+      for (int d = -2 * scale; d <= 2 * scale; ++d)
+        for (const auto& [x, y] : {std::pair{cx + d, cy}, std::pair{cx, cy + d}})
+          if (x >= 0 && y >= 0 && x < out.width && y < out.height)
+            std::fill_n(&out.rgb[(static_cast<std::size_t>(y) * out.width + x) * 3], 3, std::uint8_t{255});
+    }
+  }
+  clap::viz::write_png(path, out);
+}
+
 void run_infer(const std::string& ckpt, const std::string& episode, std::int64_t frame,
-               const std::string& png, int threads, std::uint64_t seed) {
+               const std::string& png, const std::string& keypoints_png, int threads, std::uint64_t seed) {
   std::unique_ptr<policy::NativePolicy> p;
   clap::data::Episode ep;
   clap::robot::Observation obs;
@@ -156,6 +210,13 @@ void run_infer(const std::string& ckpt, const std::string& episode, std::int64_t
     std::printf("# attention map (eq. 4, mean over %d heads) over the head image: %s\n", map.heads,
                 png.c_str());
   }
+  if (!keypoints_png.empty()) {
+    const auto t = static_cast<std::size_t>(frame);
+    write_keypoints_png(keypoints_png, obs.third_person, p->keypoint_maps(obs),
+                        t < ep.privileged_state.size() ? &ep.privileged_state[t] : nullptr);
+    std::printf("# keypoint heatmaps (blocks red, pad green, cup blue; labels white) over the head image: %s\n",
+                keypoints_png.c_str());
+  }
 }
 
 }  // namespace
@@ -176,6 +237,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--batch", args->batch, "Override the preset's batch size");
   train->add_option("--pretrain-steps", args->pretrain_steps,
                     "Override the encoder's pretraining steps (--encoder pretrained)");
+  train->add_option("--keypoints", args->keypoints,
+                    "Override the model's soft-argmax keypoint maps per camera (0 = none)");
   train->add_option("--lr", args->lr, "Override the peak learning rate (end = peak / 10)");
   train->add_option("--ema", args->ema, "EMA decay (0 = off, the paper's setting)");
   train->add_option("--threads", args->threads, "Torch threads");
@@ -206,7 +269,7 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   });
 
   struct InferArgs {
-    std::string ckpt, episode, png;
+    std::string ckpt, episode, png, keypoints_png;
     std::int64_t frame = 0;
     int threads = 1;
     std::uint64_t seed = 0;
@@ -217,7 +280,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   infer->add_option("--episode", ia->episode, "HDF5 episode file")->required();
   infer->add_option("--frame", ia->frame, "Frame index");
   infer->add_option("--attention-png", ia->png, "Write the pressure query's attention over the head image");
+  infer->add_option("--keypoints-png", ia->keypoints_png,
+                    "Write the head camera's keypoint heatmaps (and the episode's true points) over the image");
   infer->add_option("--threads", ia->threads, "Torch threads");
   infer->add_option("--seed", ia->seed, "Flow-noise seed");
-  infer->callback([ia] { run_infer(ia->ckpt, ia->episode, ia->frame, ia->png, ia->threads, ia->seed); });
+  infer->callback([ia] { run_infer(ia->ckpt, ia->episode, ia->frame, ia->png, ia->keypoints_png, ia->threads, ia->seed); });
 });

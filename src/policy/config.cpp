@@ -75,6 +75,7 @@ ModelConfig model_preset(const std::string& name) {
     c.expert_layers = 1;
     c.mlp_ratio = 2;
     c.max_text_tokens = 8;
+    c.keypoints = 4;
     return c;
   }
   if (name == "base") {  // for a GPU: same code, larger
@@ -84,6 +85,7 @@ ModelConfig model_preset(const std::string& name) {
     c.width = 256;
     c.backbone_layers = 4;
     c.expert_layers = 4;
+    c.keypoints = 32;
     return c;
   }
   unknown<ModelConfig>("model preset", name, {"tiny", "small", "base"});
@@ -98,6 +100,8 @@ void validate(const ModelConfig& c) {
   need(c.encoder == "convnet" || c.encoder == "patchify",
        "encoder must be convnet or patchify, got '" + c.encoder + "'");
   need(c.image_size % c.patch == 0, "image_size must be a multiple of patch");
+  need(c.keypoints >= 0, "keypoints must be >= 0");
+  need(c.keypoints == 0 || c.encoder == "convnet", "keypoints need the convnet encoder");
   need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
   need(c.backbone_layers >= 1 && c.expert_layers >= 1, "need at least one layer of each");
   need(c.mlp_ratio >= 1 && c.max_text_tokens >= 1, "mlp_ratio and max_text_tokens must be >= 1");
@@ -193,7 +197,7 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
        {"heads", c.heads},         {"backbone_layers", c.backbone_layers},
        {"expert_layers", c.expert_layers}, {"mlp_ratio", c.mlp_ratio},
        {"max_text_tokens", c.max_text_tokens}, {"chunk", c.chunk},
-       {"action_group", c.action_group},
+       {"action_group", c.action_group}, {"keypoints", c.keypoints},
        {"euler_steps", c.euler_steps}};
 }
 
@@ -211,6 +215,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.chunk = j.at("chunk");
   c.action_group = j.value("action_group", 1);  // checkpoints before grouping: one per action
   c.euler_steps = j.at("euler_steps");
+  c.keypoints = j.value("keypoints", 0);  // checkpoints before keypoints had none
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -235,7 +240,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"threads", c.threads},
        {"bf16", c.bf16},
        {"encoder", to_string(c.encoder)},
-       {"pretrain_steps", c.pretrain_steps},
+       {"pretrain_steps", c.pretrain_steps}, {"keypoints", c.keypoints},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -262,6 +267,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.bf16 = j.at("bf16");
   c.encoder = encoder_mode_from_string(j.at("encoder").get<std::string>());
   c.pretrain_steps = j.at("pretrain_steps");
+  c.keypoints = j.value("keypoints", -1);
   c.checkpoint_every = j.at("checkpoint_every");
 }
 

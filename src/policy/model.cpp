@@ -80,6 +80,25 @@ Tensor ExpertLayerImpl::forward(const Tensor& x, const AttentionImpl::KeyValue& 
   return y + mlp->forward(ln3->forward(y));
 }
 
+Tensor cell_keypoints(const Tensor& logits, int g) {
+  const auto N = logits.size(0), K = logits.size(1), M = logits.size(2), c = M / g;
+  const auto opts = logits.options();
+  // Pixel-centre coordinates of the map, laid out like the cells below.
+  const auto coord = (torch::arange(M, opts) + 0.5) * (2.0 / static_cast<double>(M)) - 1.0;
+  const auto xs = coord.view({1, 1, 1, M}).expand({1, 1, M, M});
+  const auto ys = coord.view({1, 1, M, 1}).expand({1, 1, M, M});
+  auto cut = [&](const Tensor& t) {  // (n, k, M, M) -> (n, g*g, k, c*c)
+    return t.reshape({t.size(0), t.size(1), g, c, g, c})
+        .permute({0, 2, 4, 1, 3, 5})
+        .reshape({t.size(0), g * g, t.size(1), c * c});
+  };
+  const auto l = cut(logits);
+  const auto p = torch::softmax(l, -1);
+  const auto ex = (p * cut(xs)).sum(-1), ey = (p * cut(ys)).sum(-1);
+  const auto strength = torch::logsumexp(l, -1) - std::log(static_cast<double>(c * c));
+  return torch::cat({ex, ey, strength}, -1).reshape({N, g * g, 3 * K});
+}
+
 ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
   if (c.encoder == "convnet") {
     // Halve the resolution log2(patch) times; channels double from 16 up to D.
@@ -89,6 +108,11 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
       const bool last = size * 2 == c.patch;
       const int out = last ? c.width : std::min(c.width, 16 << i);
       stages->push_back(nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(2).padding(1)));
+      if (i == 1 && c.keypoints > 0) {  // the quarter-resolution map (24 x 24 at 96 px)
+        keypoint_maps = register_module(
+            "keypoint_maps", nn::Conv2d(nn::Conv2dOptions(out, c.keypoints, 3).padding(1)));
+        keypoint_proj = register_module("keypoint_proj", nn::Linear(3 * c.keypoints, c.width));
+      }
       in = out;
     }
   } else {
@@ -98,12 +122,13 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
     conv2 = register_module(
         "conv2", nn::Conv2d(nn::Conv2dOptions(mid, c.width, c.patch / 4).stride(c.patch / 4)));
   }
+  cells = c.image_size / c.patch;
   position = register_parameter("position",
                                 torch::randn({2, c.tokens_per_camera(), c.width}) * 0.02);
   ln = register_module("ln", nn::LayerNorm(nn::LayerNormOptions({c.width})));
 }
 
-Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist) {
+Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor* keypoint_logits) {
   const auto B = head.size(0);
   // Both cameras through the shared convs in one batch; pixels to [-1, 1].
   auto x = torch::cat({head, wrist}, 0).permute({0, 3, 1, 2}).to(torch::kFloat) / 127.5 - 1.0;
@@ -116,16 +141,35 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist) {
     const auto ys = torch::linspace(-1.0, 1.0, h).view({1, 1, h, 1}).expand({n, 1, h, w});
     const auto xs = torch::linspace(-1.0, 1.0, w).view({1, 1, 1, w}).expand({n, 1, h, w});
     x = torch::cat({x, xs, ys}, 1);
+    Tensor keypoints;  // (2B, g*g, 3K)
     for (std::size_t i = 0; i < stages->size(); ++i) {
       x = stages[i]->as<nn::Conv2d>()->forward(x);
       if (i + 1 < stages->size()) x = gelu_tanh(x);
+      if (i == 1 && keypoint_maps) {
+        const auto logits = keypoint_maps->forward(x).to(torch::kFloat);
+        keypoints = cell_keypoints(logits, cells);
+        if (keypoint_logits) *keypoint_logits = logits.narrow(0, 0, B);
+      }
     }
+    x = x.flatten(2).transpose(1, 2);  // (2B, g*g, D)
+    if (keypoints.defined()) x = x + keypoint_proj->forward(keypoints);
   } else {
     x = conv2->forward(gelu_tanh(conv1->forward(x)));
+    x = x.flatten(2).transpose(1, 2);
   }
-  x = x.flatten(2).transpose(1, 2);                        // (2B, g*g, D)
   const auto per_camera = x.reshape({2, B, x.size(1), x.size(2)}) + position.unsqueeze(1);
   return ln->forward(torch::cat({per_camera[0], per_camera[1]}, 1));  // (B, L, D)
+}
+
+LabelHeadImpl::LabelHeadImpl(int width, int heads, int labels) {
+  queries = register_parameter("queries", torch::randn({1, kSlots, width}) * 0.02);
+  attn = register_module("attn", Attention(width, heads));
+  out = register_module("out", nn::Linear(kSlots * width, labels));
+}
+
+Tensor LabelHeadImpl::forward(const Tensor& visual) {
+  const auto q = queries.expand({visual.size(0), kSlots, visual.size(2)});
+  return out->forward(attn->forward(q, attn->key_value(visual)).flatten(1));
 }
 
 PressureQueryFusionImpl::PressureQueryFusionImpl(int width, int heads_) : heads(heads_) {

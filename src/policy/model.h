@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "clap/policy/config.h"
+#include "clap/policy/transforms.h"
 
 namespace clap::policy::detail {
 
@@ -77,9 +78,16 @@ TORCH_MODULE(ExpertLayer);
 struct ImageEncoderImpl : torch::nn::Module {
   explicit ImageEncoderImpl(const ModelConfig& config);
   // head, wrist: (B, S, S, 3) uint8. Returns V_t (B, L, D).
-  torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist);
+  // keypoint_logits, when given and keypoints > 0: the head camera's keypoint
+  // maps before the softmax, (B, keypoints, S/4, S/4) float (pretraining's
+  // dense targets).
+  torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist,
+                        torch::Tensor* keypoint_logits = nullptr);
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};  // "patchify"
   torch::nn::ModuleList stages{nullptr};              // "convnet"
+  torch::nn::Conv2d keypoint_maps{nullptr};           // keypoints > 0
+  torch::nn::Linear keypoint_proj{nullptr};
+  int cells = 0;  // tokens per camera edge (image_size / patch)
   torch::Tensor position;  // (2, tokens_per_camera, D)
   torch::nn::LayerNorm ln{nullptr};
 };
@@ -182,6 +190,29 @@ struct LoadedCheckpoint {
 };
 LoadedCheckpoint load_checkpoint(const std::filesystem::path& path);
 
+// Encoder pretraining's read-out: one learned query per object slot (cup,
+// pad, four blocks) attends over the visual tokens and a linear map of the
+// attended tokens gives the labels. Choosing tokens by content and reading
+// their (keypoint) coordinates linearly is how a block's place carries over
+// to scenes not seen in pretraining; a read-out over the flattened tokens
+// can learn each training scene instead.
+struct LabelHeadImpl : torch::nn::Module {
+  LabelHeadImpl(int width, int heads, int labels);
+  torch::Tensor forward(const torch::Tensor& visual);  // (B, L, D) -> (B, labels)
+  torch::Tensor queries;  // (1, kSlots, D)
+  Attention attn{nullptr};
+  torch::nn::Linear out{nullptr};
+  static constexpr int kSlots = 6;
+};
+TORCH_MODULE(LabelHead);
+
+// Spatial soft-argmax inside each token's cell: logits (N, K, M, M) over an
+// M x M map cut into g x g cells -> per cell and map the expected image
+// (x, y) in [-1, 1] (pixel centres) under the softmax over the cell's
+// positions, and the log-sum-exp of its logits less the log of the cell's
+// area (a flat map reads 0): (N, g*g, 3K), the K x's, then y's, then strengths.
+torch::Tensor cell_keypoints(const torch::Tensor& logits, int g);
+
 // Encoder pretraining (trainer.cpp). privileged_labels' blocks start at this column.
 inline constexpr std::int64_t kLabelBlocks = 9;
 struct LabelLoss {
@@ -197,5 +228,29 @@ struct LabelLoss {
 // block_xy figures are filled only when `measure` (they cost two syncs).
 LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target,
                      const torch::Tensor& have, const torch::Tensor& scale, bool measure = true);
+
+// Dense pretraining targets (keypoints >= 3): the labels (N, kPrivilegedLabelDim,
+// world frame) projected through the simulator's head camera, (N, 6, 2) image
+// coordinates in [-1, 1] of the cup tip, the pad centre and four block
+// centres, NaN where absent.
+inline constexpr std::int64_t kHeatPoints = 6;
+torch::Tensor head_camera_points(const torch::Tensor& labels);
+// The head camera's keypoint maps 0 (blocks), 1 (pad) and 2 (cup tip):
+// weighted binary cross entropy against Gaussians of one map pixel around
+// those points, plus the squared distance (in cell widths) from each visible
+// point to its map's soft-argmax in the cell holding it (cell_keypoints).
+// logits (B, K >= 3, M, M); points (B, kHeatPoints, 2); cells per image side.
+torch::Tensor keypoint_heat_loss(const torch::Tensor& logits, const torch::Tensor& points,
+                                 std::int64_t cells);
+// How far the block keypoint (map 0's soft-argmax in the cell holding each
+// in-view block's projected centre) is from that centre, in image pixels,
+// one value per block. cells = image_size / patch.
+std::vector<double> block_keypoint_errors(const torch::Tensor& logits, const torch::Tensor& points,
+                                          int cells, int image_size);
+
+// Throws std::invalid_argument naming two instructions that become the same
+// tokens when truncated to max_tokens: a multi-task policy must tell them apart.
+void require_distinct_instructions(const WordTokenizer& tok, const std::vector<std::string>& texts,
+                                   int max_tokens);
 
 }  // namespace clap::policy::detail

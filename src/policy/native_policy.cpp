@@ -94,6 +94,29 @@ void NativePolicy::reset() { impl_->restart_noise(); }
 
 ActionChunk NativePolicy::infer(const robot::Observation& obs) { return infer(obs, nullptr); }
 
+KeypointMaps NativePolicy::keypoint_maps(const robot::Observation& obs) {
+  auto& m = *impl_;
+  const auto& mc = m.summary.model;
+  KeypointMaps out;
+  if (mc.keypoints < 3) return out;
+  if (obs.third_person.empty() || obs.wrist.empty())
+    throw std::invalid_argument("NativePolicy::keypoint_maps: the observation lacks a camera image");
+  at::set_num_threads(m.options.threads);
+  torch::NoGradGuard no_grad;
+  const auto head = resize_rgb(obs.third_person.rgb.data(), obs.third_person.width,
+                               obs.third_person.height, mc.image_size);
+  const auto wrist =
+      resize_rgb(obs.wrist.rgb.data(), obs.wrist.width, obs.wrist.height, mc.image_size);
+  torch::Tensor logits;
+  m.model->encoder->forward(detail::pixels_tensor(head.data(), 1, mc.image_size),
+                            detail::pixels_tensor(wrist.data(), 1, mc.image_size), &logits);
+  const auto heat = torch::sigmoid(logits[0].narrow(0, 0, 3)).contiguous();
+  out.maps = 3;
+  out.size = static_cast<int>(heat.size(1));
+  out.heat.assign(heat.data_ptr<float>(), heat.data_ptr<float>() + heat.numel());
+  return out;
+}
+
 ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* attention) {
   const auto t0 = std::chrono::steady_clock::now();
   auto& m = *impl_;

@@ -22,6 +22,8 @@
 #include "clap/common/rng.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
+#include "clap/sim/camera_geometry.h"
+#include "clap/sim/scene_spec.h"
 #include "clap/viz/plot.h"
 #include "model.h"
 
@@ -56,6 +58,105 @@ LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target, con
   out.block_xy_sq_m2 = xy.gather(1, chosen).sum().item<double>();
   out.block_xy_count = M.narrow(-1, 0, 2).sum().item<double>();
   return out;
+}
+
+// Instructions longer than max_text_tokens are truncated; a multi-task
+// policy must still tell its tasks apart, so two instructions that become
+// the same tokens are a configuration error, not a silent merge.
+void require_distinct_instructions(const WordTokenizer& tok, const std::vector<std::string>& texts,
+                                   int max_tokens) {
+  for (std::size_t i = 0; i < texts.size(); ++i)
+    for (std::size_t j = i + 1; j < texts.size(); ++j)
+      if (tok.encode(texts[i], max_tokens) == tok.encode(texts[j], max_tokens))
+        throw std::invalid_argument("instructions '" + texts[i] + "' and '" + texts[j] +
+                                    "' are the same in their first " + std::to_string(max_tokens) +
+                                    " words (max_text_tokens): raise it or reword one");
+}
+
+// Dense targets for encoder pretraining (keypoints > 0). The simulator's
+// labels, projected through its fixed head camera (sim/camera_geometry.h),
+// say where in the image the cup tip, the pad centre and each block centre
+// are: (N, 6, 2) image coordinates in [-1, 1], rows cup, pad, four blocks,
+// NaN where absent.
+torch::Tensor head_camera_points(const torch::Tensor& labels) {
+  const auto N = labels.size(0);
+  auto out = torch::full({N, kHeatPoints, 2}, NAN);
+  auto o = out.accessor<float, 3>();
+  const auto l = labels.accessor<float, 2>();
+  const auto put = [&](std::int64_t i, std::int64_t slot, double x, double y, double z) {
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return;
+    if (const auto uv = sim::project(sim::kHeadCameraPose, {x, y, z})) {
+      o[i][slot][0] = static_cast<float>((*uv)[0]);
+      o[i][slot][1] = static_cast<float>((*uv)[1]);
+    }
+  };
+  for (std::int64_t i = 0; i < N; ++i) {
+    put(i, 0, l[i][0], l[i][1], l[i][2]);
+    put(i, 1, l[i][3], l[i][4], sim::kPadThicknessM);
+    for (std::int64_t b = 0; b < 4; ++b) {
+      const auto c = kLabelBlocks + 5 * b;
+      put(i, 2 + b, l[i][c], l[i][c + 1], l[i][c + 2]);
+    }
+  }
+  return out;
+}
+
+// The head camera's first three keypoint maps learn heatmaps: map 0 the
+// blocks, map 1 the pad, map 2 the cup tip, each a Gaussian of one map pixel
+// (4 image pixels) around the projected point, by weighted binary cross
+// entropy. Supervising every position is what makes localisation carry over
+// to unseen layouts: a convolution learns "a block is here" once for all
+// places, where a read-out of the whole image can learn each training scene.
+torch::Tensor keypoint_heat_loss(const torch::Tensor& logits, const torch::Tensor& points, std::int64_t cells) {
+  const auto B = logits.size(0), M = logits.size(2);
+  const double half = static_cast<double>(M) / 2.0, sigma = 1.0;
+  const auto coord = (torch::arange(M, torch::kFloat) + 0.5) / half - 1.0;
+  const auto u = points.select(2, 0).view({B, kHeatPoints, 1, 1});
+  const auto v = points.select(2, 1).view({B, kHeatPoints, 1, 1});
+  const auto dx = (coord.view({1, 1, 1, M}) - u) * half, dy = (coord.view({1, 1, M, 1}) - v) * half;
+  const auto g = torch::nan_to_num(0.9 * torch::exp(-(dx * dx + dy * dy) / (2 * sigma * sigma)), 0.0);
+  const auto target = torch::stack({g.narrow(1, 2, 4).amax(1), g.select(1, 1), g.select(1, 0)}, 1);
+  const auto weight = 1.0 + 10.0 * target;
+  const auto heat = torch::binary_cross_entropy_with_logits(logits.narrow(1, 0, 3), target, weight);
+  // A heatmap alone leaves the softmax inside a cell too flat to place its
+  // keypoint on the block: the background's many positions outweigh a
+  // moderate peak and pull the expectation to the cell's centre. So the
+  // keypoint itself (the value the token carries) is also taught: in the
+  // cell holding each visible point, its map's soft-argmax should be that
+  // point, squared error in units of a cell's width.
+  const auto K = logits.size(1);
+  const auto kp = cell_keypoints(logits, static_cast<int>(cells));  // (B, g*g, 3K)
+  const auto valid = (u.abs() < 1.0).logical_and(v.abs() < 1.0).view({B, kHeatPoints});
+  const auto uu = torch::nan_to_num(u.view({B, kHeatPoints}), 0.0), vv = torch::nan_to_num(v.view({B, kHeatPoints}), 0.0);
+  const auto col = ((uu + 1) / 2 * cells).floor().clamp(0, cells - 1).to(torch::kLong);
+  const auto row = ((vv + 1) / 2 * cells).floor().clamp(0, cells - 1).to(torch::kLong);
+  const auto map = torch::tensor({2, 1, 0, 0, 0, 0}, torch::kLong).view({1, kHeatPoints}).expand({B, kHeatPoints});
+  const auto flat = kp.reshape({B, -1});  // index = cell * 3K + which
+  const auto at = (row * cells + col) * (3 * K) + map;
+  const auto ex = flat.gather(1, at), ey = flat.gather(1, at + K);
+  const auto err = ((ex - uu).pow(2) + (ey - vv).pow(2)) * (cells * cells / 4.0);
+  const auto n = valid.sum().clamp_min(1).to(torch::kFloat);
+  return heat + torch::where(valid, err, torch::zeros_like(err)).sum() / n;
+}
+
+std::vector<double> block_keypoint_errors(const torch::Tensor& logits, const torch::Tensor& points,
+                                          int cells, int image_size) {
+  const auto kp = cell_keypoints(logits, cells);  // (B, g*g, 3K)
+  const auto K = logits.size(1);
+  const auto k = kp.accessor<float, 3>();
+  const auto p = points.accessor<float, 3>();
+  std::vector<double> errors;
+  for (std::int64_t b = 0; b < points.size(0); ++b)
+    for (std::int64_t slot = 2; slot < kHeatPoints; ++slot) {
+      const double u = p[b][slot][0], v = p[b][slot][1];
+      if (!(std::abs(u) < 1.0 && std::abs(v) < 1.0)) continue;  // absent (NaN) or out of view
+      const auto col = static_cast<std::int64_t>((u + 1) / 2 * cells);
+      const auto row = static_cast<std::int64_t>((v + 1) / 2 * cells);
+      const auto cell = row * cells + col;
+      const double dx = k[b][cell][0] - u, dy = k[b][cell][K] - v;
+      errors.push_back(std::sqrt(dx * dx + dy * dy) * image_size / 2.0);
+    }
+  return errors;
 }
 
 }  // namespace clap::policy::detail
@@ -97,6 +198,7 @@ struct TensorData {
   Tensor text;       // (N, T) int64
   Tensor text_mask;  // (N, T) bool
   Tensor privileged; // (N, P) float, NaN where absent
+  Tensor episode;    // (N) int64, the sample's episode ordinal
 };
 
 TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_norm,
@@ -115,6 +217,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   std::size_t priv_dim = 0;
   for (std::size_t i = 0; i < ds.size(); ++i) priv_dim = std::max(priv_dim, ds.privileged(i).size());
   td.privileged = torch::full({N, static_cast<std::int64_t>(priv_dim)}, NAN);
+  td.episode = torch::empty({N}, torch::kInt64);
   auto st = td.state.accessor<float, 2>();
   auto ac = td.actions.accessor<float, 3>();
   auto mk = td.mask.accessor<float, 2>();
@@ -137,6 +240,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
     std::vector<std::uint8_t> m;
     const auto ids = tok.encode(ds.instruction(i), T, &m);
     for (int t = 0; t < T; ++t) tx[i][t] = ids[t], tm[i][t] = m[t] != 0;
+    td.episode[i] = static_cast<std::int64_t>(ds.episode(static_cast<std::size_t>(i)));
     const auto& p = ds.privileged(i);
     for (std::size_t d = 0; d < p.size(); ++d) pv[i][static_cast<std::int64_t>(d)] = p[d];
   }
@@ -203,27 +307,45 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     const auto target_all = torch::where(have, (td.privileged - mean) / scale, torch::zeros_like(filled));
     const auto& mc = model->config;
     torch::manual_seed(derive_seed(cfg.seed, "encoder-head"));
-    torch::nn::Linear head(mc.visual_tokens() * mc.width, td.privileged.size(1));
+    detail::LabelHead head(mc.width, mc.heads, static_cast<int>(td.privileged.size(1)));
     std::vector<Tensor> params = model->encoder->parameters();
     for (auto& p : head->parameters()) params.push_back(p);
     torch::optim::AdamW opt(params, torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
+    // Every tenth episode is held out of pretraining (when there are ten or
+    // more) to measure the encoder on frames it has not fitted.
+    const auto held_out = td.episode.remainder(10) == 9;
+    const bool measure_held_out = td.episode.max().item<std::int64_t>() >= 9;
+    const auto fit_rows = measure_held_out ? torch::nonzero(held_out.logical_not()).flatten()
+                                           : torch::arange(N, torch::kInt64);
+    const auto n_fit = static_cast<std::size_t>(fit_rows.size(0));
     const int batch = std::min(cfg.batch, 64);
     const std::int64_t tail = std::max<std::int64_t>(1, cfg.pretrain_steps / 10);
     double tail_loss = 0, tail_sq_m = 0, tail_n = 0;
     std::unique_ptr<Progress> progress;
     if (show_progress) progress = std::make_unique<Progress>("pretrain encoder", cfg.pretrain_steps);
+    const bool dense = mc.keypoints >= 3;
+    const auto points = dense ? detail::head_camera_points(td.privileged) : Tensor();
+    auto predict = [&](const Tensor& idx, Tensor* heat_loss = nullptr, Tensor* logits_out = nullptr) {
+      const auto px = td.pixels.index_select(0, idx);
+      Tensor logits;
+      const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1), dense ? &logits : nullptr);
+      if (heat_loss && dense) *heat_loss = detail::keypoint_heat_loss(logits, points.index_select(0, idx), mc.image_size / mc.patch);
+      if (logits_out) *logits_out = logits;
+      return head->forward(v).to(torch::kFloat);
+    };
     for (std::int64_t s = 0; s < cfg.pretrain_steps; ++s) {
       const bool in_tail = s >= cfg.pretrain_steps - tail;  // the steps the report averages
-      const auto idx = batch_indices(derive_seed(cfg.seed, "encoder-pretrain"), s, batch, N);
-      const auto px = td.pixels.index_select(0, idx);
+      const auto idx =
+          fit_rows.index_select(0, batch_indices(derive_seed(cfg.seed, "encoder-pretrain"), s, batch, n_fit));
       opt.zero_grad();
       detail::LabelLoss loss;
       {
         AutocastScope autocast(cfg.bf16);
-        const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1));
-        const auto pred = head->forward(v.flatten(1)).to(torch::kFloat);
+        Tensor heat_loss;
+        const auto pred = predict(idx, &heat_loss);
         loss = detail::label_loss(pred, target_all.index_select(0, idx), have.index_select(0, idx),
                                   scale, /*measure=*/in_tail);
+        if (heat_loss.defined()) loss.loss = loss.loss + heat_loss;
       }
       loss.loss.backward();
       opt.step();
@@ -243,6 +365,34 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     if (cfg.pretrain_steps > 0) {
       report.encoder_pretrain_loss = tail_loss / static_cast<double>(std::min(tail, cfg.pretrain_steps));
       report.encoder_block_rmse_mm = tail_n > 0 ? 1e3 * std::sqrt(tail_sq_m / tail_n) : 0.0;
+    }
+    if (measure_held_out && cfg.pretrain_steps > 0) {
+      torch::NoGradGuard no_grad;
+      AutocastScope autocast(cfg.bf16);
+      const auto rows = torch::nonzero(held_out).flatten();
+      double sq = 0, n = 0;
+      std::vector<double> px;
+      for (std::int64_t i = 0; i < rows.size(0); i += 64) {
+        const auto idx = rows.narrow(0, i, std::min<std::int64_t>(64, rows.size(0) - i));
+        Tensor logits;
+        const auto l = detail::label_loss(predict(idx, nullptr, &logits), target_all.index_select(0, idx),
+                                          have.index_select(0, idx), scale);
+        sq += l.block_xy_sq_m2;
+        n += l.block_xy_count;
+        if (dense) {
+          const auto e = detail::block_keypoint_errors(logits, points.index_select(0, idx),
+                                                       mc.image_size / mc.patch, mc.image_size);
+          px.insert(px.end(), e.begin(), e.end());
+        }
+      }
+      report.encoder_block_rmse_mm_held_out = n > 0 ? 1e3 * std::sqrt(sq / n) : 0.0;
+      if (!px.empty()) {
+        // Median and 90th percentile: a block hidden under another or in the
+        // cup's shadow has no visible centre, and a mean would mostly say how many.
+        std::sort(px.begin(), px.end());
+        report.encoder_block_keypoint_px_held_out = px[px.size() / 2];
+        report.encoder_block_keypoint_px90_held_out = px[px.size() * 9 / 10];
+      }
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
@@ -317,12 +467,14 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     cfg.poison_loss_at_step = opt.config.poison_loss_at_step;
   }
   ModelConfig mc = opt.resume ? resume_meta.at("model").get<ModelConfig>() : model_preset(cfg.model);
+  if (!opt.resume && cfg.keypoints >= 0) mc.keypoints = cfg.keypoints;
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);
   ds.finish();
 
   const auto tok = opt.resume ? WordTokenizer::from_json(resume_meta.at("tokenizer"))
                               : WordTokenizer::build(ds.instructions());
+  detail::require_distinct_instructions(tok, ds.instructions(), mc.max_text_tokens);
   const auto state_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("state_norm"))
                                      : QuantileNormalizer::fit(ds.state_rows(), kStateDim);
   const auto action_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("action_norm"))
@@ -394,6 +546,9 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"resumed_from_step", start},
                           {"encoder_pretrain_seconds", report.encoder_pretrain_seconds},
                           {"encoder_pretrain_label_loss", report.encoder_pretrain_loss},
+                          {"encoder_block_rmse_mm_held_out_episodes", report.encoder_block_rmse_mm_held_out},
+                          {"encoder_block_keypoint_px_median_held_out_episodes", report.encoder_block_keypoint_px_held_out},
+                          {"encoder_block_keypoint_px_p90_held_out_episodes", report.encoder_block_keypoint_px90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }

@@ -239,6 +239,7 @@ void ChunkDataset::add(const data::Episode& ep) {
   for (std::size_t t = 0; t < T; t += static_cast<std::size_t>(stride_)) {
     Sample s;
     s.frame = samples_.size();
+    s.episode = episodes_used_ - 1;
     // eq. (2): the state field carries the pressure (u_t = 1 - h_t) or the command.
     const double u = variant_->semantics == StateSemantics::kPressure
                          ? static_cast<double>(ep.u[t])

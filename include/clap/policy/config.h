@@ -59,10 +59,20 @@ struct ModelConfig {
   int image_size = 96;           // square input resolution, pixels (both cameras)
   int patch = 32;                // token edge in pixels: (image_size / patch)^2 tokens per camera
   // "convnet": log2(patch) stride-2 3 x 3 convolutions over RGB plus two
-  // pixel-coordinate planes (96 px -> 3 x 3 at patch 32), deep enough to
-  // localise a block inside its token when frozen;
+  // pixel-coordinate planes (96 px -> 3 x 3 at patch 32);
   // "patchify": a 4 x 4 stride-4 conv then a (patch / 4) one (older checkpoints).
   std::string encoder = "convnet";
+  // Spatial soft-argmax keypoints (convnet only; 0 = off). The stride-2 stack
+  // quantises position to its coarsest grid, so a block's place inside a
+  // 32 px token survives only in channel codes. With keypoints > 0 the
+  // quarter-resolution feature map feeds that many keypoint maps; within
+  // each token's cell a softmax over positions gives each map's expected
+  // image (x, y) and its strength (Levine et al., 2016, per token rather than
+  // per image so that identical blocks in different cells stay apart), and a
+  // projection of the 3 * keypoints values is added to the token. Encoder
+  // pretraining teaches the head camera's maps 0, 1 and 2 to find the blocks,
+  // the pad and the cup tip (trainer.cpp); the rest are free.
+  int keypoints = 16;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
@@ -73,7 +83,12 @@ struct ModelConfig {
   int backbone_layers = 2;       // transformer layers over [V~, text, state]
   int expert_layers = 2;         // action-expert layers (self + cross attention)
   int mlp_ratio = 3;             // hidden width / D in the MLPs
-  int max_text_tokens = 11;      // instruction tokens kept (padded / truncated); P4 has 11 words
+  // Instruction tokens kept (padded / truncated). 7 keeps P1's and P2's
+  // sentences whole and P4's first 7 of 11 words ("build two stacks of two
+  // blocks side"), which still name the task; the trainer refuses a length
+  // that would make two instructions the same. Every prefix token costs
+  // backbone and cross-attention work on each training step.
+  int max_text_tokens = 7;
   int chunk = kChunkSize;        // K predicted actions
   int euler_steps = 10;          // flow integration steps at inference
   int action_tokens() const { return chunk / action_group; }
@@ -96,6 +111,7 @@ EncoderMode encoder_mode_from_string(const std::string& name);
 struct TrainConfig {
   std::string preset = "quick";  // name of the training preset
   std::string model = "small";   // model size preset
+  int keypoints = -1;            // overrides the preset's ModelConfig::keypoints when >= 0
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

@@ -44,6 +44,16 @@ struct AttentionMap {
   std::vector<float> weights;  // heads * tokens
 };
 
+// The head camera's first three keypoint maps (ModelConfig::keypoints >= 3),
+// which encoder pretraining teaches to be heatmaps of the blocks (map 0), the
+// pad centre (1) and the cup tip (2): sigmoid of the logits, maps x size x
+// size, row 0 at the image's top. Empty for models without keypoints.
+struct KeypointMaps {
+  int maps = 0;
+  int size = 0;
+  std::vector<float> heat;
+};
+
 // What a checkpoint says about itself (`clap policy info`).
 struct CheckpointSummary {
   std::string variant;
@@ -89,6 +99,9 @@ class NativePolicy final : public Policy {
   // As infer(), also filling the pressure query's attention map when asked.
   ActionChunk infer(const robot::Observation& observation, AttentionMap* attention);
 
+  // The head camera's keypoint heatmaps for one observation (no inference).
+  KeypointMaps keypoint_maps(const robot::Observation& observation);
+
   const VariantSpec& variant() const;
   const CheckpointSummary& summary() const;
 
@@ -115,10 +128,19 @@ struct TrainReport {
   double median_step_seconds = 0.0;  // per optimiser step, the first two (warm-up) left out
   double encoder_pretrain_seconds = 0.0;  // pretraining and token caching (pretrained mode)
   // Pretrained mode, over the last tenth of pretraining (training frames, so
-  // an optimistic figure): the standardised label loss and the RMS error of
-  // the blocks' x, y in millimetres.
+  // an optimistic figure): the pretraining loss (standardised label loss,
+  // plus the keypoint loss with keypoints >= 3) and the RMS error of the
+  // label read-out's block x, y in millimetres.
   double encoder_pretrain_loss = 0.0;
   double encoder_block_rmse_mm = 0.0;
+  // The same error on every tenth episode, held out of pretraining (0 when
+  // there are fewer than ten episodes).
+  double encoder_block_rmse_mm_held_out = 0.0;
+  // With keypoints: median and 90th-percentile distance, in image pixels,
+  // from each in-view block's centre to the head camera's block keypoint in
+  // its token, same episodes.
+  double encoder_block_keypoint_px_held_out = 0.0;
+  double encoder_block_keypoint_px90_held_out = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;

@@ -109,6 +109,8 @@ class ChunkDataset {
   const float* mask(std::size_t i) const { return samples_[i].mask.data(); }
   const std::string& instruction(std::size_t i) const { return instructions_[samples_[i].instruction]; }
   const std::vector<float>& privileged(std::size_t i) const { return samples_[i].privileged; }
+  // Which of the episodes kept (0 .. episodes_used() - 1) the sample came from.
+  std::size_t episode(std::size_t i) const { return samples_[i].episode; }
   std::vector<std::string> instructions() const { return instructions_; }
   std::vector<std::string> tasks() const { return tasks_; }
   std::size_t episodes_used() const { return episodes_used_; }
@@ -125,6 +127,7 @@ class ChunkDataset {
     std::vector<float> mask;     // K
     std::size_t instruction;
     std::vector<float> privileged;
+    std::size_t episode;
   };
   const VariantSpec* variant_ = nullptr;
   int stride_ = 1;

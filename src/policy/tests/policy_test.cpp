@@ -2,6 +2,7 @@
 // checkpoints, resume and divergence. Tiny models on synthetic episodes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <numbers>
@@ -12,6 +13,7 @@
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
+#include "clap/sim/camera_geometry.h"
 #include "model.h"
 #include "clap/policy/synthetic.h"
 
@@ -147,8 +149,60 @@ TEST(PolicyModel, GroupedActionTokensKeepTheChunkAndTheConvEncoderItsGrid) {
   const auto old = j.get<ModelConfig>();
   EXPECT_EQ(old.action_group, 1);
   EXPECT_EQ(old.encoder, "patchify");
+  j.erase("keypoints");
+  EXPECT_EQ(j.get<ModelConfig>().keypoints, 0);  // nor keypoints before those
   c.action_group = 7;
   EXPECT_THROW(validate(c), std::invalid_argument);  // 7 does not divide 50
+}
+
+TEST(Keypoints, CellSoftArgmaxFindsAPeakInsideItsCell) {
+  // An 8 x 8 map in 2 x 2 cells of 4 x 4; map 0 peaks at row 1, column 6
+  // (cell 1, top right), map 1 is flat.
+  auto logits = torch::zeros({1, 2, 8, 8});
+  logits[0][0][1][6] = 30.0;
+  const auto k = detail::cell_keypoints(logits, 2);  // (1, 4, 6): x0 x1 y0 y1 s0 s1
+  ASSERT_EQ(k.sizes(), (std::vector<std::int64_t>{1, 4, 6}));
+  const auto centre = [](int i) { return (i + 0.5) * 2.0 / 8.0 - 1.0; };
+  EXPECT_NEAR(k[0][1][0].item<double>(), centre(6), 1e-5);
+  EXPECT_NEAR(k[0][1][2].item<double>(), centre(1), 1e-5);
+  EXPECT_NEAR(k[0][1][4].item<double>(), 30.0 - std::log(16.0), 1e-4);
+  // The flat map sits at each cell's centre and reads strength 0.
+  EXPECT_NEAR(k[0][0][1].item<double>(), -0.5, 1e-6);
+  EXPECT_NEAR(k[0][0][3].item<double>(), -0.5, 1e-6);
+  EXPECT_NEAR(k[0][3][1].item<double>(), 0.5, 1e-6);
+  EXPECT_NEAR(k[0][2][5].item<double>(), 0.0, 1e-6);
+  // A peak elsewhere does not move another cell's keypoint.
+  EXPECT_NEAR(k[0][0][0].item<double>(), -0.5, 1e-6);
+}
+
+TEST(Keypoints, DenseTargetsAreTheProjectedLabelsAndPreferMapsThatPeakThere) {
+  std::vector<float> row = {0.30f, -0.05f, 0.20f, 0.25f, 0.28f, 0.3f, 0.40f, 0.10f, 0.04f, 0.0f};
+  const auto labels = torch::tensor(privileged_labels(row)).unsqueeze(0);
+  const auto points = detail::head_camera_points(labels);
+  ASSERT_EQ(points.sizes(), (std::vector<std::int64_t>{1, detail::kHeatPoints, 2}));
+  const auto cup = sim::project(sim::kHeadCameraPose, {0.30, -0.05, 0.20});
+  const auto block = sim::project(sim::kHeadCameraPose, {0.40, 0.10, 0.04});
+  EXPECT_NEAR(points[0][0][0].item<double>(), (*cup)[0], 1e-6);
+  EXPECT_NEAR(points[0][0][1].item<double>(), (*cup)[1], 1e-6);
+  EXPECT_NEAR(points[0][2][0].item<double>(), (*block)[0], 1e-6);
+  EXPECT_TRUE(std::isnan(points[0][3][0].item<double>()));  // one block: slots 1..3 absent
+  // Maps that fire where the points are beat maps that fire a few pixels off,
+  // and absent blocks add nothing (no NaN).
+  const int M = 24;
+  auto at = [&](const torch::Tensor& p, double shift) {
+    auto l = torch::full({1, 4, M, M}, -4.0);
+    for (int slot : {0, 1, 2}) {
+      const int map = slot == 0 ? 2 : slot == 1 ? 1 : 0;
+      const int col = std::clamp(static_cast<int>((p[0][slot][0].item<double>() + shift + 1) / 2 * M), 0, M - 1);
+      const int r = std::clamp(static_cast<int>((p[0][slot][1].item<double>() + 1) / 2 * M), 0, M - 1);
+      l[0][map][r][col] = 4.0;
+    }
+    return l;
+  };
+  const double good = detail::keypoint_heat_loss(at(points, 0.0), points, 3).item<double>();
+  const double off = detail::keypoint_heat_loss(at(points, 0.3), points, 3).item<double>();
+  EXPECT_TRUE(std::isfinite(good));
+  EXPECT_LT(good, off);
 }
 
 TEST(PrivilegedLabels, RespectSymmetryAndIgnoreBlockIndices) {
@@ -271,6 +325,15 @@ TEST(Transforms, TokenizerAndLearningRate) {
   EXPECT_EQ(ids[2], 1);  // unknown word
   EXPECT_EQ(ids[3], 0);  // padding
   EXPECT_EQ(mask, (std::vector<std::uint8_t>{1, 1, 1, 0, 0, 0}));
+  // Truncation may shorten instructions but not merge two of them.
+  const std::vector<std::string> tasks = {"stack the two blocks on the pad", "stack the two blocks side by side"};
+  const auto tok2 = WordTokenizer::build(tasks);
+  EXPECT_NO_THROW(detail::require_distinct_instructions(tok2, tasks, 5));
+  EXPECT_THROW(detail::require_distinct_instructions(tok2, tasks, 4), std::invalid_argument);
+  const auto mine = model_preset("small");
+  const std::vector<std::string> ours = {"put the block on the pad", "stack the two blocks on the pad",
+                                         "build two stacks of two blocks side by side on the pad"};
+  EXPECT_NO_THROW(detail::require_distinct_instructions(WordTokenizer::build(ours), ours, mine.max_text_tokens));
   auto c = train_preset("paper");
   EXPECT_NEAR(learning_rate(c, 0), 2.5e-5 / 1001, 1e-15);
   EXPECT_NEAR(learning_rate(c, 1000), 2.5e-5, 1e-15);
