@@ -51,6 +51,20 @@ struct NativePolicy::Impl {
   void restart_noise() {
     gen = at::make_generator<at::CPUGeneratorImpl>(derive_seed(options.seed, "inference-noise"));
   }
+
+  // Both cameras resized and through the encoder: V_t (1, L, D), and the head
+  // camera's keypoint logits when asked. Call under a NoGradGuard.
+  torch::Tensor encode_cameras(const robot::Observation& obs, const char* who,
+                               torch::Tensor* keypoint_logits = nullptr) {
+    if (obs.third_person.empty() || obs.wrist.empty())
+      throw std::invalid_argument(std::string(who) + ": the observation lacks a camera image");
+    at::set_num_threads(options.threads);
+    const int S = summary.model.image_size;
+    const auto head = resize_rgb(obs.third_person.rgb.data(), obs.third_person.width, obs.third_person.height, S);
+    const auto wrist = resize_rgb(obs.wrist.rgb.data(), obs.wrist.width, obs.wrist.height, S);
+    return model->encoder->forward(detail::pixels_tensor(head.data(), 1, S),
+                                   detail::pixels_tensor(wrist.data(), 1, S), keypoint_logits);
+  }
 };
 
 NativePolicy::NativePolicy(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -99,17 +113,9 @@ KeypointMaps NativePolicy::keypoint_maps(const robot::Observation& obs) {
   const auto& mc = m.summary.model;
   KeypointMaps out;
   if (mc.keypoints < 3) return out;
-  if (obs.third_person.empty() || obs.wrist.empty())
-    throw std::invalid_argument("NativePolicy::keypoint_maps: the observation lacks a camera image");
-  at::set_num_threads(m.options.threads);
   torch::NoGradGuard no_grad;
-  const auto head = resize_rgb(obs.third_person.rgb.data(), obs.third_person.width,
-                               obs.third_person.height, mc.image_size);
-  const auto wrist =
-      resize_rgb(obs.wrist.rgb.data(), obs.wrist.width, obs.wrist.height, mc.image_size);
   torch::Tensor logits;
-  m.model->encoder->forward(detail::pixels_tensor(head.data(), 1, mc.image_size),
-                            detail::pixels_tensor(wrist.data(), 1, mc.image_size), &logits);
+  m.encode_cameras(obs, "NativePolicy::keypoint_maps", &logits);
   const auto heat = torch::sigmoid(logits[0].narrow(0, 0, 3)).contiguous();
   out.maps = 3;
   out.size = static_cast<int>(heat.size(1));
@@ -121,14 +127,8 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
   const auto t0 = std::chrono::steady_clock::now();
   auto& m = *impl_;
   const auto& mc = m.summary.model;
-  if (obs.third_person.empty() || obs.wrist.empty())
-    throw std::invalid_argument("NativePolicy::infer: the observation lacks a camera image");
-  at::set_num_threads(m.options.threads);
   torch::NoGradGuard no_grad;
-  const auto head = resize_rgb(obs.third_person.rgb.data(), obs.third_person.width,
-                               obs.third_person.height, mc.image_size);
-  const auto wrist =
-      resize_rgb(obs.wrist.rgb.data(), obs.wrist.width, obs.wrist.height, mc.image_size);
+  const auto visual = m.encode_cameras(obs, "NativePolicy::infer");
   if (obs.instruction != m.cached_instruction || m.text_ids.empty()) {
     m.text_ids = m.tokenizer.encode(obs.instruction, mc.max_text_tokens, &m.text_mask);
     m.cached_instruction = obs.instruction;
@@ -143,8 +143,7 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
   m.state_norm.normalize(state.data());
 
   detail::PolicyInputs in;
-  in.visual = m.model->encoder->forward(detail::pixels_tensor(head.data(), 1, mc.image_size),
-                                        detail::pixels_tensor(wrist.data(), 1, mc.image_size));
+  in.visual = visual;
   in.text = torch::from_blob(m.text_ids.data(), {1, mc.max_text_tokens}, torch::kInt64).clone();
   in.text_mask = torch::from_blob(m.text_mask.data(), {1, mc.max_text_tokens}, torch::kUInt8)
                      .to(torch::kBool);
