@@ -192,10 +192,11 @@ LoadedCheckpoint load_checkpoint(const std::filesystem::path& path);
 
 // Encoder pretraining's read-out: one learned query per object slot (cup,
 // pad, four blocks) attends over the visual tokens and a linear map of the
-// attended tokens gives the labels. Choosing tokens by content and reading
-// their (keypoint) coordinates linearly is how a block's place carries over
-// to scenes not seen in pretraining; a read-out over the flattened tokens
-// can learn each training scene instead.
+// attended tokens gives the labels, the way the policy's attention reads
+// the tokens. Measured on held-out episodes it still recalls training
+// layouts rather than locating blocks (docs/results.md); the dense keypoint
+// targets below are what carries over. It is kept as the label loss's
+// read-out and as that measurement.
 struct LabelHeadImpl : torch::nn::Module {
   LabelHeadImpl(int width, int heads, int labels);
   torch::Tensor forward(const torch::Tensor& visual);  // (B, L, D) -> (B, labels)
