@@ -101,6 +101,30 @@ torch::Tensor head_camera_points(const torch::Tensor& labels) {
   return out;
 }
 
+// Each point's keypoint: the soft-argmax of its map (blocks 0, pad 1, cup
+// tip 2) in the cell that holds the point. All (B, kHeatPoints); u, v are
+// the points with NaN as 0, in_view false for absent or out-of-image ones.
+struct PointKeypoints {
+  torch::Tensor x, y, u, v, in_view;
+};
+PointKeypoints keypoints_at_points(const torch::Tensor& logits, const torch::Tensor& points,
+                                   std::int64_t cells) {
+  const auto B = logits.size(0), K = logits.size(1);
+  const auto kp = cell_keypoints(logits, static_cast<int>(cells)).reshape({B, -1});  // cell * 3K + which
+  PointKeypoints out;
+  const auto u = points.select(2, 0), v = points.select(2, 1);
+  out.in_view = (u.abs() < 1.0).logical_and(v.abs() < 1.0);
+  out.u = torch::nan_to_num(u, 0.0);
+  out.v = torch::nan_to_num(v, 0.0);
+  const auto col = ((out.u + 1) / 2 * cells).floor().clamp(0, cells - 1).to(torch::kLong);
+  const auto row = ((out.v + 1) / 2 * cells).floor().clamp(0, cells - 1).to(torch::kLong);
+  const auto map = torch::tensor({2, 1, 0, 0, 0, 0}, torch::kLong).view({1, kHeatPoints}).expand({B, kHeatPoints});
+  const auto at = (row * cells + col) * (3 * K) + map;
+  out.x = kp.gather(1, at);
+  out.y = kp.gather(1, at + K);
+  return out;
+}
+
 // The head camera's first three keypoint maps learn heatmaps: map 0 the
 // blocks, map 1 the pad, map 2 the cup tip, each a Gaussian of one map pixel
 // (4 image pixels) around the projected point, by weighted binary cross
@@ -124,39 +148,22 @@ torch::Tensor keypoint_heat_loss(const torch::Tensor& logits, const torch::Tenso
   // keypoint itself (the value the token carries) is also taught: in the
   // cell holding each visible point, its map's soft-argmax should be that
   // point, squared error in units of a cell's width.
-  const auto K = logits.size(1);
-  const auto kp = cell_keypoints(logits, static_cast<int>(cells));  // (B, g*g, 3K)
-  const auto valid = (u.abs() < 1.0).logical_and(v.abs() < 1.0).view({B, kHeatPoints});
-  const auto uu = torch::nan_to_num(u.view({B, kHeatPoints}), 0.0), vv = torch::nan_to_num(v.view({B, kHeatPoints}), 0.0);
-  const auto col = ((uu + 1) / 2 * cells).floor().clamp(0, cells - 1).to(torch::kLong);
-  const auto row = ((vv + 1) / 2 * cells).floor().clamp(0, cells - 1).to(torch::kLong);
-  const auto map = torch::tensor({2, 1, 0, 0, 0, 0}, torch::kLong).view({1, kHeatPoints}).expand({B, kHeatPoints});
-  const auto flat = kp.reshape({B, -1});  // index = cell * 3K + which
-  const auto at = (row * cells + col) * (3 * K) + map;
-  const auto ex = flat.gather(1, at), ey = flat.gather(1, at + K);
-  const auto err = ((ex - uu).pow(2) + (ey - vv).pow(2)) * (cells * cells / 4.0);
-  const auto n = valid.sum().clamp_min(1).to(torch::kFloat);
-  return heat + torch::where(valid, err, torch::zeros_like(err)).sum() / n;
+  const auto at = keypoints_at_points(logits, points, cells);
+  const auto err = ((at.x - at.u).pow(2) + (at.y - at.v).pow(2)) * (cells * cells / 4.0);
+  const auto n = at.in_view.sum().clamp_min(1).to(torch::kFloat);
+  return heat + torch::where(at.in_view, err, torch::zeros_like(err)).sum() / n;
 }
 
 std::vector<double> block_keypoint_errors(const torch::Tensor& logits, const torch::Tensor& points,
                                           int cells, int image_size) {
-  const auto kp = cell_keypoints(logits, cells);  // (B, g*g, 3K)
-  const auto K = logits.size(1);
-  const auto k = kp.accessor<float, 3>();
-  const auto p = points.accessor<float, 3>();
-  std::vector<double> errors;
-  for (std::int64_t b = 0; b < points.size(0); ++b)
-    for (std::int64_t slot = 2; slot < kHeatPoints; ++slot) {
-      const double u = p[b][slot][0], v = p[b][slot][1];
-      if (!(std::abs(u) < 1.0 && std::abs(v) < 1.0)) continue;  // absent (NaN) or out of view
-      const auto col = static_cast<std::int64_t>((u + 1) / 2 * cells);
-      const auto row = static_cast<std::int64_t>((v + 1) / 2 * cells);
-      const auto cell = row * cells + col;
-      const double dx = k[b][cell][0] - u, dy = k[b][cell][K] - v;
-      errors.push_back(std::sqrt(dx * dx + dy * dy) * image_size / 2.0);
-    }
-  return errors;
+  const auto at = keypoints_at_points(logits, points, cells);
+  const auto blocks = torch::indexing::Slice(2, kHeatPoints);
+  const auto dist = ((at.x - at.u).pow(2) + (at.y - at.v).pow(2)).sqrt() * (image_size / 2.0);
+  const auto picked = dist.index({torch::indexing::Slice(), blocks})
+                          .masked_select(at.in_view.index({torch::indexing::Slice(), blocks}))
+                          .to(torch::kDouble)
+                          .contiguous();
+  return {picked.data_ptr<double>(), picked.data_ptr<double>() + picked.numel()};
 }
 
 }  // namespace clap::policy::detail
@@ -329,7 +336,8 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       const auto px = td.pixels.index_select(0, idx);
       Tensor logits;
       const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1), dense ? &logits : nullptr);
-      if (heat_loss && dense) *heat_loss = detail::keypoint_heat_loss(logits, points.index_select(0, idx), mc.image_size / mc.patch);
+      if (heat_loss && dense)
+        *heat_loss = detail::keypoint_heat_loss(logits, points.index_select(0, idx), mc.image_size / mc.patch);
       if (logits_out) *logits_out = logits;
       return head->forward(v).to(torch::kFloat);
     };
