@@ -29,13 +29,33 @@ runtime::ExecutorConfig executor_for_variant(const std::string& variant) {
   return cfg;
 }
 
+namespace {
+nlohmann::json optional_json(const std::optional<double>& v) {
+  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
+}
+std::optional<double> optional_from(const nlohmann::json& j, const char* key) {
+  if (!j.contains(key) || j.at(key).is_null()) return std::nullopt;
+  return j.at(key).get<double>();
+}
+std::optional<double> median(std::vector<double> v) {
+  if (v.empty()) return std::nullopt;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+}  // namespace
+
 nlohmann::json to_json(const TrialResult& t) {
-  return {{"method", t.method},         {"regime", t.regime},   {"task", t.task},
+  nlohmann::json j = {{"method", t.method},         {"regime", t.regime},   {"task", t.task},
           {"colours", t.colours},       {"scene_seed", t.scene_seed},
           {"success", t.success},       {"error_mm", t.error_mm},
           {"failure_class", std::string(1, t.failure_class)},
           {"aborts", t.aborts},         {"chunks", t.chunks},   {"steps", t.steps},
-          {"sim_seconds", t.sim_seconds}};
+          {"sim_seconds", t.sim_seconds}, {"presses", t.presses}};
+  j["first_press_lateral_mm"] = optional_json(t.first_press_lateral_mm);
+  j["first_press_height_mm"] = optional_json(t.first_press_height_mm);
+  j["first_press_tilt_deg"] = optional_json(t.first_press_tilt_deg);
+  return j;
 }
 
 TrialResult trial_from_json(const nlohmann::json& j) {
@@ -53,6 +73,10 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.chunks = j.value("chunks", 0);
   t.steps = j.value("steps", 0);
   t.sim_seconds = j.value("sim_seconds", 0.0);
+  t.presses = j.value("presses", 0);
+  t.first_press_lateral_mm = optional_from(j, "first_press_lateral_mm");
+  t.first_press_height_mm = optional_from(j, "first_press_height_mm");
+  t.first_press_tilt_deg = optional_from(j, "first_press_tilt_deg");
   return t;
 }
 
@@ -71,6 +95,17 @@ nlohmann::json summary_json(const SettingResult& r) {
                       {"max_inference_ms", r.max_inference_ms}};
   if (r.summary.error_mm_mean) j["error_mm_mean"] = *r.summary.error_mm_mean;
   if (r.summary.error_mm_std) j["error_mm_std"] = *r.summary.error_mm_std;
+  // Where the first press of each trial landed (medians over the trials that
+  // sucked at all): what a missed grasp (N) comes from.
+  std::vector<double> lateral, height, tilt;
+  for (const TrialResult& t : r.trials) {
+    if (t.first_press_lateral_mm) lateral.push_back(*t.first_press_lateral_mm);
+    if (t.first_press_height_mm) height.push_back(*t.first_press_height_mm);
+    if (t.first_press_tilt_deg) tilt.push_back(*t.first_press_tilt_deg);
+  }
+  j["first_press_lateral_mm_median"] = optional_json(median(lateral));
+  j["first_press_height_mm_median"] = optional_json(median(height));
+  j["first_press_tilt_deg_median"] = optional_json(median(tilt));
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =
         *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());

@@ -116,6 +116,13 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
   r.chunks = out.stats.chunks;
   r.steps = out.stats.steps;
   r.sim_seconds = out.record.sim_seconds;
+  const std::vector<tasks::PressGeometry> presses = tasks::press_geometry(out.record);
+  r.presses = static_cast<int>(presses.size());
+  if (!presses.empty()) {
+    r.first_press_lateral_mm = presses.front().lateral_mm;
+    r.first_press_height_mm = presses.front().height_mm;
+    r.first_press_tilt_deg = presses.front().tilt_deg;
+  }
   return out;
 }
 

@@ -288,4 +288,50 @@ FailureClass classify_failure(const TrialRecord& r, const Verdict& v) {
   return FailureClass::kF;
 }
 
+std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
+  std::vector<PressGeometry> presses;
+  for (std::size_t t = 0; t < r.steps.size(); ++t) {
+    const TrialStep& step = r.steps[t];
+    const bool onset = step.suction == SuctionCode::kSuck &&
+                       (t == 0 || r.steps[t - 1].suction != SuctionCode::kSuck);
+    if (!onset || step.blocks.empty()) continue;
+    PressGeometry press;
+    press.time_s = step.time_s;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (std::size_t b = 0; b < step.blocks.size(); ++b) {
+      const double d = geom::dist(step.blocks[b].position, step.tool.position);
+      if (d < nearest) nearest = d, press.block = static_cast<int>(b);
+    }
+    // The block's top face: of its six face normals, the one most along +z.
+    const Pose& block = step.blocks[static_cast<std::size_t>(press.block)];
+    const geom::Mat3 rot = geom::quat_to_mat(block.quat_wxyz);
+    Vec3 normal{0, 0, 1};
+    double best = -2.0;
+    for (const Vec3& local : {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}}) {
+      const Vec3 column = geom::rotate(rot, local);
+      for (double sign : {1.0, -1.0}) {
+        if (sign * column.z > best) best = sign * column.z, normal = geom::scale(column, sign);
+      }
+    }
+    const Vec3 face_centre = geom::add(block.position, geom::scale(normal, kHalfEdgeM));
+    const Vec3 offset = geom::sub(step.tool.position, face_centre);
+    const double height = geom::dot(offset, normal);
+    press.height_mm = 1000.0 * height;
+    press.lateral_mm = 1000.0 * geom::norm(geom::sub(offset, geom::scale(normal, height)));
+    // The cup's axis is the tool frame's x, as in the flange body of sim/scene_mjcf.cpp;
+    // either sense, only the angle to the face normal matters.
+    const Vec3 cup_axis = geom::rotate(geom::quat_to_mat(step.tool.quat_wxyz), {1, 0, 0});
+    const double c = std::clamp(std::fabs(geom::dot(cup_axis, normal)), 0.0, 1.0);
+    press.tilt_deg = std::acos(c) * 180.0 / geom::kPi;
+    for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k) {
+      if (r.steps[k].held_block >= 0) {
+        press.sealed = true;
+        break;
+      }
+    }
+    presses.push_back(press);
+  }
+  return presses;
+}
+
 }  // namespace clap::tasks

@@ -30,6 +30,10 @@ struct TrialResult {
   int chunks = 0;
   int steps = 0;
   double sim_seconds = 0.0;
+  // Suction onsets (tasks::press_geometry) and where the first one landed
+  // relative to the nearest block's top face; empty when it never sucked.
+  int presses = 0;
+  std::optional<double> first_press_lateral_mm, first_press_height_mm, first_press_tilt_deg;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

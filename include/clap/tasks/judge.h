@@ -114,4 +114,24 @@ struct TrialRecord {
 // only the final state decides whether to classify at all.
 FailureClass classify_failure(const TrialRecord& record, const Verdict& verdict);
 
+// ---- presses: where the cup was when suction came on ----
+// A seal needs the whole lip on one face and the cup axis within a few degrees
+// of its normal (sim/sim_config.h), so how far a press lands from the face
+// centre, and how tilted, says why a grasp was missed: a localisation error
+// shows as lateral offset, an arm that stops short as height, a bad wrist as
+// tilt. Measured against the top face (the face whose normal points most
+// upward) of the block nearest the lip.
+struct PressGeometry {
+  double time_s = 0.0;     // the first tick with the suck command
+  int block = -1;          // the nearest block
+  double lateral_mm = 0.0; // lip centre to the top face's centre, in the face plane
+  double height_mm = 0.0;  // lip centre above the face plane (negative: pressed in)
+  double tilt_deg = 0.0;   // cup axis vs the face normal
+  bool sealed = false;     // the cup held a block before the command went back to release
+};
+
+// One entry per release -> suck switch in `record.steps` (the first tick
+// counts when it sucks). Empty for a record without blocks.
+std::vector<PressGeometry> press_geometry(const TrialRecord& record);
+
 }  // namespace clap::tasks

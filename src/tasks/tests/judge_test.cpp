@@ -231,6 +231,52 @@ TEST(FailureClass, PlacedBlockKnockedIsE) {
   EXPECT_EQ(classify_failure(r, v), FailureClass::kE);
 }
 
+TEST(PressGeometry, OneEntryPerSuctionOnsetMeasuredOnTheTopFace) {
+  const auto s = random_scene(Task::kP1, Colours::kMono, 4).spec;
+  TrialRecord r = trial(s, /*seals=*/false, /*keeps_sucking=*/false);
+  // Move the lip 12 mm sideways (in x) and 3 mm above the face for the press at
+  // t = 15, tilt the cup 5 degrees off vertical, and press a second time at t = 40.
+  // The cup axis is the tool's x: 90 degrees about y points it down, 5 more tilt it.
+  const double tilt = 95.0 * 3.14159265358979323846 / 180.0;
+  for (int t = 0; t < 60; ++t) {
+    TrialStep& st = r.steps[static_cast<std::size_t>(t)];
+    st.tool.position.x += 0.012;
+    st.tool.quat_wxyz = {std::cos(tilt / 2), 0.0, std::sin(tilt / 2), 0.0};
+    if (t == 15) st.tool.position.z = st.blocks[0].position.z + kHalfEdgeM + 0.003;
+    if (t >= 40 && t < 45) st.suction = SuctionCode::kSuck;
+  }
+  r.steps[42].held_block = 0;
+  const std::vector<PressGeometry> presses = press_geometry(r);
+  ASSERT_EQ(presses.size(), 2u);
+  EXPECT_EQ(presses[0].block, 0);
+  EXPECT_NEAR(presses[0].time_s, 15 / 30.0, 1e-9);
+  EXPECT_NEAR(presses[0].lateral_mm, 12.0, 1e-6);
+  EXPECT_NEAR(presses[0].height_mm, 3.0, 1e-6);
+  EXPECT_NEAR(presses[0].tilt_deg, 5.0, 1e-6);
+  EXPECT_FALSE(presses[0].sealed);
+  EXPECT_NEAR(presses[1].time_s, 40 / 30.0, 1e-9);
+  EXPECT_TRUE(presses[1].sealed);
+}
+
+TEST(PressGeometry, AToppledBlockIsMeasuredOnTheFaceThatNowPointsUp) {
+  TrialRecord r;
+  TrialStep st;
+  // Block rolled 90 degrees about x: its local y now points up.
+  Pose block;
+  block.position = {0.3, 0.0, kHalfEdgeM};
+  block.quat_wxyz = {std::cos(0.7853981633974483), std::sin(0.7853981633974483), 0.0, 0.0};
+  st.blocks = {block};
+  st.tool.position = {0.3, 0.005, 2 * kHalfEdgeM + 0.001};
+  st.tool.quat_wxyz = {std::cos(0.7853981633974483), 0.0, std::sin(0.7853981633974483), 0.0};
+  st.suction = SuctionCode::kSuck;
+  r.steps.push_back(st);
+  const std::vector<PressGeometry> presses = press_geometry(r);
+  ASSERT_EQ(presses.size(), 1u);
+  EXPECT_NEAR(presses[0].lateral_mm, 5.0, 1e-6);
+  EXPECT_NEAR(presses[0].height_mm, 1.0, 1e-6);
+  EXPECT_NEAR(presses[0].tilt_deg, 0.0, 1e-6);
+}
+
 TEST(FailureClass, SuccessIsNone) {
   const auto s = scene_with_pad(Task::kP1, Colours::kMono, 0.35, 0.0, 0.0);
   const auto goals = goal_poses(s);
