@@ -25,7 +25,7 @@ struct CollectArgs {
   std::string preset;
   bool patches = false;
   int episodes = 1;
-  int picks = 16, placements = 48;
+  int picks = 16, placements = 48, recoveries = 0;
   int image_px = 96;
   double max_seconds = 0.0;
   std::uint64_t seed = 0;
@@ -35,7 +35,7 @@ struct CollectArgs {
 nlohmann::json to_json(const CollectArgs& a) {
   return {{"task", a.task},         {"direction", a.direction}, {"colours", a.colours},
           {"preset", a.preset},     {"patches", a.patches},     {"episodes", a.episodes},
-          {"picks", a.picks},       {"placements", a.placements}, {"image_px", a.image_px},
+          {"picks", a.picks},       {"placements", a.placements}, {"recoveries", a.recoveries}, {"image_px", a.image_px},
           {"max_seconds", a.max_seconds}, {"seed", a.seed},   {"software_version", CLAP_VERSION}};
 }
 
@@ -111,7 +111,7 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
     }
     const CollectSummary s = collect_patches(task, sim::Colours::kPoly, p.picks_per_task, p.placements_per_task,
                                              derive_seed(a.seed, std::string("patches/") + sim::to_string(task)),
-                                             base, directory_sink(train));
+                                             base, directory_sink(train), true, p.recoveries_per_task);
     add(s);
     report((std::string(sim::to_string(task)) + " patches").c_str(), s);
   }
@@ -149,6 +149,9 @@ void add_collect(CLI::App& app) {
   cmd->add_flag("--patches", a.patches, "record the task's phase patches instead (picks forward, placements reversed)");
   cmd->add_option("--picks", a.picks, "pick patches (with --patches)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--placements", a.placements, "placement patches (with --patches)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--recoveries", a.recoveries,
+                  "recovery patches (with --patches): a missed press, then lift, re-press, seal")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
   cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);
   cmd->add_option("--max-seconds", a.max_seconds, "time budget of one demonstration (0 = by block count)");
@@ -179,7 +182,8 @@ void add_collect(CLI::App& app) {
     const sim::Task task = parse_task(a.task);
     const sim::Colours colours = parse_colours(a.colours);
     if (a.patches) {
-      const CollectSummary s = collect_patches(task, colours, a.picks, a.placements, a.seed, base, directory_sink(a.out));
+      const CollectSummary s = collect_patches(task, colours, a.picks, a.placements, a.seed, base,
+                                               directory_sink(a.out), true, a.recoveries);
       finish_dir(a.out);
       report("patches", s);
       return;

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <memory>
 #include <stdexcept>
 
@@ -28,6 +29,7 @@ const char* to_string(Recording r) {
     case Recording::kReverseFull: return "reverse";
     case Recording::kPickPatch: return "pick";
     case Recording::kPlacePatch: return "place";
+    case Recording::kRecoveryPatch: return "recovery";
   }
   return "?";
 }
@@ -86,7 +88,9 @@ RecordResult record_demonstration(const RecordOptions& o) {
   simcfg.image_width = simcfg.image_height = o.image_px;
   simcfg.seed = derive_seed(o.seed, "sim");
   sim::SimRobot robot(start_scene, simcfg);
-  const bool patch = o.kind == Recording::kPickPatch || o.kind == Recording::kPlacePatch;
+  const bool recovery = o.kind == Recording::kRecoveryPatch;
+  const bool pick = o.kind == Recording::kPickPatch || recovery;
+  const bool patch = pick || o.kind == Recording::kPlacePatch;
   robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
   robot.settle(0.2);  // let a spawned structure come to rest before recording
 
@@ -100,6 +104,10 @@ RecordResult record_demonstration(const RecordOptions& o) {
   } else if (patch) {
     op.contact_offset_m = 0.0;
   }
+  if (recovery) {
+    Rng rng = make_rng(o.seed, "miss");
+    op.miss_offset_m = std::uniform_real_distribution<double>(kRecoveryMissMinM, kRecoveryMissMaxM)(rng);
+  }
   auto human = std::make_shared<HumanLikeOperator>(robot, op);
   tasks::ExpertConfig ecfg = o.expert;
   ecfg.mode = is_reverse(o.kind) ? tasks::ExpertMode::kDisassemble : tasks::ExpertMode::kAssemble;
@@ -111,7 +119,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   e.meta.task = sim::to_string(o.task);
   e.meta.instruction = tasks::instruction(o.task);
   e.meta.direction = is_reverse(o.kind) ? data::Direction::kReverse : data::Direction::kForward;
-  e.meta.segment = o.kind == Recording::kPickPatch    ? data::SegmentKind::kPick
+  e.meta.segment = pick                              ? data::SegmentKind::kPick
                    : o.kind == Recording::kPlacePatch ? data::SegmentKind::kPlace
                                                       : data::SegmentKind::kFull;
   e.meta.placement = o.placement;
@@ -126,6 +134,27 @@ RecordResult record_demonstration(const RecordOptions& o) {
   const std::size_t first_sample = robot.pressure_sample_count();
   int after_lift = -1;
   bool finished = false;
+  // A recovery patch holds its frames back until the cup lets go of the
+  // missed press, then keeps the last kRecoveryLeadFrames of them.
+  struct Frame {
+    robot::Observation obs;
+    robot::Action applied;
+    std::vector<float> privileged;
+  };
+  std::deque<Frame> held_back;
+  bool recording = !recovery;
+  auto append_frame = [&e](const Frame& f) {
+    e.time_s.push_back(f.obs.time_s);
+    e.qpos.push_back(f.obs.q);
+    e.suction_command.push_back(std::uint8_t(f.obs.suction_command));
+    e.contact_regime.push_back(std::uint8_t(f.obs.contact.regime));
+    e.u.push_back(float(u_from_regime(f.obs.contact.regime)));
+    e.action_arm.push_back(f.applied.q_target);
+    e.action_suction.push_back(std::uint8_t(f.applied.suction));
+    append_image(e.images["third_person"], f.obs.third_person);
+    append_image(e.images["wrist"], f.obs.wrist);
+    e.privileged_state.push_back(f.privileged);
+  };
   // One action per inference: the expert's phase is then that of the very next
   // action, which is what the patch boundaries are cut on.
   for (long tick = 0; tick < max_ticks; ++tick) {
@@ -136,7 +165,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
       result.why = "the expert gave up a grasp";
       break;
     }
-    if (o.kind == Recording::kPickPatch) {
+    if (pick) {
       // Cut a few frames after the sealed block has left the table.
       if (after_lift < 0 && robot.held_block() >= 0 && phase == ExpertPhase::kTransport) after_lift = 0;
       if (after_lift >= 0 && ++after_lift > 10) finished = true;
@@ -159,16 +188,22 @@ RecordResult record_demonstration(const RecordOptions& o) {
       break;
     }
     // Frame t: the observation, and the action actually applied after it.
-    e.time_s.push_back(obs.time_s);
-    e.qpos.push_back(obs.q);
-    e.suction_command.push_back(std::uint8_t(obs.suction_command));
-    e.contact_regime.push_back(std::uint8_t(obs.contact.regime));
-    e.u.push_back(float(u_from_regime(obs.contact.regime)));
-    e.action_arm.push_back(step.applied.q_target);
-    e.action_suction.push_back(std::uint8_t(step.applied.suction));
-    append_image(e.images["third_person"], obs.third_person);
-    append_image(e.images["wrist"], obs.wrist);
-    e.privileged_state.push_back(std::move(privileged));
+    Frame frame{obs, step.applied, std::move(privileged)};
+    if (!recording) {
+      if (robot.held_block() >= 0) {
+        result.why = "the missed press sealed";
+        break;
+      }
+      const bool lets_go = obs.suction_command == SuctionCode::kSuck &&
+                           step.applied.suction == SuctionCode::kRelease;
+      held_back.push_back(std::move(frame));
+      if (held_back.size() > std::size_t(kRecoveryLeadFrames) + 1) held_back.pop_front();
+      if (!lets_go) continue;
+      recording = true;
+      for (const Frame& f : held_back) append_frame(f);
+      continue;
+    }
+    append_frame(frame);
   }
   if (!finished && result.why.empty()) result.why = "out of time";
   if (o.image_px == 0) e.images.clear();
@@ -286,11 +321,13 @@ CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink) {
 
 CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
                                std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
-                               bool progress) {
+                               bool progress, int recoveries) {
   CollectSummary total;
   for (const auto& [kind, count, prefix] :
        {std::tuple{Recording::kPickPatch, picks, std::string("pick")},
-        std::tuple{Recording::kPlacePatch, placements, std::string("place")}}) {
+        std::tuple{Recording::kPlacePatch, placements, std::string("place")},
+        std::tuple{Recording::kRecoveryPatch, recoveries, std::string("recovery")}}) {
+    if (count == 0) continue;
     CollectOptions c;
     c.record = base;
     c.record.kind = kind;
@@ -321,6 +358,7 @@ CorpusPreset corpus_preset(const std::string& name) {
     p.forward_p2 = 0;
     p.picks_per_task = 1;
     p.placements_per_task = 1;
+    p.recoveries_per_task = 1;
     p.image_px = 32;
   } else if (name == "quick") {
     // Minutes: every task, a few of each, and a small forward/reverse P2 comparison.
@@ -328,14 +366,19 @@ CorpusPreset corpus_preset(const std::string& name) {
     p.forward_p2 = 4;
     p.picks_per_task = 2;
     p.placements_per_task = 4;
+    p.recoveries_per_task = 4;
     p.image_px = 64;
   } else if (name == "paper") {
     // Sec. III-D / IV-A: 375 full reversed trajectories over the three tasks,
     // 64 segments per task (16 picks, 48 placements), and 100 forward P2 for tau_dwell.
+    // Beyond the paper: 96 recovery patches per task, because a learned policy
+    // whose press misses the face otherwise never sees what to do next (the
+    // demonstrations' presses all land) and repeats the press (docs/results.md).
     p.reverse_per_task = 125;
     p.forward_p2 = 100;
     p.picks_per_task = 16;
     p.placements_per_task = 48;
+    p.recoveries_per_task = 96;
     p.image_px = 96;
   } else {
     throw std::invalid_argument("unknown preset '" + name + "' (smoke, quick, paper); did you mean '" +

@@ -85,16 +85,36 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
           const double yaw = tasks::yaw_of(robot_.block_pose(s.block)) + config_.contact_direction_rad;
           contact_ = {config_.contact_offset_m * std::cos(yaw), config_.contact_offset_m * std::sin(yaw), 0};
         }
+        miss_ = {};
+        retried_ = false;
+        if (config_.miss_offset_m > 0 && s.block >= 0) {
+          const double a = uniform(rng_, -M_PI, M_PI);
+          miss_ = {config_.miss_offset_m * std::cos(a), config_.miss_offset_m * std::sin(a), 0};
+        }
       }
       start_ = current_;
-      end_ = contact_;
+      end_ = add(contact_, miss_);
       break;
     }
     case ExpertPhase::kDescend:
+      if (retried_) {
+        // The re-press starts from the measured pose (the miss included), so
+        // the offset grows from nothing to the contact point: a move back over it.
+        start_ = {};
+        end_ = contact_;
+        break;
+      }
+      start_ = end_ = add(contact_, miss_);
+      break;
     case ExpertPhase::kPress:
     case ExpertPhase::kWaitSeal:
+      start_ = end_ = add(contact_, miss_);
+      break;
     case ExpertPhase::kRetryLift:
-      start_ = end_ = contact_;
+      // The expert plans the lift from the measured pose, which already has the
+      // offset in it; after it the miss is spent.
+      miss_ = {};
+      retried_ = true;
       break;
     // kLift starts from the tool's measured pose (offset included): nothing to add.
     case ExpertPhase::kPlaceDescend: {

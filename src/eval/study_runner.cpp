@@ -51,11 +51,11 @@ void collect_stage(const StudyOptions& o, const fs::path& data_dir) {
       say("collecting " + std::to_string(c.episodes) + " reversed " + task_name + " " +
           colour_name + " trajectories");
       collect::collect(c, sink);
-      if (corpus.picks_per_task + corpus.placements_per_task > 0) {
+      if (corpus.picks_per_task + corpus.placements_per_task + corpus.recoveries_per_task > 0) {
         say("collecting phase patches for " + task_name + " " + colour_name);
         collect::collect_patches(task, colours, corpus.picks_per_task, corpus.placements_per_task,
                                  derive_seed(o.preset.seed, "patches-" + task_name + colour_name),
-                                 c.record, sink);
+                                 c.record, sink, true, corpus.recoveries_per_task);
       }
     }
   }

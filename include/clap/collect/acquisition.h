@@ -33,7 +33,21 @@ enum class Recording {
   kReverseFull,     // disassemble the finished structure, then eq. (8)
   kPickPatch,       // forward: cup empty, block on the table -> block sealed and lifted
   kPlacePatch,      // recorded as a lift off the structure, then eq. (8): a placement
+  // Forward: the first press lands off the face's edge and leaks; the episode
+  // starts kRecoveryLeadFrames before the cup lets go of that press, so it
+  // shows what to do after eq. (9) aborts a chunk: lift clear, move back over
+  // the face, press again, seal, lift.
+  kRecoveryPatch,
 };
+
+// Frames a recovery patch keeps before the release that answers the leak:
+// fewer than eq. (9)'s N = 4, so a chunk that starts on a leaking press
+// lets go inside the steps the executor gives it.
+inline constexpr int kRecoveryLeadFrames = 3;
+// The missed press's distance from the contact point, drawn per take: past
+// off_centre_limit_m (24 mm) the lip overhangs and leaks; under about 50 mm
+// it still touches the face.
+inline constexpr double kRecoveryMissMinM = 0.028, kRecoveryMissMaxM = 0.046;
 const char* to_string(Recording r);
 
 struct RecordOptions {
@@ -92,11 +106,12 @@ struct CollectSummary {
 // with the seed.
 CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink);
 
-// Phase patches of one task (Sec. III-D): `picks` forward picks and
-// `placements` reversed placements, half centred, half off-centre.
+// Phase patches of one task (Sec. III-D): `picks` forward picks,
+// `placements` reversed placements (each half centred, half off-centre) and
+// `recoveries` recovery patches.
 CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
                                std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
-                               bool progress = true);
+                               bool progress = true, int recoveries = 0);
 
 // Corpus presets for `clap collect --preset`.
 struct CorpusPreset {
@@ -104,6 +119,7 @@ struct CorpusPreset {
   int reverse_per_task = 0;          // full reversed trajectories per task
   int forward_p2 = 0;                // forward P2 demonstrations for the dwell comparison
   int picks_per_task = 0, placements_per_task = 0;
+  int recoveries_per_task = 0;       // recovery patches (Recording::kRecoveryPatch)
   int image_px = 96;
   std::vector<sim::Task> tasks{sim::Task::kP1, sim::Task::kP2, sim::Task::kP4};
 };

@@ -12,7 +12,12 @@
 //     block is finally set down with a small residual error;
 //   - a contact offset for phase patches: the cup presses the top face
 //     `contact_offset_m` from its centre (off-centre patches: until the rim
-//     reaches the edge, half an edge minus the lip radius).
+//     reaches the edge, half an edge minus the lip radius);
+//   - a missed first press for recovery patches: the first press on each
+//     block lands `miss_offset_m` from the contact point, in a drawn
+//     direction, so the lip overhangs the edge and leaks; the expert then
+//     lifts clear and re-presses (its own retry), and the operator lets the
+//     re-press go straight back to the contact point.
 // Reverse disassembly needs no hunting: the structure was built exactly "by
 // hand"; the operator only lifts blocks off and drops them on free poses.
 //
@@ -58,6 +63,8 @@ struct OperatorConfig {
   // Phase patches: contact point on the top face, from its centre, in the block's frame.
   double contact_offset_m = 0.0;
   double contact_direction_rad = 0.0;  // direction of the offset in the block frame
+  // Recovery patches: the first press's distance from the contact point (0 = no miss).
+  double miss_offset_m = 0.0;
   std::uint64_t seed = 0;
 };
 
@@ -101,6 +108,8 @@ class HumanLikeOperator final : public tasks::ExpertPerturbation {
   // Across segments.
   Vec3 current_;                     // offset applied at the last tick
   Vec3 contact_;                     // world offset of the press from the face centre
+  Vec3 miss_;                        // added to contact_ until the first retry lift
+  bool retried_ = false;             // a retry lift has run: the next descent re-presses
   Vec3 residual_;                    // set-down error of the current placement
   int placements_ = 0;
   std::vector<double> hunting_s_;

@@ -135,6 +135,34 @@ TEST(Acquisition, PatchesAreCutAtTheirPhase) {
   EXPECT_LT(off, 0.030);
 }
 
+// A recovery patch starts on the missed press, a few frames before the cup
+// lets go of it, and ends with the block sealed near the face's centre.
+TEST(Acquisition, RecoveryPatchStartsOnTheMissAndSealsBackOverTheFace) {
+  const RecordResult r = first_ok(Recording::kRecoveryPatch);
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  EXPECT_EQ(e.meta.segment, data::SegmentKind::kPick);
+  ASSERT_GT(e.length(), std::size_t(kRecoveryLeadFrames) + 10);
+  auto lateral = [&](std::size_t t) {
+    const auto& row = e.privileged_state[t];
+    return std::hypot(row[0] - row[6], row[1] - row[7]);
+  };
+  // Frame 0: sucking on a press whose lip overhangs the edge, not sealed.
+  EXPECT_EQ(e.suction_command.front(), std::uint8_t(SuctionCode::kSuck));
+  EXPECT_NE(e.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_GT(lateral(0), kRecoveryMissMinM - 0.004);
+  // Let go after kRecoveryLeadFrames sucking frames, within eq. (9)'s N = 4.
+  for (int t = 0; t < kRecoveryLeadFrames; ++t)
+    EXPECT_EQ(e.action_suction[std::size_t(t)], std::uint8_t(SuctionCode::kSuck)) << t;
+  EXPECT_EQ(e.action_suction[kRecoveryLeadFrames], std::uint8_t(SuctionCode::kRelease));
+  // The seal forms back over the centre, and the patch ends holding it.
+  std::size_t sealed = 0;
+  while (sealed < e.length() && e.contact_regime[sealed] != CLAP_REGIME_SEALED) ++sealed;
+  ASSERT_LT(sealed, e.length());
+  EXPECT_LT(lateral(sealed), 0.010);
+  EXPECT_EQ(e.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
 // A collection killed mid-episode leaves only complete, loadable episodes.
 TEST(Acquisition, KilledCollectionLeavesOnlyCompleteEpisodes) {
   const fs::path dir = fs::temp_directory_path() / ("clap_collect_kill_" + std::to_string(::getpid()));
