@@ -85,6 +85,7 @@ void write_arm(std::ostream& os, const SimConfig& config) {
   // Inside link06: its site, then the flange body carrying the cup and the wrist camera.
   const double lip = config.tool.cup_length_m;
   const double rad = config.cup.lip_radius_m;
+  const CameraMount& wrist = kWristCameraMount;  // camera_geometry.h
   os << indent << "<site name=\"link06_site\" pos=\"0 0 0\" size=\"0.005\" rgba=\"0 0 1 0\"/>\n"
      << indent << "<body name=\"" << kCupBody << "\" pos=\"" << config.tool.flange_offset_m << " 0 0\">\n"
      << indent << "  <inertial pos=\"" << lip / 2 << " 0 0\" mass=\"0.08\" diaginertia=\"3e-5 3e-5 3e-5\"/>\n"
@@ -94,7 +95,10 @@ void write_arm(std::ostream& os, const SimConfig& config) {
      << "\" pos=\"" << lip / 2 << " 0 0\" zaxis=\"1 0 0\" rgba=\"0.1 0.1 0.1 1\" friction=\"1.2 0.02 0.001\"/>\n"
      << indent << "  <site name=\"" << kToolSite << "\" pos=\"" << lip << " 0 0\" size=\"0.004\" rgba=\"1 0 0 0\"/>\n"
      // D435 on the flange, beside the cup, looking along the cup axis; image up = flange +z.
-     << indent << "  <camera name=\"" << kWristCamera << "\" pos=\"0.01 0 0.055\" xyaxes=\"0 -1 0 0 0 1\" fovy=\"58\"/>\n"
+     << indent << "  <camera name=\"" << kWristCamera << "\" pos=\"" << wrist.position[0] << ' '
+     << wrist.position[1] << ' ' << wrist.position[2] << "\" xyaxes=\"" << wrist.right[0] << ' ' << wrist.right[1]
+     << ' ' << wrist.right[2] << ' ' << wrist.up[0] << ' ' << wrist.up[1] << ' ' << wrist.up[2] << "\" fovy=\""
+     << wrist.fovy_deg << "\"/>\n"
      << indent << "  <geom name=\"wrist_camera\" class=\"arm\" type=\"box\" size=\"0.0125 0.045 0.0125\" "
      << "pos=\"0.0 0 0.055\" rgba=\"0.2 0.2 0.2 1\"/>\n"
      << indent << "</body>\n";

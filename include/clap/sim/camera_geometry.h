@@ -1,8 +1,8 @@
-// Where the simulator's fixed third-person camera stands and where a world
-// point lands in its image. Header-only and dependency-free: the scene writer
-// (scene_mjcf) places the MJCF camera from kHeadCameraPose, and the policy's
-// encoder pretraining projects the simulator's labels with project() to
-// supervise image positions, so the two cannot disagree.
+// Where the simulator's cameras stand and where a world point lands in their
+// images. Header-only and dependency-free: the scene writer (scene_mjcf)
+// places the MJCF cameras from kHeadCameraPose and kWristCameraMount, and the
+// policy's encoder pretraining projects the simulator's labels with project()
+// to supervise image positions, so the two cannot disagree.
 #pragma once
 
 #include <array>
@@ -43,17 +43,62 @@ inline CameraAxes camera_axes(const CameraPose& pose) {
   return {right, cross(right, f), f};
 }
 
+// A camera placed in the world: where it is, how it is turned, its field of view.
+struct CameraFrame {
+  std::array<double, 3> position;
+  CameraAxes axes;
+  double fovy_deg;
+};
+
+inline CameraFrame camera_frame(const CameraPose& pose) {
+  return {pose.position, camera_axes(pose), pose.fovy_deg};
+}
+
+// The wrist D435 on the flange body, beside the cup, looking along the cup
+// axis (the flange's +x) with image up along the flange's +z. In the flange
+// frame: its position, and its right and up axes (MuJoCo's xyaxes).
+struct CameraMount {
+  std::array<double, 3> position, right, up;
+  double fovy_deg;
+};
+inline constexpr CameraMount kWristCameraMount{{0.01, 0.0, 0.055}, {0, -1, 0}, {0, 0, 1}, 58.0};
+
+// The wrist camera in the world, from the flange's pose (position, and its
+// rotation, row-major: world = rotation * flange), which the joints give
+// through forward kinematics.
+inline CameraFrame wrist_camera_frame(const std::array<double, 3>& flange_position,
+                                      const std::array<std::array<double, 3>, 3>& flange_rotation,
+                                      const CameraMount& mount = kWristCameraMount) {
+  using V = std::array<double, 3>;
+  const auto turn = [&](const V& v) {
+    V w{};
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) w[r] += flange_rotation[r][c] * v[c];
+    return w;
+  };
+  const V p = turn(mount.position), right = turn(mount.right), up = turn(mount.up);
+  // forward = -(right x up), the camera's -z.
+  const V forward{-(right[1] * up[2] - right[2] * up[1]), -(right[2] * up[0] - right[0] * up[2]),
+                  -(right[0] * up[1] - right[1] * up[0])};
+  return {{flange_position[0] + p[0], flange_position[1] + p[1], flange_position[2] + p[2]},
+          {right, up, forward},
+          mount.fovy_deg};
+}
+
 // Image coordinates of world point p: x from -1 (left edge) to +1 (right),
 // y from -1 (top edge) to +1 (bottom), as the rendered images are stored
 // (row 0 at the top). nullopt for a point at or behind the camera plane.
-inline std::optional<std::array<double, 2>> project(const CameraPose& pose, const std::array<double, 3>& p) {
-  const auto axes = camera_axes(pose);
-  const std::array<double, 3> d{p[0] - pose.position[0], p[1] - pose.position[1], p[2] - pose.position[2]};
+inline std::optional<std::array<double, 2>> project(const CameraFrame& camera, const std::array<double, 3>& p) {
+  const auto& axes = camera.axes;
+  const std::array<double, 3> d{p[0] - camera.position[0], p[1] - camera.position[1], p[2] - camera.position[2]};
   const auto dot = [&](const std::array<double, 3>& a) { return a[0] * d[0] + a[1] * d[1] + a[2] * d[2]; };
   const double depth = dot(axes.forward);
   if (depth <= 1e-6) return std::nullopt;
-  const double t = std::tan(pose.fovy_deg * std::numbers::pi / 360.0);
+  const double t = std::tan(camera.fovy_deg * std::numbers::pi / 360.0);
   return std::array<double, 2>{dot(axes.right) / (depth * t), -dot(axes.up) / (depth * t)};
+}
+inline std::optional<std::array<double, 2>> project(const CameraPose& pose, const std::array<double, 3>& p) {
+  return project(camera_frame(pose), p);
 }
 
 }  // namespace clap::sim

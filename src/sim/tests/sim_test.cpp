@@ -186,6 +186,32 @@ TEST(CameraGeometry, TheHeadCameraIsWhereProjectAssumesIt) {
   EXPECT_FALSE(project(kHeadCameraPose, {1.0, -1.0, 1.0}).has_value());
 }
 
+// The wrist camera from the joints (forward kinematics of the flange, then
+// the mount) is where MuJoCo puts it, at home and at a turned wrist.
+TEST(CameraGeometry, TheWristCameraIsWhereTheKinematicsPutIt) {
+  for (const JointVector& q : {home_joints(), JointVector{0.4, 1.2, -1.0, -0.3, 0.2, 0.7}}) {
+    SimRobot robot(one_block_scene(), quiet_config());
+    robot.reset(q);
+    const mjModel* m = robot.model();
+    const mjData* d = robot.data();
+    const int cam = mj_name2id(m, mjOBJ_CAMERA, kWristCamera);
+    ASSERT_GE(cam, 0);
+    const auto flange = kinematics::forward_kinematics(robot.q(), kinematics::Frame::kFlange,
+                                                       robot.config().tool);
+    const CameraFrame c = wrist_camera_frame({flange.position.x, flange.position.y, flange.position.z},
+                                             flange.rotation);
+    const mjtNum* r = d->cam_xmat + 9 * cam;
+    for (int i = 0; i < 3; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      EXPECT_NEAR(d->cam_xpos[3 * cam + i], c.position[k], 1e-6);
+      EXPECT_NEAR(r[3 * i + 0], c.axes.right[k], 1e-6);
+      EXPECT_NEAR(r[3 * i + 1], c.axes.up[k], 1e-6);
+      EXPECT_NEAR(r[3 * i + 2], -c.axes.forward[k], 1e-6);
+    }
+    EXPECT_NEAR(m->cam_fovy[cam], c.fovy_deg, 1e-9);
+  }
+}
+
 TEST(SimRobot, BoardStreamRunsAt300HzWithMicrosecondStamps) {
   SimRobot robot(one_block_scene(), quiet_config());
   for (int k = 0; k < 30; ++k) robot.step({home_joints(), SuctionCode::kRelease});
@@ -253,6 +279,43 @@ TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheHeadImage) {
     EXPECT_TRUE(red(pixel((*at)[0], (*at)[1]))) << "block at " << x << ", " << y;
     // Ten pixels (about two block widths) to the side is table, not block.
     EXPECT_FALSE(red(pixel((*at)[0] + 20.0 / image.width, (*at)[1]))) << x << ", " << y;
+  }
+}
+
+// With the cup over a block, the block's projected centre lands on the block
+// in the wrist image, and a point two block widths aside does not.
+TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheWristImage) {
+  SimConfig cfg = quiet_config();
+  cfg.image_width = cfg.image_height = 96;
+  for (const auto& [dx, dy] : {std::pair{0.0, 0.0}, std::pair{0.03, -0.02}, std::pair{-0.03, 0.03}}) {
+    const Pose tool0 = [&] {
+      SimRobot probe(one_block_scene(0.6, 0.4), quiet_config());
+      return probe.tool_pose();
+    }();
+    const double x = tool0.position.x + dx, y = tool0.position.y + dy;
+    std::unique_ptr<SimRobot> robot;
+    try {
+      robot = std::make_unique<SimRobot>(one_block_scene(x, y), cfg);
+    } catch (const std::runtime_error& e) {
+      GTEST_SKIP() << "no headless GL here: " << e.what();
+    }
+    const auto image = robot->observe().wrist;
+    const auto flange = kinematics::forward_kinematics(robot->q(), kinematics::Frame::kFlange,
+                                                       robot->config().tool);
+    const CameraFrame c = wrist_camera_frame({flange.position.x, flange.position.y, flange.position.z},
+                                             flange.rotation);
+    const auto at = project(c, {x, y, kBlockEdgeM / 2});
+    ASSERT_TRUE(at.has_value());
+    ASSERT_LT(std::abs((*at)[0]), 1.0);
+    ASSERT_LT(std::abs((*at)[1]), 1.0);
+    const auto pixel = [&](double u, double v) {
+      const int col = std::clamp(static_cast<int>((u + 1) / 2 * image.width), 0, image.width - 1);
+      const int row = std::clamp(static_cast<int>((v + 1) / 2 * image.height), 0, image.height - 1);
+      const auto* p = &image.rgb[(static_cast<std::size_t>(row) * image.width + col) * 3];
+      return std::array<int, 3>{p[0], p[1], p[2]};
+    };
+    const auto red = [](std::array<int, 3> p) { return p[0] > 100 && p[0] > 2 * p[1] && p[0] > 2 * p[2]; };
+    EXPECT_TRUE(red(pixel((*at)[0], (*at)[1]))) << dx << ", " << dy;
   }
 }
 #endif
