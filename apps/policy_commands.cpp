@@ -28,7 +28,7 @@ struct TrainArgs {
   int batch = 0, threads = 0, keypoints = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0;
-  bool resume = false, fp32 = false;
+  bool resume = false, fp32 = false, wrist_keypoints = false;
 };
 
 void run_train(const TrainArgs& a) {
@@ -42,6 +42,7 @@ void run_train(const TrainArgs& a) {
     if (a.batch > 0) o.config.batch = a.batch;
     if (a.pretrain_steps >= 0) o.config.pretrain_steps = a.pretrain_steps;
     if (a.keypoints >= 0) o.config.keypoints = a.keypoints;
+    if (a.wrist_keypoints) o.config.wrist_keypoints = true;
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
     if (a.ema >= 0) o.config.ema_decay = a.ema;
@@ -78,6 +79,9 @@ void run_train(const TrainArgs& a) {
     if (r.encoder_block_keypoint_px_held_out > 0)
       std::printf("; block keypoints %.2f px off there (median; 90th percentile %.2f px)",
                   r.encoder_block_keypoint_px_held_out, r.encoder_block_keypoint_px90_held_out);
+    if (r.encoder_wrist_block_keypoint_px_held_out > 0)
+      std::printf("; wrist camera %.2f px (90th percentile %.2f px)", r.encoder_wrist_block_keypoint_px_held_out,
+                  r.encoder_wrist_block_keypoint_px90_held_out);
     std::printf(")");
   }
   std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());
@@ -239,6 +243,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                     "Override the encoder's pretraining steps (--encoder pretrained)");
   train->add_option("--keypoints", args->keypoints,
                     "Override the model's soft-argmax keypoint maps per camera (0 = none)");
+  train->add_flag("--wrist-keypoints", args->wrist_keypoints,
+                  "Also teach the wrist camera's keypoint maps in encoder pretraining");
   train->add_option("--lr", args->lr, "Override the peak learning rate (end = peak / 10)");
   train->add_option("--ema", args->ema, "EMA decay (0 = off, the paper's setting)");
   train->add_option("--threads", args->threads, "Torch threads");

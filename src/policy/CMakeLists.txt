@@ -5,12 +5,12 @@
 add_library(clap_policy config.cpp transforms.cpp synthetic.cpp model.cpp trainer.cpp native_policy.cpp)
 target_link_libraries(clap_policy
   PUBLIC clap_headers clap_common clap_data nlohmann_json::nlohmann_json
-  PRIVATE clap_viz ${CLAP_TORCH_LIBS} clap_warnings)
+  PRIVATE clap_viz clap_kinematics ${CLAP_TORCH_LIBS} clap_warnings)
 target_include_directories(clap_policy PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # One torch test binary (each torch process pays ~0.65 s to start).
 clap_add_test(clap_policy_tests SOURCES tests/policy_test.cpp
-              LIBS clap_policy ${CLAP_TORCH_LIBS} TIMEOUT 600)
+              LIBS clap_policy clap_kinematics ${CLAP_TORCH_LIBS} TIMEOUT 600)
 if(TARGET clap_policy_tests)
   target_include_directories(clap_policy_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()

@@ -241,6 +241,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"bf16", c.bf16},
        {"encoder", to_string(c.encoder)},
        {"pretrain_steps", c.pretrain_steps}, {"keypoints", c.keypoints},
+       {"wrist_keypoints", c.wrist_keypoints},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -268,6 +269,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.encoder = encoder_mode_from_string(j.at("encoder").get<std::string>());
   c.pretrain_steps = j.at("pretrain_steps");
   c.keypoints = j.value("keypoints", -1);
+  c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.checkpoint_every = j.at("checkpoint_every");
 }
 

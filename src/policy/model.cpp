@@ -148,7 +148,7 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor
       if (i == 1 && keypoint_maps) {
         const auto logits = keypoint_maps->forward(x).to(torch::kFloat);
         keypoints = cell_keypoints(logits, cells);
-        if (keypoint_logits) *keypoint_logits = logits.narrow(0, 0, B);
+        if (keypoint_logits) *keypoint_logits = logits;
       }
     }
     x = x.flatten(2).transpose(1, 2);  // (2B, g*g, D)

@@ -78,9 +78,9 @@ TORCH_MODULE(ExpertLayer);
 struct ImageEncoderImpl : torch::nn::Module {
   explicit ImageEncoderImpl(const ModelConfig& config);
   // head, wrist: (B, S, S, 3) uint8. Returns V_t (B, L, D).
-  // keypoint_logits, when given and keypoints > 0: the head camera's keypoint
-  // maps before the softmax, (B, keypoints, S/4, S/4) float (pretraining's
-  // dense targets).
+  // keypoint_logits, when given and keypoints > 0: both cameras' keypoint
+  // maps before the softmax, (2B, keypoints, S/4, S/4) float, the head
+  // camera's B rows first (pretraining's dense targets).
   torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist,
                         torch::Tensor* keypoint_logits = nullptr);
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};  // "patchify"
@@ -236,6 +236,10 @@ LabelLoss label_loss(const torch::Tensor& pred, const torch::Tensor& target,
 // centres, NaN where absent.
 inline constexpr std::int64_t kHeatPoints = 6;
 torch::Tensor head_camera_points(const torch::Tensor& labels);
+// The same points in the wrist camera, which the joints place (forward
+// kinematics of the flange, sim::wrist_camera_frame); joints (N, 6) rad. The
+// cup tip's row is NaN: it sits at one image point whatever the scene.
+torch::Tensor wrist_camera_points(const torch::Tensor& labels, const torch::Tensor& joints);
 // The head camera's keypoint maps 0 (blocks), 1 (pad) and 2 (cup tip):
 // weighted binary cross entropy against Gaussians of one map pixel around
 // those points, plus the squared distance (in cell widths) from each visible

@@ -18,6 +18,7 @@
 
 #include "clap/common/files.h"
 #include "clap/data/episode_io.h"
+#include "clap/kinematics/z1_kinematics.h"
 #include "clap/common/progress.h"
 #include "clap/common/rng.h"
 #include "clap/policy/native_policy.h"
@@ -78,25 +79,50 @@ void require_distinct_instructions(const WordTokenizer& tok, const std::vector<s
 // say where in the image the cup tip, the pad centre and each block centre
 // are: (N, 6, 2) image coordinates in [-1, 1], rows cup, pad, four blocks,
 // NaN where absent.
+namespace {
+// Row i's cup tip (slot 0, when with_cup), pad centre (1) and block centres
+// (2..5) through `camera`.
+template <class Points, class Labels>
+void put_points(Points& o, const Labels& l, std::int64_t i, const sim::CameraFrame& camera, bool with_cup) {
+  const auto put = [&](std::int64_t slot, double x, double y, double z) {
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return;
+    if (const auto uv = sim::project(camera, {x, y, z})) {
+      o[i][slot][0] = static_cast<float>((*uv)[0]);
+      o[i][slot][1] = static_cast<float>((*uv)[1]);
+    }
+  };
+  if (with_cup) put(0, l[i][0], l[i][1], l[i][2]);
+  put(1, l[i][3], l[i][4], sim::kPadThicknessM);
+  for (std::int64_t b = 0; b < 4; ++b) {
+    const auto c = kLabelBlocks + 5 * b;
+    put(2 + b, l[i][c], l[i][c + 1], l[i][c + 2]);
+  }
+}
+}  // namespace
+
 torch::Tensor head_camera_points(const torch::Tensor& labels) {
   const auto N = labels.size(0);
   auto out = torch::full({N, kHeatPoints, 2}, NAN);
   auto o = out.accessor<float, 3>();
   const auto l = labels.accessor<float, 2>();
-  const auto put = [&](std::int64_t i, std::int64_t slot, double x, double y, double z) {
-    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return;
-    if (const auto uv = sim::project(sim::kHeadCameraPose, {x, y, z})) {
-      o[i][slot][0] = static_cast<float>((*uv)[0]);
-      o[i][slot][1] = static_cast<float>((*uv)[1]);
-    }
-  };
+  const sim::CameraFrame camera = sim::camera_frame(sim::kHeadCameraPose);
+  for (std::int64_t i = 0; i < N; ++i) put_points(o, l, i, camera, /*with_cup=*/true);
+  return out;
+}
+
+torch::Tensor wrist_camera_points(const torch::Tensor& labels, const torch::Tensor& joints) {
+  const auto N = labels.size(0);
+  auto out = torch::full({N, kHeatPoints, 2}, NAN);
+  auto o = out.accessor<float, 3>();
+  const auto l = labels.accessor<float, 2>();
+  const auto q = joints.accessor<float, 2>();
   for (std::int64_t i = 0; i < N; ++i) {
-    put(i, 0, l[i][0], l[i][1], l[i][2]);
-    put(i, 1, l[i][3], l[i][4], sim::kPadThicknessM);
-    for (std::int64_t b = 0; b < 4; ++b) {
-      const auto c = kLabelBlocks + 5 * b;
-      put(i, 2 + b, l[i][c], l[i][c + 1], l[i][c + 2]);
-    }
+    JointVector joint_angles{};
+    for (int j = 0; j < kNumArmJoints; ++j) joint_angles[static_cast<std::size_t>(j)] = q[i][j];
+    const auto flange = kinematics::forward_kinematics(joint_angles, kinematics::Frame::kFlange);
+    const sim::CameraFrame camera =
+        sim::wrist_camera_frame({flange.position.x, flange.position.y, flange.position.z}, flange.rotation);
+    put_points(o, l, i, camera, /*with_cup=*/false);
   }
   return out;
 }
@@ -199,6 +225,7 @@ struct TensorData {
   Tensor pixels;     // (N, 2, S, S, 3) uint8 (a view over ChunkDataset's buffer)
   Tensor tokens;     // (N, L, D) cached visual tokens, pretrained-encoder mode only
   Tensor state;      // (N, 7) normalised
+  Tensor joints;     // (N, 6) measured joint angles, rad (where the wrist camera is)
   Tensor u;          // (N, 1) raw u_t
   Tensor actions;    // (N, K, 7) normalised
   Tensor mask;       // (N, K)
@@ -216,6 +243,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   TensorData td;
   td.pixels = torch::from_blob(const_cast<std::uint8_t*>(ds.head(0)), {N, 2, S, S, 3}, torch::kUInt8);
   td.state = torch::empty({N, kStateDim});
+  td.joints = torch::empty({N, kNumArmJoints});
   td.u = torch::empty({N, 1});
   td.actions = torch::empty({N, K, kActionDim});
   td.mask = torch::empty({N, K});
@@ -231,10 +259,12 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   auto tx = td.text.accessor<std::int64_t, 2>();
   auto tm = td.text_mask.accessor<bool, 2>();
   auto uu = td.u.accessor<float, 2>();
+  auto jq = td.joints.accessor<float, 2>();
   auto pv = td.privileged.accessor<float, 2>();
   for (std::int64_t i = 0; i < N; ++i) {
     auto s = ds.state(i);
     uu[i][0] = s[kNumArmJoints];
+    for (int j = 0; j < kNumArmJoints; ++j) jq[i][j] = s[j];
     state_norm.normalize(s.data());
     for (int d = 0; d < kStateDim; ++d) st[i][d] = s[d];
     for (int k = 0; k < K; ++k) {
@@ -331,13 +361,22 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     std::unique_ptr<Progress> progress;
     if (show_progress) progress = std::make_unique<Progress>("pretrain encoder", cfg.pretrain_steps);
     const bool dense = mc.keypoints >= 3;
+    const bool wrist = dense && cfg.wrist_keypoints;
+    const std::int64_t cells = mc.image_size / mc.patch;
     const auto points = dense ? detail::head_camera_points(td.privileged) : Tensor();
+    const auto wrist_points = wrist ? detail::wrist_camera_points(td.privileged, td.joints) : Tensor();
+    // logits_out: both cameras' maps, head rows first (ImageEncoder::forward).
     auto predict = [&](const Tensor& idx, Tensor* heat_loss = nullptr, Tensor* logits_out = nullptr) {
       const auto px = td.pixels.index_select(0, idx);
+      const auto B = idx.size(0);
       Tensor logits;
       const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1), dense ? &logits : nullptr);
-      if (heat_loss && dense)
-        *heat_loss = detail::keypoint_heat_loss(logits, points.index_select(0, idx), mc.image_size / mc.patch);
+      if (heat_loss && dense) {
+        *heat_loss = detail::keypoint_heat_loss(logits.narrow(0, 0, B), points.index_select(0, idx), cells);
+        if (wrist)
+          *heat_loss = *heat_loss + detail::keypoint_heat_loss(logits.narrow(0, B, B),
+                                                               wrist_points.index_select(0, idx), cells);
+      }
       if (logits_out) *logits_out = logits;
       return head->forward(v).to(torch::kFloat);
     };
@@ -379,28 +418,38 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       AutocastScope autocast(cfg.bf16);
       const auto rows = torch::nonzero(held_out).flatten();
       double sq = 0, n = 0;
-      std::vector<double> px;
+      std::vector<double> px, wrist_px;
       for (std::int64_t i = 0; i < rows.size(0); i += 64) {
         const auto idx = rows.narrow(0, i, std::min<std::int64_t>(64, rows.size(0) - i));
+        const auto B = idx.size(0);
         Tensor logits;
         const auto l = detail::label_loss(predict(idx, nullptr, &logits), target_all.index_select(0, idx),
                                           have.index_select(0, idx), scale);
         sq += l.block_xy_sq_m2;
         n += l.block_xy_count;
         if (dense) {
-          const auto e = detail::block_keypoint_errors(logits, points.index_select(0, idx),
-                                                       mc.image_size / mc.patch, mc.image_size);
+          const auto e = detail::block_keypoint_errors(logits.narrow(0, 0, B), points.index_select(0, idx),
+                                                       static_cast<int>(cells), mc.image_size);
           px.insert(px.end(), e.begin(), e.end());
+        }
+        if (wrist) {
+          const auto e = detail::block_keypoint_errors(logits.narrow(0, B, B), wrist_points.index_select(0, idx),
+                                                       static_cast<int>(cells), mc.image_size);
+          wrist_px.insert(wrist_px.end(), e.begin(), e.end());
         }
       }
       report.encoder_block_rmse_mm_held_out = n > 0 ? 1e3 * std::sqrt(sq / n) : 0.0;
-      if (!px.empty()) {
-        // Median and 90th percentile: a block hidden under another or in the
-        // cup's shadow has no visible centre, and a mean would mostly say how many.
-        std::sort(px.begin(), px.end());
-        report.encoder_block_keypoint_px_held_out = px[px.size() / 2];
-        report.encoder_block_keypoint_px90_held_out = px[px.size() * 9 / 10];
-      }
+      // Median and 90th percentile: a block hidden under another or in the
+      // cup's shadow has no visible centre, and a mean would mostly say how many.
+      const auto median_and_p90 = [](std::vector<double> v, double& median, double& p90) {
+        if (v.empty()) return;
+        std::sort(v.begin(), v.end());
+        median = v[v.size() / 2];
+        p90 = v[v.size() * 9 / 10];
+      };
+      median_and_p90(px, report.encoder_block_keypoint_px_held_out, report.encoder_block_keypoint_px90_held_out);
+      median_and_p90(wrist_px, report.encoder_wrist_block_keypoint_px_held_out,
+                     report.encoder_wrist_block_keypoint_px90_held_out);
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
@@ -557,6 +606,10 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"encoder_block_rmse_mm_held_out_episodes", report.encoder_block_rmse_mm_held_out},
                           {"encoder_block_keypoint_px_median_held_out_episodes", report.encoder_block_keypoint_px_held_out},
                           {"encoder_block_keypoint_px_p90_held_out_episodes", report.encoder_block_keypoint_px90_held_out},
+                          {"encoder_wrist_block_keypoint_px_median_held_out_episodes",
+                           report.encoder_wrist_block_keypoint_px_held_out},
+                          {"encoder_wrist_block_keypoint_px_p90_held_out_episodes",
+                           report.encoder_wrist_block_keypoint_px90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }

@@ -133,6 +133,11 @@ struct TrainConfig {
   bool bf16 = true;              // CPU autocast to bfloat16
   EncoderMode encoder = EncoderMode::kEndToEnd;
   std::int64_t pretrain_steps = 400;  // encoder pretraining on privileged labels
+  // With keypoints: also teach the wrist camera's maps, from the labels
+  // projected through the camera the joints place. Off by default: close to
+  // a block the wrist image is mostly block, and a conv heatmap does not find
+  // the centre of a blob that fills its view (docs/results.md measures it).
+  bool wrist_keypoints = false;
   std::int64_t checkpoint_every = 500;  // steps between atomic checkpoints
   // Test hooks: stop as if killed after this step (0 = never), and poison
   // the loss with NaN at this step (0 = never).

@@ -141,6 +141,9 @@ struct TrainReport {
   // its token, same episodes.
   double encoder_block_keypoint_px_held_out = 0.0;
   double encoder_block_keypoint_px90_held_out = 0.0;
+  // The same for the wrist camera (TrainConfig::wrist_keypoints), blocks in its view.
+  double encoder_wrist_block_keypoint_px_held_out = 0.0;
+  double encoder_wrist_block_keypoint_px90_held_out = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;

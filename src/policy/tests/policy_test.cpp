@@ -13,6 +13,7 @@
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
+#include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/camera_geometry.h"
 #include "model.h"
 #include "clap/policy/synthetic.h"
@@ -203,6 +204,33 @@ TEST(Keypoints, DenseTargetsAreTheProjectedLabelsAndPreferMapsThatPeakThere) {
   const double off = detail::keypoint_heat_loss(at(points, 0.3), points, 3).item<double>();
   EXPECT_TRUE(std::isfinite(good));
   EXPECT_LT(good, off);
+}
+
+// The wrist targets follow the joints: the same labels land elsewhere in the
+// image when the arm turns, where the wrist camera the kinematics place sees
+// them; the cup tip, fixed in that image, has none.
+TEST(Keypoints, WristTargetsAreTheLabelsSeenFromWhereTheJointsPutTheCamera) {
+  std::vector<float> row = {0.25f, 0.0f, 0.10f, 0.40f, 0.28f, 0.3f, 0.27f, 0.01f, 0.04f, 0.0f};
+  const auto labels = torch::tensor(privileged_labels(row)).unsqueeze(0).repeat({2, 1});
+  const JointVector home{0.0, 1.0, -1.2, 0.2, 0.0, 0.0};
+  const JointVector turned{0.15, 1.0, -1.2, 0.2, 0.0, 0.0};
+  auto joints = torch::empty({2, kNumArmJoints});
+  for (int j = 0; j < kNumArmJoints; ++j) {
+    joints[0][j] = home[static_cast<std::size_t>(j)];
+    joints[1][j] = turned[static_cast<std::size_t>(j)];
+  }
+  const auto points = detail::wrist_camera_points(labels, joints);
+  ASSERT_EQ(points.sizes(), (std::vector<std::int64_t>{2, detail::kHeatPoints, 2}));
+  for (int i = 0; i < 2; ++i) {
+    const auto f = kinematics::forward_kinematics(i == 0 ? home : turned, kinematics::Frame::kFlange);
+    const auto camera = sim::wrist_camera_frame({f.position.x, f.position.y, f.position.z}, f.rotation);
+    const auto block = sim::project(camera, {0.27, 0.01, 0.04});
+    ASSERT_TRUE(block.has_value());
+    EXPECT_NEAR(points[i][2][0].item<double>(), (*block)[0], 1e-5);
+    EXPECT_NEAR(points[i][2][1].item<double>(), (*block)[1], 1e-5);
+    EXPECT_TRUE(std::isnan(points[i][0][0].item<double>()));  // no cup-tip target
+  }
+  EXPECT_GT(std::abs(points[0][2][0].item<double>() - points[1][2][0].item<double>()), 0.05);
 }
 
 TEST(PrivilegedLabels, RespectSymmetryAndIgnoreBlockIndices) {
