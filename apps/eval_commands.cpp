@@ -43,7 +43,7 @@ struct EvalArgs {
   int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
   std::uint64_t seed = 0;
   bool expert = false, json = false;
-  double budget_scale = 1.0;
+  double budget_scale = 1.0, smoothing_s = 0.0;
 };
 
 void run_eval(const EvalArgs& a) {
@@ -66,6 +66,8 @@ void run_eval(const EvalArgs& a) {
   setting.seed = a.seed;
   setting.regime = a.regime;
   setting.image_size = a.image_size;
+  if (!(a.smoothing_s >= 0)) throw CommandError("--smoothing must be >= 0 seconds");
+  setting.target_smoothing_s = a.smoothing_s;
   setting.budget_scale = a.budget_scale;
   eval::ArtefactOptions art;
   art.out_dir = a.out;
@@ -89,7 +91,8 @@ void run_eval(const EvalArgs& a) {
                              {"task", a.task},             {"colours", a.colours},
                              {"trials", a.trials},         {"seed", a.seed},
                              {"variant", a.variant},       {"regime", a.regime},
-                             {"image_size", a.image_size}, {"budget_scale", a.budget_scale}};
+                             {"image_size", a.image_size}, {"budget_scale", a.budget_scale},
+                             {"target_smoothing_s", a.smoothing_s}};
     clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
     clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
   }
@@ -209,6 +212,8 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--videos", a.videos, "first N trials get an MP4 (needs --out)")->capture_default_str();
     c->add_option("--image-size", a.image_size, "camera pixels given to the policy")->capture_default_str();
     c->add_option("--budget-scale", a.budget_scale, "scale the task's time budget")->capture_default_str();
+    c->add_option("--smoothing", a.smoothing_s,
+                  "time constant (s) of the low-pass on the joint targets, 0 = off")->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_flag("--json", a.json, "print the summary as one JSON object");
     c->callback([] { run_eval(a); });

@@ -55,6 +55,7 @@ nlohmann::json to_json(const TrialResult& t) {
   j["first_press_lateral_mm"] = optional_json(t.first_press_lateral_mm);
   j["first_press_height_mm"] = optional_json(t.first_press_height_mm);
   j["first_press_tilt_deg"] = optional_json(t.first_press_tilt_deg);
+  j["best_press_lateral_mm"] = optional_json(t.best_press_lateral_mm);
   return j;
 }
 
@@ -77,6 +78,7 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.first_press_lateral_mm = optional_from(j, "first_press_lateral_mm");
   t.first_press_height_mm = optional_from(j, "first_press_height_mm");
   t.first_press_tilt_deg = optional_from(j, "first_press_tilt_deg");
+  t.best_press_lateral_mm = optional_from(j, "best_press_lateral_mm");
   return t;
 }
 
@@ -97,8 +99,9 @@ nlohmann::json summary_json(const SettingResult& r) {
   if (r.summary.error_mm_std) j["error_mm_std"] = *r.summary.error_mm_std;
   // Where the first press of each trial landed (medians over the trials that
   // sucked at all): what a missed grasp (N) comes from.
-  std::vector<double> lateral, height, tilt;
+  std::vector<double> lateral, height, tilt, best;
   for (const TrialResult& t : r.trials) {
+    if (t.best_press_lateral_mm) best.push_back(*t.best_press_lateral_mm);
     if (t.first_press_lateral_mm) lateral.push_back(*t.first_press_lateral_mm);
     if (t.first_press_height_mm) height.push_back(*t.first_press_height_mm);
     if (t.first_press_tilt_deg) tilt.push_back(*t.first_press_tilt_deg);
@@ -106,6 +109,7 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["first_press_lateral_mm_median"] = optional_json(median(lateral));
   j["first_press_height_mm_median"] = optional_json(median(height));
   j["first_press_tilt_deg_median"] = optional_json(median(tilt));
+  j["best_press_lateral_mm_median"] = optional_json(median(best));
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =
         *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());
@@ -223,6 +227,7 @@ SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& se
   for (int i = 0; i < setting.trials; ++i) {
     TrialOptions options;
     options.executor = executor_for_variant(factory.variant());
+    options.executor.target_smoothing_s = setting.target_smoothing_s;
     options.max_seconds = trial_budget_s(setting.task) * setting.budget_scale;
     options.sim.image_width = options.sim.image_height = setting.image_size;
     options.sim_seed = derive_seed(setting.seed, "trial-" + std::to_string(i));

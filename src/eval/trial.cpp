@@ -1,5 +1,6 @@
 #include "clap/eval/trial.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "clap/sim/sim_robot.h"
@@ -122,6 +123,10 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.first_press_lateral_mm = presses.front().lateral_mm;
     r.first_press_height_mm = presses.front().height_mm;
     r.first_press_tilt_deg = presses.front().tilt_deg;
+    r.best_press_lateral_mm =
+        std::min_element(presses.begin(), presses.end(), [](const auto& a, const auto& b) {
+          return a.lateral_mm < b.lateral_mm;
+        })->lateral_mm;
   }
   return out;
 }

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <stdexcept>
 
 namespace clap::runtime {
 
@@ -15,8 +17,29 @@ std::string_view to_string(ChunkEnd end) {
   return "?";
 }
 
+TargetSmoother::TargetSmoother(double time_constant_s, double dt_s)
+    : alpha_(time_constant_s > 0 ? 1.0 - std::exp(-dt_s / time_constant_s) : 1.0) {
+  if (!(time_constant_s >= 0) || !(dt_s > 0))
+    throw std::invalid_argument("TargetSmoother: time constant must be >= 0 and dt > 0");
+}
+
+void TargetSmoother::reset(const JointVector& q) {
+  stage1_ = stage2_ = q;
+  started_ = true;
+}
+
+JointVector TargetSmoother::filter(const JointVector& target) {
+  if (!started_) reset(target);
+  for (std::size_t j = 0; j < target.size(); ++j) {
+    stage1_[j] += alpha_ * (target[j] - stage1_[j]);
+    stage2_[j] += alpha_ * (stage1_[j] - stage2_[j]);
+  }
+  return stage2_;
+}
+
 ChunkExecutor::ChunkExecutor(policy::Policy& policy, robot::Robot& robot, ExecutorConfig config)
-    : policy_(policy), robot_(robot), config_(config) {
+    : policy_(policy), robot_(robot), config_(config),
+      smoother_(config.target_smoothing_s, 1.0 / kControlHz) {
   if (config_.executed_steps < 1) throw std::invalid_argument("executed_steps must be >= 1");
   if (config_.abort_after_steps < 1) throw std::invalid_argument("abort_after_steps must be >= 1");
 }
@@ -39,8 +62,11 @@ ChunkReport ChunkExecutor::run_chunk(robot::Observation& observation) {
 
   const int horizon = std::min<int>(config_.executed_steps, static_cast<int>(chunk.actions.size()));
   AbortMonitor monitor(config_.abort_after_steps);
+  if (config_.target_smoothing_s > 0 && !smoother_.started()) smoother_.reset(observation.q);
   for (int k = 1; k <= horizon; ++k) {
-    const robot::StepResult result = robot_.step(chunk.actions[k - 1]);
+    robot::Action action = chunk.actions[k - 1];
+    if (config_.target_smoothing_s > 0) action.q_target = smoother_.filter(action.q_target);
+    const robot::StepResult result = robot_.step(action);
     if (result.status == robot::StepStatus::kClipped) ++report.clipped_steps;
     observation = robot_.observe();
     report.steps_executed = k;

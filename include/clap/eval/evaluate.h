@@ -42,6 +42,7 @@ struct SettingSpec {
   std::string regime = "multi"; // "single" or "multi": the label in Table I
   double budget_scale = 1.0;    // scales the task's time budget
   int image_size = 96;          // camera resolution given to the policy
+  double target_smoothing_s = 0.0;  // runtime::ExecutorConfig::target_smoothing_s
 };
 
 struct ArtefactOptions {

@@ -32,8 +32,11 @@ struct TrialResult {
   double sim_seconds = 0.0;
   // Suction onsets (tasks::press_geometry) and where the first one landed
   // relative to the nearest block's top face; empty when it never sucked.
+  // best_press_lateral_mm: the onset nearest a face centre (does a retry
+  // come back closer?).
   int presses = 0;
   std::optional<double> first_press_lateral_mm, first_press_height_mm, first_press_tilt_deg;
+  std::optional<double> best_press_lateral_mm;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

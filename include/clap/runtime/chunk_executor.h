@@ -17,6 +17,7 @@
 
 #include <functional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "clap/policy/policy.h"
@@ -28,6 +29,29 @@ struct ExecutorConfig {
   int executed_steps = policy::kExecutedSteps;  // K/2: steps run open loop before re-inferring
   bool abort_enabled = true;                    // false for `no-interrupt` and `no-feedback`
   int abort_after_steps = 4;                    // N of eq. (9): 0.13 s at 30 Hz
+  // Time constant (s) of a critically damped low-pass (two first-order
+  // stages) on the joint targets between policy and robot; 0 = off, the
+  // targets go to the arm as predicted. A predicted chunk can step its
+  // targets, and a stiff position servo turns a step into an acceleration
+  // spike that can tear a fresh seal off a block on the lift; the filter
+  // keeps velocity continuous, never overshoots, and settles on the target.
+  // The suction command is not filtered.
+  double target_smoothing_s = 0.0;
+};
+
+// The filter above, per joint, at the control rate. Starts at reset(q) (the
+// executor passes the measured joints), or else at the first target.
+class TargetSmoother {
+ public:
+  TargetSmoother(double time_constant_s, double dt_s);
+  void reset(const JointVector& q);
+  JointVector filter(const JointVector& target);
+  bool started() const { return started_; }
+
+ private:
+  double alpha_;
+  bool started_ = false;
+  JointVector stage1_{}, stage2_{};
 };
 
 // eq. (9)'s counter, as a value type so it can be tested on exact sequences.
@@ -87,6 +111,7 @@ class ChunkExecutor {
   robot::Robot& robot_;
   ExecutorConfig config_;
   StepCallback on_step_;
+  TargetSmoother smoother_;
 };
 
 // Totals over an episode of chunks.

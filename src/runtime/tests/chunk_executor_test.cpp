@@ -112,6 +112,41 @@ TEST(ChunkExecutor, RunsTheHalfChunkWhenNothingHappens) {
   EXPECT_EQ(policy.calls, 1);
 }
 
+class StepPolicy final : public policy::Policy {
+ public:
+  policy::PolicyInfo info() const override { return {"step", "", {}, 50}; }
+  policy::ActionChunk infer(const robot::Observation&) override {
+    robot::Action a{{}, SuctionCode::kSuck};
+    a.q_target[0] = 1.0;  // a 1 rad step from the measured 0
+    policy::ActionChunk c;
+    c.actions.assign(policy::kChunkSize, a);
+    return c;
+  }
+};
+
+TEST(ChunkExecutor, SmoothingTurnsATargetStepIntoAMonotoneApproach) {
+  ReplayRobot raw_robot(std::vector<ContactRegime>(60, ContactRegime::kSealed));
+  ReplayRobot smooth_robot(std::vector<ContactRegime>(60, ContactRegime::kSealed));
+  StepPolicy policy;
+  ExecutorConfig smooth;
+  smooth.target_smoothing_s = 0.05;
+  ChunkExecutor raw_exec(policy, raw_robot, {}), smooth_exec(policy, smooth_robot, smooth);
+  robot::Observation a = raw_robot.observe(), b = smooth_robot.observe();
+  raw_exec.run_chunk(a);
+  smooth_exec.run_chunk(b);
+  ASSERT_EQ(smooth_robot.applied.size(), 25u);
+  EXPECT_EQ(raw_robot.applied.front().q_target[0], 1.0);  // off: the step as predicted
+  double last = 0.0;
+  for (const robot::Action& act : smooth_robot.applied) {
+    EXPECT_GT(act.q_target[0], last);  // moving towards the target ...
+    EXPECT_LT(act.q_target[0], 1.0);   // ... without overshoot
+    EXPECT_EQ(act.suction, SuctionCode::kSuck);  // the command is not filtered
+    last = act.q_target[0];
+  }
+  EXPECT_LT(smooth_robot.applied[0].q_target[0], 0.25);  // a quarter of the step at most in the first period
+  EXPECT_GT(last, 0.99);  // settled within the half-chunk (0.83 s, 16 time constants)
+}
+
 TEST(ChunkExecutor, NoInterruptRunsThroughALostSeal) {
   ReplayRobot robot(sealed_then_lost(3));
   ConstantPolicy policy(SuctionCode::kSuck);
