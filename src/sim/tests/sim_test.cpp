@@ -256,6 +256,14 @@ TEST(SimRobot, ObservationCarriesBothCameraImages) {
   EXPECT_NE(above.third_person.rgb, above.wrist.rgb);
 }
 
+// Whether the pixel at image coordinates (u, v) in [-1, 1] is the red block.
+bool red_at(const robot::Image& image, double u, double v) {
+  const int col = std::clamp(static_cast<int>((u + 1) / 2 * image.width), 0, image.width - 1);
+  const int row = std::clamp(static_cast<int>((v + 1) / 2 * image.height), 0, image.height - 1);
+  const auto* p = &image.rgb[(static_cast<std::size_t>(row) * image.width + col) * 3];
+  return p[0] > 100 && p[0] > 2 * p[1] && p[0] > 2 * p[2];
+}
+
 TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheHeadImage) {
   SimConfig cfg = quiet_config();
   cfg.image_width = cfg.image_height = 96;
@@ -269,21 +277,14 @@ TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheHeadImage) {
     const auto image = robot->observe().third_person;
     const auto at = project(kHeadCameraPose, {x, y, kBlockEdgeM / 2});
     ASSERT_TRUE(at.has_value());
-    const auto pixel = [&](double u, double v) {  // image coordinates in [-1, 1] -> RGB
-      const int col = std::clamp(static_cast<int>((u + 1) / 2 * image.width), 0, image.width - 1);
-      const int row = std::clamp(static_cast<int>((v + 1) / 2 * image.height), 0, image.height - 1);
-      const auto* p = &image.rgb[(static_cast<std::size_t>(row) * image.width + col) * 3];
-      return std::array<int, 3>{p[0], p[1], p[2]};
-    };
-    const auto red = [](std::array<int, 3> c) { return c[0] > 100 && c[0] > 2 * c[1] && c[0] > 2 * c[2]; };
-    EXPECT_TRUE(red(pixel((*at)[0], (*at)[1]))) << "block at " << x << ", " << y;
+    EXPECT_TRUE(red_at(image, (*at)[0], (*at)[1])) << "block at " << x << ", " << y;
     // Ten pixels (about two block widths) to the side is table, not block.
-    EXPECT_FALSE(red(pixel((*at)[0] + 20.0 / image.width, (*at)[1]))) << x << ", " << y;
+    EXPECT_FALSE(red_at(image, (*at)[0] + 20.0 / image.width, (*at)[1])) << x << ", " << y;
   }
 }
 
 // With the cup over a block, the block's projected centre lands on the block
-// in the wrist image, and a point two block widths aside does not.
+// in the wrist image.
 TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheWristImage) {
   SimConfig cfg = quiet_config();
   cfg.image_width = cfg.image_height = 96;
@@ -308,14 +309,7 @@ TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheWristImage) {
     ASSERT_TRUE(at.has_value());
     ASSERT_LT(std::abs((*at)[0]), 1.0);
     ASSERT_LT(std::abs((*at)[1]), 1.0);
-    const auto pixel = [&](double u, double v) {
-      const int col = std::clamp(static_cast<int>((u + 1) / 2 * image.width), 0, image.width - 1);
-      const int row = std::clamp(static_cast<int>((v + 1) / 2 * image.height), 0, image.height - 1);
-      const auto* p = &image.rgb[(static_cast<std::size_t>(row) * image.width + col) * 3];
-      return std::array<int, 3>{p[0], p[1], p[2]};
-    };
-    const auto red = [](std::array<int, 3> p) { return p[0] > 100 && p[0] > 2 * p[1] && p[0] > 2 * p[2]; };
-    EXPECT_TRUE(red(pixel((*at)[0], (*at)[1]))) << dx << ", " << dy;
+    EXPECT_TRUE(red_at(image, (*at)[0], (*at)[1])) << dx << ", " << dy;
   }
 }
 #endif
