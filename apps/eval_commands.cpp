@@ -43,7 +43,7 @@ struct EvalArgs {
   int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
   std::uint64_t seed = 0;
   bool expert = false, json = false;
-  double budget_scale = 1.0, smoothing_s = 0.0;
+  double budget_scale = 1.0, smoothing_s = clap::eval::kDefaultTargetSmoothingS;
 };
 
 void run_eval(const EvalArgs& a) {

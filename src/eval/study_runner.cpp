@@ -168,7 +168,8 @@ StudyReport run_study(const StudyOptions& o) {
                                     regime == "multi" ? "multi" : task);
     run(stage,
         {{"checkpoint", ckpt.string()}, {"trials", p.trials}, {"seed", p.seed},
-         {"budget_scale", p.budget_scale}, {"image_size", p.image_size}},
+         {"budget_scale", p.budget_scale}, {"image_size", p.image_size},
+         {"target_smoothing_s", kDefaultTargetSmoothingS}},
         [&] {
           fs::remove_all(dir);
           PolicySource source;

@@ -34,6 +34,12 @@ struct PolicySource {
   std::uint64_t seed = 0;            // flow-noise stream
 };
 
+// The joint-target low-pass every evaluation runs with (ExecutorConfig::
+// target_smoothing_s). Measured (docs/results.md): with it the learned
+// checkpoints carry and set down blocks, without it a fresh seal tears off
+// on the lift; the scripted expert scores the same with and without it.
+inline constexpr double kDefaultTargetSmoothingS = 0.05;
+
 struct SettingSpec {
   sim::Task task = sim::Task::kP1;
   sim::Colours colours = sim::Colours::kMono;
@@ -42,7 +48,7 @@ struct SettingSpec {
   std::string regime = "multi"; // "single" or "multi": the label in Table I
   double budget_scale = 1.0;    // scales the task's time budget
   int image_size = 96;          // camera resolution given to the policy
-  double target_smoothing_s = 0.0;  // runtime::ExecutorConfig::target_smoothing_s
+  double target_smoothing_s = kDefaultTargetSmoothingS;  // runtime::ExecutorConfig's
 };
 
 struct ArtefactOptions {
