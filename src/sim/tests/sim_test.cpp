@@ -288,11 +288,9 @@ TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheHeadImage) {
 TEST(CameraGeometry, AProjectedBlockCentreLandsOnTheBlockInTheWristImage) {
   SimConfig cfg = quiet_config();
   cfg.image_width = cfg.image_height = 96;
+  // Where the lip is at home (a block far away, no images needed).
+  const Pose tool0 = SimRobot(one_block_scene(0.6, 0.4), quiet_config()).tool_pose();
   for (const auto& [dx, dy] : {std::pair{0.0, 0.0}, std::pair{0.03, -0.02}, std::pair{-0.03, 0.03}}) {
-    const Pose tool0 = [&] {
-      SimRobot probe(one_block_scene(0.6, 0.4), quiet_config());
-      return probe.tool_pose();
-    }();
     const double x = tool0.position.x + dx, y = tool0.position.y + dy;
     std::unique_ptr<SimRobot> robot;
     try {
