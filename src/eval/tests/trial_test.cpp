@@ -2,6 +2,7 @@
 // judge together.
 #include <gtest/gtest.h>
 
+#include "clap/eval/evaluate.h"
 #include "clap/eval/trial.h"
 #include "clap/sim/sim_robot.h"
 #include "clap/tasks/expert.h"
@@ -104,6 +105,36 @@ TEST(Trial, AbortReactsWithinNPlusOneSteps) {
   const TrialOutcome out = run_trial(blind, p1_scene(), o);
   ASSERT_GT(out.stats.aborts, 0);
   for (int steps : out.abort_reaction_steps) EXPECT_LE(steps, o.executor.abort_after_steps + 1);
+}
+
+// trials.jsonl carries where the presses landed, and a line written before
+// those fields existed still reads back, without them.
+TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
+  TrialResult t;
+  t.method = "full";
+  t.regime = "multi";
+  t.task = "P2";
+  t.colours = "mono";
+  t.failure_class = 'N';
+  t.presses = 3;
+  t.first_press_lateral_mm = 31.5;
+  t.first_press_height_mm = -0.25;
+  t.first_press_tilt_deg = 1.5;
+  t.best_press_lateral_mm = 9.0;
+  const TrialResult back = trial_from_json(to_json(t));
+  EXPECT_EQ(back.presses, 3);
+  EXPECT_EQ(back.first_press_lateral_mm, 31.5);
+  EXPECT_EQ(back.first_press_height_mm, -0.25);
+  EXPECT_EQ(back.first_press_tilt_deg, 1.5);
+  EXPECT_EQ(back.best_press_lateral_mm, 9.0);
+  nlohmann::json old = to_json(TrialResult{});
+  for (const char* key : {"presses", "first_press_lateral_mm", "first_press_height_mm",
+                          "first_press_tilt_deg", "best_press_lateral_mm"})
+    old.erase(key);
+  const TrialResult from_old = trial_from_json(old);
+  EXPECT_EQ(from_old.presses, 0);
+  EXPECT_FALSE(from_old.first_press_lateral_mm.has_value());
+  EXPECT_FALSE(from_old.best_press_lateral_mm.has_value());
 }
 
 }  // namespace
