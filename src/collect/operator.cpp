@@ -104,8 +104,7 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
         end_ = contact_;
         break;
       }
-      start_ = end_ = add(contact_, miss_);
-      break;
+      [[fallthrough]];
     case ExpertPhase::kPress:
     case ExpertPhase::kWaitSeal:
       start_ = end_ = add(contact_, miss_);
