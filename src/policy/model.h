@@ -240,7 +240,7 @@ torch::Tensor head_camera_points(const torch::Tensor& labels);
 // kinematics of the flange, sim::wrist_camera_frame); joints (N, 6) rad. The
 // cup tip's row is NaN: it sits at one image point whatever the scene.
 torch::Tensor wrist_camera_points(const torch::Tensor& labels, const torch::Tensor& joints);
-// The head camera's keypoint maps 0 (blocks), 1 (pad) and 2 (cup tip):
+// One camera's keypoint maps 0 (blocks), 1 (pad) and 2 (cup tip):
 // weighted binary cross entropy against Gaussians of one map pixel around
 // those points, plus the squared distance (in cell widths) from each visible
 // point to its map's soft-argmax in the cell holding it (cell_keypoints).

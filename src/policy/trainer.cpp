@@ -74,11 +74,6 @@ void require_distinct_instructions(const WordTokenizer& tok, const std::vector<s
                                     " words (max_text_tokens): raise it or reword one");
 }
 
-// Dense targets for encoder pretraining (keypoints > 0). The simulator's
-// labels, projected through its fixed head camera (sim/camera_geometry.h),
-// say where in the image the cup tip, the pad centre and each block centre
-// are: (N, 6, 2) image coordinates in [-1, 1], rows cup, pad, four blocks,
-// NaN where absent.
 namespace {
 // Row i's cup tip (slot 0, when with_cup), pad centre (1) and block centres
 // (2..5) through `camera`.
@@ -100,6 +95,11 @@ void put_points(Points& o, const Labels& l, std::int64_t i, const sim::CameraFra
 }
 }  // namespace
 
+// Dense targets for encoder pretraining (keypoints > 0). The simulator's
+// labels, projected through its fixed head camera (sim/camera_geometry.h),
+// say where in the image the cup tip, the pad centre and each block centre
+// are: (N, 6, 2) image coordinates in [-1, 1], rows cup, pad, four blocks,
+// NaN where absent.
 torch::Tensor head_camera_points(const torch::Tensor& labels) {
   const auto N = labels.size(0);
   auto out = torch::full({N, kHeatPoints, 2}, NAN);
