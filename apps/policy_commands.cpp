@@ -25,7 +25,7 @@ namespace policy = clap::policy;
 struct TrainArgs {
   std::string data, out, variant = "full", preset = "quick", task, model, encoder;
   std::int64_t steps = 0, pretrain_steps = -1;
-  int batch = 0, threads = 0, keypoints = -1;
+  int batch = 0, threads = 0, keypoints = -1, object_tokens = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0;
   bool resume = false, fp32 = false, wrist_keypoints = false;
@@ -42,6 +42,7 @@ void run_train(const TrainArgs& a) {
     if (a.batch > 0) o.config.batch = a.batch;
     if (a.pretrain_steps >= 0) o.config.pretrain_steps = a.pretrain_steps;
     if (a.keypoints >= 0) o.config.keypoints = a.keypoints;
+    if (a.object_tokens >= 0) o.config.object_tokens = a.object_tokens;
     if (a.wrist_keypoints) o.config.wrist_keypoints = true;
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
@@ -82,6 +83,9 @@ void run_train(const TrainArgs& a) {
     if (r.encoder_wrist_block_keypoint_px_held_out > 0)
       std::printf("; wrist camera %.2f px (90th percentile %.2f px)", r.encoder_wrist_block_keypoint_px_held_out,
                   r.encoder_wrist_block_keypoint_px90_held_out);
+    if (r.encoder_object_block_px_held_out > 0)
+      std::printf("; nearest block peak %.2f px (90th percentile %.2f px)", r.encoder_object_block_px_held_out,
+                  r.encoder_object_block_px90_held_out);
     std::printf(")");
   }
   std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());
@@ -243,6 +247,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                     "Override the encoder's pretraining steps (--encoder pretrained)");
   train->add_option("--keypoints", args->keypoints,
                     "Override the model's soft-argmax keypoint maps per camera (0 = none)");
+  train->add_option("--object-tokens", args->object_tokens,
+                    "Override the model's object tokens: the head camera's N strongest block peaks, "
+                    "plus pad and cup tip (0 = none)");
   train->add_flag("--wrist-keypoints", args->wrist_keypoints,
                   "Also teach the wrist camera's keypoint maps in encoder pretraining");
   train->add_option("--lr", args->lr, "Override the peak learning rate (end = peak / 10)");

@@ -102,6 +102,9 @@ void validate(const ModelConfig& c) {
   need(c.image_size % c.patch == 0, "image_size must be a multiple of patch");
   need(c.keypoints >= 0, "keypoints must be >= 0");
   need(c.keypoints == 0 || c.encoder == "convnet", "keypoints need the convnet encoder");
+  need(c.object_tokens >= 0, "object_tokens must be >= 0");
+  need(c.object_tokens == 0 || c.keypoints >= 3,
+       "object_tokens need keypoints >= 3 (the trained block, pad and cup tip maps)");
   need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
   need(c.backbone_layers >= 1 && c.expert_layers >= 1, "need at least one layer of each");
   need(c.mlp_ratio >= 1 && c.max_text_tokens >= 1, "mlp_ratio and max_text_tokens must be >= 1");
@@ -198,7 +201,7 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
        {"expert_layers", c.expert_layers}, {"mlp_ratio", c.mlp_ratio},
        {"max_text_tokens", c.max_text_tokens}, {"chunk", c.chunk},
        {"action_group", c.action_group}, {"keypoints", c.keypoints},
-       {"euler_steps", c.euler_steps}};
+       {"object_tokens", c.object_tokens}, {"euler_steps", c.euler_steps}};
 }
 
 void from_json(const nlohmann::json& j, ModelConfig& c) {
@@ -216,6 +219,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.action_group = j.value("action_group", 1);  // checkpoints before grouping: one per action
   c.euler_steps = j.at("euler_steps");
   c.keypoints = j.value("keypoints", 0);  // checkpoints before keypoints had none
+  c.object_tokens = j.value("object_tokens", 0);  // nor object tokens
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -241,7 +245,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"bf16", c.bf16},
        {"encoder", to_string(c.encoder)},
        {"pretrain_steps", c.pretrain_steps}, {"keypoints", c.keypoints},
-       {"wrist_keypoints", c.wrist_keypoints},
+       {"object_tokens", c.object_tokens}, {"wrist_keypoints", c.wrist_keypoints},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -269,6 +273,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.encoder = encoder_mode_from_string(j.at("encoder").get<std::string>());
   c.pretrain_steps = j.at("pretrain_steps");
   c.keypoints = j.value("keypoints", -1);
+  c.object_tokens = j.value("object_tokens", -1);
   c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.checkpoint_every = j.at("checkpoint_every");
 }

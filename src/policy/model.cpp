@@ -99,6 +99,47 @@ Tensor cell_keypoints(const Tensor& logits, int g) {
   return torch::cat({ex, ey, strength}, -1).reshape({N, g * g, 3 * K});
 }
 
+ObjectPeaks object_peaks(const Tensor& logits, int blocks) {
+  const auto B = logits.size(0), M = logits.size(2), P = static_cast<std::int64_t>(blocks) + 2;
+  const auto maps = logits.narrow(1, 0, 3).to(torch::kFloat);
+  const auto block = maps.select(1, 0);
+  const auto local_max = torch::max_pool2d(block.unsqueeze(1), {3, 3}, {1, 1}, {1, 1}).squeeze(1);
+  const auto peak_logit = torch::where(block >= local_max, block, torch::full_like(block, -1e9)).flatten(1);
+  ObjectPeaks out;
+  out.index = torch::cat({std::get<1>(peak_logit.topk(blocks, 1)), maps.select(1, 1).flatten(1).argmax(1, true),
+                          maps.select(1, 2).flatten(1).argmax(1, true)},
+                         1);
+  std::vector<std::int64_t> kinds(static_cast<std::size_t>(blocks), 0);
+  kinds.push_back(1);
+  kinds.push_back(2);
+  out.kind = torch::tensor(kinds, torch::kInt64);
+  // Each peak's 3 x 3 neighbourhood in its own map; off the map reads -1e9
+  // so that a peak on the border is not pulled outwards.
+  const auto E = M + 2;
+  const auto padded = torch::constant_pad_nd(maps, {1, 1, 1, 1}, -1e9).flatten(1);  // (B, 3 E E)
+  const auto row = out.index.div(M, "floor"), col = out.index.remainder(M);
+  const auto base = out.kind.view({1, P}) * (E * E) + (row + 1) * E + (col + 1);
+  const std::vector<std::int64_t> around = {-E - 1, -E, -E + 1, -1, 0, 1, E - 1, E, E + 1};
+  const auto offsets = torch::tensor(around, torch::kInt64);
+  const auto window = padded.gather(1, (base.unsqueeze(2) + offsets.view({1, 1, 9})).view({B, P * 9})).view({B, P, 9});
+  const auto w = torch::softmax(window, -1);
+  const auto dx = torch::tensor({-1.f, 0.f, 1.f, -1.f, 0.f, 1.f, -1.f, 0.f, 1.f}).view({1, 1, 9});
+  const auto dy = torch::tensor({-1.f, -1.f, -1.f, 0.f, 0.f, 0.f, 1.f, 1.f, 1.f}).view({1, 1, 9});
+  const double to_image = 2.0 / static_cast<double>(M);
+  const auto x = (col.to(torch::kFloat) + 0.5 + (w * dx).sum(-1)) * to_image - 1.0;
+  const auto y = (row.to(torch::kFloat) + 0.5 + (w * dy).sum(-1)) * to_image - 1.0;
+  out.xy = torch::stack({x, y}, -1);
+  out.heat = torch::sigmoid(window.select(2, 4));
+  return out;
+}
+
+Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features) {
+  const auto B = features.size(0), C = features.size(1), P = peaks.index.size(1);
+  const auto under = features.to(torch::kFloat).flatten(2).gather(2, peaks.index.unsqueeze(1).expand({B, C, P}));
+  const auto kind = torch::one_hot(peaks.kind, 3).to(torch::kFloat).unsqueeze(0).expand({B, P, 3});
+  return torch::cat({peaks.xy, peaks.heat.unsqueeze(2), kind, under.transpose(1, 2)}, 2);
+}
+
 ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
   if (c.encoder == "convnet") {
     // Halve the resolution log2(patch) times; channels double from 16 up to D.
@@ -112,6 +153,10 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
         keypoint_maps = register_module(
             "keypoint_maps", nn::Conv2d(nn::Conv2dOptions(out, c.keypoints, 3).padding(1)));
         keypoint_proj = register_module("keypoint_proj", nn::Linear(3 * c.keypoints, c.width));
+        if (c.object_tokens > 0) {
+          object_tokens = c.object_tokens;
+          object_proj = register_module("object_proj", nn::Linear(6 + out, c.width));
+        }
       }
       in = out;
     }
@@ -130,6 +175,7 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
 
 Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor* keypoint_logits) {
   const auto B = head.size(0);
+  Tensor objects;  // (B, object_tokens + 2, D) when object_tokens > 0
   // Both cameras through the shared convs in one batch; pixels to [-1, 1].
   auto x = torch::cat({head, wrist}, 0).permute({0, 3, 1, 2}).to(torch::kFloat) / 127.5 - 1.0;
   if (stages) {
@@ -149,6 +195,11 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor
         const auto logits = keypoint_maps->forward(x).to(torch::kFloat);
         keypoints = cell_keypoints(logits, cells);
         if (keypoint_logits) *keypoint_logits = logits;
+        if (object_proj) {  // the head camera's rows only: its maps are the trained ones
+          const auto head_logits = logits.narrow(0, 0, B);
+          objects = object_proj->forward(object_token_inputs(object_peaks(head_logits, object_tokens),
+                                                             x.narrow(0, 0, B)));
+        }
       }
     }
     x = x.flatten(2).transpose(1, 2);  // (2B, g*g, D)
@@ -158,7 +209,9 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor
     x = x.flatten(2).transpose(1, 2);
   }
   const auto per_camera = x.reshape({2, B, x.size(1), x.size(2)}) + position.unsqueeze(1);
-  return ln->forward(torch::cat({per_camera[0], per_camera[1]}, 1));  // (B, L, D)
+  std::vector<Tensor> rows = {per_camera[0], per_camera[1]};
+  if (objects.defined()) rows.push_back(objects.to(per_camera.scalar_type()));
+  return ln->forward(torch::cat(rows, 1));  // (B, L, D)
 }
 
 LabelHeadImpl::LabelHeadImpl(int width, int heads, int labels) {

@@ -73,7 +73,8 @@ struct ExpertLayerImpl : torch::nn::Module {
 TORCH_MODULE(ExpertLayer);
 
 // A conv encoder per camera (shared weights, per-camera position
-// embeddings): (B, S, S, 3) uint8 -> (B, (S/patch)^2, D). ModelConfig::encoder
+// embeddings): (B, S, S, 3) uint8 -> (B, (S/patch)^2, D) per camera, then
+// the head camera's object tokens (object_tokens > 0). ModelConfig::encoder
 // picks a stride-2 conv stack or the two-conv patchifier.
 struct ImageEncoderImpl : torch::nn::Module {
   explicit ImageEncoderImpl(const ModelConfig& config);
@@ -87,6 +88,8 @@ struct ImageEncoderImpl : torch::nn::Module {
   torch::nn::ModuleList stages{nullptr};              // "convnet"
   torch::nn::Conv2d keypoint_maps{nullptr};           // keypoints > 0
   torch::nn::Linear keypoint_proj{nullptr};
+  torch::nn::Linear object_proj{nullptr};             // object_tokens > 0
+  int object_tokens = 0;
   int cells = 0;  // tokens per camera edge (image_size / patch)
   torch::Tensor position;  // (2, tokens_per_camera, D)
   torch::nn::LayerNorm ln{nullptr};
@@ -214,6 +217,24 @@ TORCH_MODULE(LabelHead);
 // area (a flat map reads 0): (N, g*g, 3K), the K x's, then y's, then strengths.
 torch::Tensor cell_keypoints(const torch::Tensor& logits, int g);
 
+// Object peaks (ModelConfig::object_tokens): from one camera's maps 0
+// (blocks), 1 (pad) and 2 (cup tip), logits (B, K >= 3, M, M), the block
+// map's `blocks` strongest positions that are the maximum of their 3 x 3
+// neighbourhood, then the pad map's and the cup tip map's strongest: P =
+// blocks + 2 peaks, each placed by a soft-argmax over its 3 x 3
+// neighbourhood (sub-pixel; nothing is averaged with a block two map pixels
+// away, unlike a cell's soft-argmax).
+struct ObjectPeaks {
+  torch::Tensor index;     // (B, P) int64 flat map position (row * M + col) of each peak
+  torch::Tensor xy;        // (B, P, 2) image (x, y) in [-1, 1], pixel centres as cell_keypoints
+  torch::Tensor heat;      // (B, P) sigmoid of the peak's logit: the map's belief an object is there
+  torch::Tensor kind;      // (P) int64: 0 block, 1 pad, 2 cup tip
+};
+ObjectPeaks object_peaks(const torch::Tensor& logits, int blocks);
+// One row per peak: x, y, heat, kind one-hot (3), then the features
+// (B, C, M, M) under the peak: (B, P, 6 + C).
+torch::Tensor object_token_inputs(const ObjectPeaks& peaks, const torch::Tensor& features);
+
 // Encoder pretraining (trainer.cpp). privileged_labels' blocks start at this column.
 inline constexpr std::int64_t kLabelBlocks = 9;
 struct LabelLoss {
@@ -252,6 +273,10 @@ torch::Tensor keypoint_heat_loss(const torch::Tensor& logits, const torch::Tenso
 // one value per block. cells = image_size / patch.
 std::vector<double> block_keypoint_errors(const torch::Tensor& logits, const torch::Tensor& points,
                                           int cells, int image_size);
+// How far each in-view block's projected centre is from the nearest of the
+// `blocks` block peaks of object_peaks(logits, blocks), in image pixels.
+std::vector<double> object_block_errors(const torch::Tensor& logits, const torch::Tensor& points, int blocks,
+                                        int image_size);
 
 // Throws std::invalid_argument naming two instructions that become the same
 // tokens when truncated to max_tokens: a multi-task policy must tell them apart.

@@ -192,6 +192,17 @@ std::vector<double> block_keypoint_errors(const torch::Tensor& logits, const tor
   return {picked.data_ptr<double>(), picked.data_ptr<double>() + picked.numel()};
 }
 
+std::vector<double> object_block_errors(const torch::Tensor& logits, const torch::Tensor& points, int blocks,
+                                        int image_size) {
+  const auto peaks = object_peaks(logits, blocks).xy.narrow(1, 0, blocks);     // (B, n, 2)
+  const auto centres = points.narrow(1, 2, kHeatPoints - 2);                     // (B, 4, 2)
+  const auto in_view = (centres.abs() < 1.0).all(-1);                            // NaN compares false
+  const auto gap = (centres.unsqueeze(2) - peaks.unsqueeze(1)).pow(2).sum(-1);   // (B, 4, n)
+  const auto nearest = std::get<0>(gap.min(-1)).sqrt() * (image_size / 2.0);
+  const auto picked = nearest.masked_select(in_view).to(torch::kDouble).contiguous();
+  return {picked.data_ptr<double>(), picked.data_ptr<double>() + picked.numel()};
+}
+
 }  // namespace clap::policy::detail
 
 namespace clap::policy {
@@ -418,7 +429,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       AutocastScope autocast(cfg.bf16);
       const auto rows = torch::nonzero(held_out).flatten();
       double sq = 0, n = 0;
-      std::vector<double> px, wrist_px;
+      std::vector<double> px, wrist_px, object_px;
       for (std::int64_t i = 0; i < rows.size(0); i += 64) {
         const auto idx = rows.narrow(0, i, std::min<std::int64_t>(64, rows.size(0) - i));
         const auto B = idx.size(0);
@@ -431,6 +442,11 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
           const auto e = detail::block_keypoint_errors(logits.narrow(0, 0, B), points.index_select(0, idx),
                                                        static_cast<int>(cells), mc.image_size);
           px.insert(px.end(), e.begin(), e.end());
+        }
+        if (mc.object_tokens > 0) {
+          const auto e = detail::object_block_errors(logits.narrow(0, 0, B), points.index_select(0, idx),
+                                                     mc.object_tokens, mc.image_size);
+          object_px.insert(object_px.end(), e.begin(), e.end());
         }
         if (wrist) {
           const auto e = detail::block_keypoint_errors(logits.narrow(0, B, B), wrist_points.index_select(0, idx),
@@ -450,6 +466,8 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       median_and_p90(px, report.encoder_block_keypoint_px_held_out, report.encoder_block_keypoint_px90_held_out);
       median_and_p90(wrist_px, report.encoder_wrist_block_keypoint_px_held_out,
                      report.encoder_wrist_block_keypoint_px90_held_out);
+      median_and_p90(object_px, report.encoder_object_block_px_held_out,
+                     report.encoder_object_block_px90_held_out);
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
@@ -525,6 +543,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   }
   ModelConfig mc = opt.resume ? resume_meta.at("model").get<ModelConfig>() : model_preset(cfg.model);
   if (!opt.resume && cfg.keypoints >= 0) mc.keypoints = cfg.keypoints;
+  if (!opt.resume && cfg.object_tokens >= 0) mc.object_tokens = cfg.object_tokens;
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);
   ds.finish();
@@ -610,6 +629,9 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                            report.encoder_wrist_block_keypoint_px_held_out},
                           {"encoder_wrist_block_keypoint_px_p90_held_out_episodes",
                            report.encoder_wrist_block_keypoint_px90_held_out},
+                          {"encoder_object_block_px_median_held_out_episodes",
+                           report.encoder_object_block_px_held_out},
+                          {"encoder_object_block_px_p90_held_out_episodes", report.encoder_object_block_px90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }

@@ -73,6 +73,15 @@ struct ModelConfig {
   // pretraining teaches the head camera's maps 0, 1 and 2 to find the blocks,
   // the pad and the cup tip (trainer.cpp); the rest are free.
   int keypoints = 16;
+  // Object tokens (0 = off; needs keypoints >= 3). A cell's soft-argmax
+  // averages every block inside its 32 px cell, so two blocks there, or a
+  // block beside a stack, read as one point between them. With
+  // object_tokens = n the head camera's trained maps also give n + 2 tokens
+  // of their own: the block map's n strongest local maxima (3 x 3 peaks),
+  // the pad map's and the cup tip map's strongest, each placed to sub-pixel
+  // by a soft-argmax over its 3 x 3 neighbourhood and carrying its position,
+  // heat, kind and the features under it. They follow the cameras' tokens.
+  int object_tokens = 0;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
@@ -93,7 +102,8 @@ struct ModelConfig {
   int euler_steps = 10;          // flow integration steps at inference
   int action_tokens() const { return chunk / action_group; }
   int tokens_per_camera() const { return (image_size / patch) * (image_size / patch); }
-  int visual_tokens() const { return 2 * tokens_per_camera(); }  // L (head + wrist)
+  // L: head and wrist cells, then the object tokens.
+  int visual_tokens() const { return 2 * tokens_per_camera() + (object_tokens > 0 ? object_tokens + 2 : 0); }
 };
 
 // "tiny" (tests: D 32, 32 px), "small" (default, ~1.2 M params, 96 px),
@@ -112,6 +122,7 @@ struct TrainConfig {
   std::string preset = "quick";  // name of the training preset
   std::string model = "small";   // model size preset
   int keypoints = -1;            // overrides the preset's ModelConfig::keypoints when >= 0
+  int object_tokens = -1;        // overrides the preset's ModelConfig::object_tokens when >= 0
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

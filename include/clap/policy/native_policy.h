@@ -144,6 +144,10 @@ struct TrainReport {
   // The same for the wrist camera (TrainConfig::wrist_keypoints), blocks in its view.
   double encoder_wrist_block_keypoint_px_held_out = 0.0;
   double encoder_wrist_block_keypoint_px90_held_out = 0.0;
+  // With object tokens: from each in-view block's centre to the nearest of
+  // the head camera's block peaks (object_peaks), image pixels, same episodes.
+  double encoder_object_block_px_held_out = 0.0;
+  double encoder_object_block_px90_held_out = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;

@@ -176,6 +176,78 @@ TEST(Keypoints, CellSoftArgmaxFindsAPeakInsideItsCell) {
   EXPECT_NEAR(k[0][0][0].item<double>(), -0.5, 1e-6);
 }
 
+TEST(ObjectTokens, TwoBlocksInOneCellAreTwoPeaksWhereTheCellAveragesThem) {
+  // A 24 x 24 map, one 8 x 8 cell per token at g = 3. Two blocks in the same
+  // cell, four map pixels apart, the second a little off its pixel centre.
+  const int M = 24;
+  auto logits = torch::full({1, 3, M, M}, -6.0);
+  logits[0][0][2][1] = 6.0;
+  logits[0][0][2][5] = 6.0;
+  logits[0][0][2][6] = 4.0;   // pulls the second peak towards column 6
+  logits[0][1][20][12] = 5.0;  // pad
+  logits[0][2][10][20] = 5.0;  // cup tip
+  const auto px = [&](double i) { return (i + 0.5) * 2.0 / M - 1.0; };
+  const auto peaks = detail::object_peaks(logits, 2);
+  ASSERT_EQ(peaks.xy.sizes(), (std::vector<std::int64_t>{1, 4, 2}));
+  EXPECT_EQ(peaks.kind[2].item<std::int64_t>(), 1);
+  EXPECT_EQ(peaks.kind[3].item<std::int64_t>(), 2);
+  std::vector<double> xs = {peaks.xy[0][0][0].item<double>(), peaks.xy[0][1][0].item<double>()};
+  std::sort(xs.begin(), xs.end());
+  EXPECT_NEAR(xs[0], px(1), 1e-4);                       // alone in its 3 x 3: exactly its pixel
+  EXPECT_GT(xs[1], px(5) + 0.05 * 2.0 / M);              // sub-pixel, towards the weaker neighbour
+  EXPECT_LT(xs[1], px(5.5));
+  EXPECT_NEAR(peaks.xy[0][0][1].item<double>(), px(2), 1e-4);
+  EXPECT_NEAR(peaks.xy[0][2][0].item<double>(), px(12), 1e-4);
+  EXPECT_NEAR(peaks.xy[0][2][1].item<double>(), px(20), 1e-4);
+  EXPECT_NEAR(peaks.xy[0][3][0].item<double>(), px(20), 1e-4);
+  EXPECT_NEAR(peaks.heat[0][0].item<double>(), 1.0 / (1.0 + std::exp(-6.0)), 1e-5);
+  // The cell's soft-argmax sees one point between the two blocks.
+  const auto cell = detail::cell_keypoints(logits, 3);  // (1, 9, 9): x of maps 0..2, y, strength
+  EXPECT_GT(cell[0][0][0].item<double>(), px(2));
+  EXPECT_LT(cell[0][0][0].item<double>(), px(4.5));
+  // The errors measured against the labels: both blocks found to the pixel
+  // (in 96 px images: 4 image pixels per map pixel), an absent block ignored.
+  auto points = torch::full({1, detail::kHeatPoints, 2}, NAN);
+  points[0][2][0] = px(1), points[0][2][1] = px(2);
+  points[0][3][0] = px(5), points[0][3][1] = px(2);
+  const auto e = detail::object_block_errors(logits, points, 2, 96);
+  ASSERT_EQ(e.size(), 2u);
+  EXPECT_LT(std::max(e[0], e[1]), 2.0);
+  // One token row per peak: x, y, heat, kind one-hot, then the features under it.
+  auto features = torch::zeros({1, 5, M, M});
+  features[0][3][20][12] = 7.0;
+  const auto rows = detail::object_token_inputs(peaks, features);
+  ASSERT_EQ(rows.sizes(), (std::vector<std::int64_t>{1, 4, 11}));
+  EXPECT_EQ(rows[0][2][4].item<float>(), 1.0f);  // the pad's kind
+  EXPECT_EQ(rows[0][2][6 + 3].item<float>(), 7.0f);
+  EXPECT_EQ(rows[0][3][6 + 3].item<float>(), 0.0f);
+}
+
+TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
+  torch::manual_seed(4);
+  auto c = model_preset("small");
+  const int cameras = c.visual_tokens();
+  c.object_tokens = 4;
+  EXPECT_EQ(c.visual_tokens(), cameras + 6);
+  detail::PolicyModel model(c, FusionMode::kPressureQuery, 5);
+  torch::NoGradGuard ng;
+  const auto px = torch::randint(0, 255, {2, c.image_size, c.image_size, 3}).to(torch::kUInt8);
+  const auto visual = model->encoder->forward(px, px);
+  EXPECT_EQ(visual.sizes(), (std::vector<std::int64_t>{2, c.visual_tokens(), c.width}));
+  EXPECT_TRUE(visual.isfinite().all().item<bool>());
+  // The wrist image does not move the object tokens; the head image does.
+  const auto other = torch::randint(0, 255, px.sizes()).to(torch::kUInt8);
+  const auto objects = [&](const torch::Tensor& v) { return v.narrow(1, cameras, 6); };
+  EXPECT_LT((objects(model->encoder->forward(px, other)) - objects(visual)).abs().max().item<double>(), 1e-5);
+  EXPECT_GT((objects(model->encoder->forward(other, px)) - objects(visual)).abs().max().item<double>(), 1e-3);
+  nlohmann::json j = c;
+  EXPECT_EQ(j.get<ModelConfig>().object_tokens, 4);
+  j.erase("object_tokens");
+  EXPECT_EQ(j.get<ModelConfig>().object_tokens, 0);  // checkpoints from before read back without
+  c.keypoints = 2;
+  EXPECT_THROW(validate(c), std::invalid_argument);
+}
+
 TEST(Keypoints, DenseTargetsAreTheProjectedLabelsAndPreferMapsThatPeakThere) {
   std::vector<float> row = {0.30f, -0.05f, 0.20f, 0.25f, 0.28f, 0.3f, 0.40f, 0.10f, 0.04f, 0.0f};
   const auto labels = torch::tensor(privileged_labels(row)).unsqueeze(0);
