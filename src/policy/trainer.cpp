@@ -543,6 +543,9 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   }
   ModelConfig mc = opt.resume ? resume_meta.at("model").get<ModelConfig>() : model_preset(cfg.model);
   if (!opt.resume && cfg.keypoints >= 0) mc.keypoints = cfg.keypoints;
+  // Object tokens read the trained maps: fewer than three keypoint maps
+  // turn them off unless they were asked for (then validation says why not).
+  if (!opt.resume && mc.keypoints < 3) mc.object_tokens = 0;
   if (!opt.resume && cfg.object_tokens >= 0) mc.object_tokens = cfg.object_tokens;
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);

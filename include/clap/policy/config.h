@@ -81,7 +81,9 @@ struct ModelConfig {
   // the pad map's and the cup tip map's strongest, each placed to sub-pixel
   // by a soft-argmax over its 3 x 3 neighbourhood and carrying its position,
   // heat, kind and the features under it. They follow the cameras' tokens.
-  int object_tokens = 0;
+  // The maps are taught in encoder pretraining (--encoder pretrained); end to
+  // end they are free. 4: the most blocks a task has (P4).
+  int object_tokens = 4;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the

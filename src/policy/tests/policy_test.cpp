@@ -226,6 +226,8 @@ TEST(ObjectTokens, TwoBlocksInOneCellAreTwoPeaksWhereTheCellAveragesThem) {
 TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
   torch::manual_seed(4);
   auto c = model_preset("small");
+  ASSERT_EQ(c.object_tokens, 4);
+  c.object_tokens = 0;
   const int cameras = c.visual_tokens();
   c.object_tokens = 4;
   EXPECT_EQ(c.visual_tokens(), cameras + 6);
@@ -643,7 +645,7 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   const auto chunk = policy->infer(observation_at(synthetic_episode(51), 3), &map);
   EXPECT_EQ(chunk.actions.size(), 50u);
   EXPECT_EQ(map.heads, 8);
-  EXPECT_EQ(map.tokens, 32);
+  EXPECT_EQ(map.tokens, 2 * 16 + 4 + 2);  // 4 x 4 cells per camera, then 4 block, pad and cup tip peaks
   EXPECT_EQ(map.grid, 4);
   // Without privileged labels the mode refuses with a clear message.
   auto plain = synthetic_episode(53);
