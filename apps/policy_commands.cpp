@@ -141,8 +141,9 @@ void write_attention_png(const std::string& path, const clap::robot::Image& head
 }
 
 // The head image with the keypoint heatmaps blended in (blocks red, pad
-// green, cup tip blue) and, when the episode carries simulator labels, the
-// true projected points as white crosses.
+// green, cup tip blue), the object tokens' peaks as squares in the same
+// colours (only those with heat above one half), and, when the episode
+// carries simulator labels, the true projected points as white crosses.
 void write_keypoints_png(const std::string& path, const clap::robot::Image& head,
                          const policy::KeypointMaps& maps, const std::vector<float>* privileged) {
   if (maps.maps == 0) throw CommandError("this checkpoint's model has no keypoint maps (keypoints < 3)");
@@ -163,6 +164,19 @@ void write_keypoints_png(const std::string& path, const clap::robot::Image& head
         p[c] = static_cast<std::uint8_t>(p[c] * (1 - w) + 255 * w);
       }
     }
+  for (const auto& peak : maps.peaks) {
+    if (peak.heat < 0.5f) continue;
+    const int cx = static_cast<int>((peak.x + 1) / 2 * out.width), cy = static_cast<int>((peak.y + 1) / 2 * out.height);
+    const int r = 3 * scale;
+    for (int d = -r; d <= r; ++d)
+      for (const auto& [x, y] : {std::pair{cx + d, cy - r}, std::pair{cx + d, cy + r}, std::pair{cx - r, cy + d},
+                                 std::pair{cx + r, cy + d}})
+        if (x >= 0 && y >= 0 && x < out.width && y < out.height) {
+          auto* p = &out.rgb[(static_cast<std::size_t>(y) * out.width + x) * 3];
+          p[0] = p[1] = p[2] = 0;
+          p[peak.kind] = 255;
+        }
+  }
   if (privileged) {
     std::vector<std::array<double, 3>> points;
     const auto& r = *privileged;

@@ -120,6 +120,12 @@ KeypointMaps NativePolicy::keypoint_maps(const robot::Observation& obs) {
   out.maps = 3;
   out.size = static_cast<int>(heat.size(1));
   out.heat.assign(heat.data_ptr<float>(), heat.data_ptr<float>() + heat.numel());
+  if (mc.object_tokens > 0) {
+    const auto peaks = detail::object_peaks(logits.narrow(0, 0, 1), mc.object_tokens);
+    for (std::int64_t i = 0; i < peaks.kind.size(0); ++i)
+      out.peaks.push_back({static_cast<int>(peaks.kind[i].item<std::int64_t>()), peaks.xy[0][i][0].item<float>(),
+                           peaks.xy[0][i][1].item<float>(), peaks.heat[0][i].item<float>()});
+  }
   return out;
 }
 

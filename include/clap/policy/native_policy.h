@@ -48,10 +48,17 @@ struct AttentionMap {
 // which encoder pretraining teaches to be heatmaps of the blocks (map 0), the
 // pad centre (1) and the cup tip (2): sigmoid of the logits, maps x size x
 // size, row 0 at the image's top. Empty for models without keypoints.
+// With object tokens (ModelConfig::object_tokens > 0), also the peaks those
+// tokens carry: image (x, y) in [-1, 1], kind 0 block, 1 pad, 2 cup tip.
+struct ObjectPeak {
+  int kind = 0;
+  float x = 0, y = 0, heat = 0;
+};
 struct KeypointMaps {
   int maps = 0;
   int size = 0;
   std::vector<float> heat;
+  std::vector<ObjectPeak> peaks;
 };
 
 // What a checkpoint says about itself (`clap policy info`).
