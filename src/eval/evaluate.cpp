@@ -56,6 +56,10 @@ nlohmann::json to_json(const TrialResult& t) {
   j["first_press_height_mm"] = optional_json(t.first_press_height_mm);
   j["first_press_tilt_deg"] = optional_json(t.first_press_tilt_deg);
   j["best_press_lateral_mm"] = optional_json(t.best_press_lateral_mm);
+  j["central_presses"] = t.central_presses;
+  j["central_presses_sealed"] = t.central_presses_sealed;
+  j["central_presses_lifted_clear"] = t.central_presses_lifted;
+  j["central_presses_lifted_clear_sealed"] = t.central_presses_lifted_sealed;
   return j;
 }
 
@@ -79,6 +83,10 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.first_press_height_mm = optional_from(j, "first_press_height_mm");
   t.first_press_tilt_deg = optional_from(j, "first_press_tilt_deg");
   t.best_press_lateral_mm = optional_from(j, "best_press_lateral_mm");
+  t.central_presses = j.value("central_presses", 0);
+  t.central_presses_sealed = j.value("central_presses_sealed", 0);
+  t.central_presses_lifted = j.value("central_presses_lifted_clear", 0);
+  t.central_presses_lifted_sealed = j.value("central_presses_lifted_clear_sealed", 0);
   return t;
 }
 
@@ -100,7 +108,12 @@ nlohmann::json summary_json(const SettingResult& r) {
   // Where the first press of each trial landed (medians over the trials that
   // sucked at all): what a missed grasp (N) comes from.
   std::vector<double> lateral, height, tilt, best;
+  int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0;
   for (const TrialResult& t : r.trials) {
+    central += t.central_presses;
+    central_sealed += t.central_presses_sealed;
+    lifted += t.central_presses_lifted;
+    lifted_sealed += t.central_presses_lifted_sealed;
     if (t.best_press_lateral_mm) best.push_back(*t.best_press_lateral_mm);
     if (t.first_press_lateral_mm) lateral.push_back(*t.first_press_lateral_mm);
     if (t.first_press_height_mm) height.push_back(*t.first_press_height_mm);
@@ -110,6 +123,11 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["first_press_height_mm_median"] = optional_json(median(height));
   j["first_press_tilt_deg_median"] = optional_json(median(tilt));
   j["best_press_lateral_mm_median"] = optional_json(median(best));
+  // Totals over the trials: how often a press that could seal did.
+  j["central_presses"] = central;
+  j["central_presses_sealed"] = central_sealed;
+  j["central_presses_lifted_clear"] = lifted;
+  j["central_presses_lifted_clear_sealed"] = lifted_sealed;
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =
         *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());

@@ -128,6 +128,16 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
           return a.lateral_mm < b.lateral_mm;
         })->lateral_mm;
   }
+  const auto& cup = options.sim.cup;
+  const double lateral_room_mm = 1000.0 * (sim::kBlockEdgeM / 2 - cup.lip_radius_m);
+  for (const tasks::PressGeometry& p : presses) {
+    if (p.lateral_mm > lateral_room_mm || p.tilt_deg >= cup.seal_max_tilt_deg) continue;
+    const bool lifted = p.rise_mm >= 1000.0 * cup.relift_clearance_m;
+    r.central_presses += 1;
+    r.central_presses_sealed += p.sealed;
+    r.central_presses_lifted += lifted;
+    r.central_presses_lifted_sealed += lifted && p.sealed;
+  }
   return out;
 }
 

@@ -290,6 +290,7 @@ FailureClass classify_failure(const TrialRecord& r, const Verdict& v) {
 
 std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
   std::vector<PressGeometry> presses;
+  std::size_t previous_onset = 0;
   for (std::size_t t = 0; t < r.steps.size(); ++t) {
     const TrialStep& step = r.steps[t];
     const bool onset = step.suction == SuctionCode::kSuck &&
@@ -323,6 +324,11 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
     const Vec3 cup_axis = geom::rotate(geom::quat_to_mat(step.tool.quat_wxyz), {1, 0, 0});
     const double c = std::clamp(std::fabs(geom::dot(cup_axis, normal)), 0.0, 1.0);
     press.tilt_deg = std::acos(c) * 180.0 / geom::kPi;
+    double rise = height;
+    for (std::size_t k = previous_onset; k < t; ++k)
+      rise = std::max(rise, geom::dot(geom::sub(r.steps[k].tool.position, face_centre), normal));
+    press.rise_mm = 1000.0 * rise;
+    previous_onset = t;
     for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k) {
       if (r.steps[k].held_block >= 0) {
         press.sealed = true;

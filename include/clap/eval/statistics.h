@@ -37,6 +37,13 @@ struct TrialResult {
   int presses = 0;
   std::optional<double> first_press_lateral_mm, first_press_height_mm, first_press_tilt_deg;
   std::optional<double> best_press_lateral_mm;
+  // Presses whose geometry allows a seal (the whole lip on the face: lateral
+  // within half the face less the lip radius; tilt under the cup's limit), how
+  // many of them sealed, and the same for those that first rose the relift
+  // clearance above the face (PressGeometry::rise_mm): a central press that
+  // did not seal either drew the seeded failure or re-pressed a latched leak.
+  int central_presses = 0, central_presses_sealed = 0;
+  int central_presses_lifted = 0, central_presses_lifted_sealed = 0;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

@@ -128,6 +128,11 @@ struct PressGeometry {
   double height_mm = 0.0;  // lip centre above the face plane (negative: pressed in)
   double tilt_deg = 0.0;   // cup axis vs the face normal
   bool sealed = false;     // the cup held a block before the command went back to release
+  // How high the lip centre rose above this face's plane between the previous
+  // onset (or the trial's start) and this one. A failed press latches a leak
+  // until the lip is lifted relift_clearance_m clear (sim/sim_config.h): a
+  // retry that rose less cannot seal, however central.
+  double rise_mm = 0.0;
 };
 
 // One entry per release -> suck switch in `record.steps` (the first tick

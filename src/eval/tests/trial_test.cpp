@@ -74,6 +74,10 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
   EXPECT_LT(out.result.error_mm, 20.0);
   EXPECT_GT(out.stats.chunks, 1);
   EXPECT_EQ(out.result.failure_class, '-');
+  // Its press comes down from above onto the face centre and seals.
+  EXPECT_GE(out.result.central_presses, 1);
+  EXPECT_EQ(out.result.central_presses_sealed, out.result.central_presses);
+  EXPECT_EQ(out.result.central_presses_lifted_sealed, out.result.central_presses);
 }
 
 // Issue: "a trial with the seal forced to fail is classified N for a
@@ -91,6 +95,8 @@ TEST(Trial, ForcedSealFailureWithoutFeedbackIsClassifiedN) {
   EXPECT_FALSE(out.result.success);
   EXPECT_EQ(out.result.failure_class, 'N') << out.verdict.reason;
   EXPECT_EQ(out.stats.aborts, 0);
+  EXPECT_GE(out.result.central_presses, 1);  // the same central press, and it leaks
+  EXPECT_EQ(out.result.central_presses_sealed, 0);
 }
 
 // With abort on, the same missed grasp stops the chunk N = 4 steps after the
@@ -121,7 +127,12 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.first_press_height_mm = -0.25;
   t.first_press_tilt_deg = 1.5;
   t.best_press_lateral_mm = 9.0;
+  t.central_presses = 4, t.central_presses_sealed = 1, t.central_presses_lifted = 2, t.central_presses_lifted_sealed = 1;
   const TrialResult back = trial_from_json(to_json(t));
+  EXPECT_EQ(back.central_presses, 4);
+  EXPECT_EQ(back.central_presses_sealed, 1);
+  EXPECT_EQ(back.central_presses_lifted, 2);
+  EXPECT_EQ(back.central_presses_lifted_sealed, 1);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
   EXPECT_EQ(back.first_press_height_mm, -0.25);
@@ -129,7 +140,9 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.best_press_lateral_mm, 9.0);
   nlohmann::json old = to_json(TrialResult{});
   for (const char* key : {"presses", "first_press_lateral_mm", "first_press_height_mm",
-                          "first_press_tilt_deg", "best_press_lateral_mm"})
+                          "first_press_tilt_deg", "best_press_lateral_mm", "central_presses",
+                          "central_presses_sealed", "central_presses_lifted_clear",
+                          "central_presses_lifted_clear_sealed"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);

@@ -277,6 +277,33 @@ TEST(PressGeometry, AToppledBlockIsMeasuredOnTheFaceThatNowPointsUp) {
   EXPECT_NEAR(presses[0].tilt_deg, 0.0, 1e-6);
 }
 
+TEST(PressGeometry, RiseIsHowHighTheLipWentSinceThePreviousOnset) {
+  TrialRecord r;
+  Pose block;
+  block.position = {0.3, 0.0, kHalfEdgeM};
+  const double face_z = 2 * kHalfEdgeM;
+  // Lip heights above the face and the suction command, tick by tick: a first
+  // press from 50 mm up, a retry that rises 2 mm, one that rises 9 mm.
+  const std::vector<std::pair<double, SuctionCode>> ticks = {
+      {0.050, SuctionCode::kRelease}, {0.000, SuctionCode::kSuck},    {0.000, SuctionCode::kRelease},
+      {0.002, SuctionCode::kRelease}, {0.000, SuctionCode::kSuck},    {0.001, SuctionCode::kRelease},
+      {0.009, SuctionCode::kRelease}, {0.003, SuctionCode::kRelease}, {0.001, SuctionCode::kSuck}};
+  for (const auto& [above, suction] : ticks) {
+    TrialStep st;
+    st.blocks = {block};
+    st.tool.position = {0.3, 0.0, face_z + above};
+    st.tool.quat_wxyz = {std::cos(0.7853981633974483), 0.0, std::sin(0.7853981633974483), 0.0};
+    st.suction = suction;
+    r.steps.push_back(st);
+  }
+  const std::vector<PressGeometry> presses = press_geometry(r);
+  ASSERT_EQ(presses.size(), 3u);
+  EXPECT_NEAR(presses[0].rise_mm, 50.0, 1e-6);
+  EXPECT_NEAR(presses[1].rise_mm, 2.0, 1e-6);
+  EXPECT_NEAR(presses[2].rise_mm, 9.0, 1e-6);
+  EXPECT_NEAR(presses[2].height_mm, 1.0, 1e-6);
+}
+
 TEST(FailureClass, SuccessIsNone) {
   const auto s = scene_with_pad(Task::kP1, Colours::kMono, 0.35, 0.0, 0.0);
   const auto goals = goal_poses(s);
