@@ -60,6 +60,7 @@ nlohmann::json to_json(const TrialResult& t) {
   j["central_presses_sealed"] = t.central_presses_sealed;
   j["central_presses_lifted_clear"] = t.central_presses_lifted;
   j["central_presses_lifted_clear_sealed"] = t.central_presses_lifted_sealed;
+  j["central_presses_pressed"] = t.central_presses_pressed;
   return j;
 }
 
@@ -87,6 +88,7 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.central_presses_sealed = j.value("central_presses_sealed", 0);
   t.central_presses_lifted = j.value("central_presses_lifted_clear", 0);
   t.central_presses_lifted_sealed = j.value("central_presses_lifted_clear_sealed", 0);
+  t.central_presses_pressed = j.value("central_presses_pressed", 0);
   return t;
 }
 
@@ -108,12 +110,13 @@ nlohmann::json summary_json(const SettingResult& r) {
   // Where the first press of each trial landed (medians over the trials that
   // sucked at all): what a missed grasp (N) comes from.
   std::vector<double> lateral, height, tilt, best;
-  int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0;
+  int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0, pressed = 0;
   for (const TrialResult& t : r.trials) {
     central += t.central_presses;
     central_sealed += t.central_presses_sealed;
     lifted += t.central_presses_lifted;
     lifted_sealed += t.central_presses_lifted_sealed;
+    pressed += t.central_presses_pressed;
     if (t.best_press_lateral_mm) best.push_back(*t.best_press_lateral_mm);
     if (t.first_press_lateral_mm) lateral.push_back(*t.first_press_lateral_mm);
     if (t.first_press_height_mm) height.push_back(*t.first_press_height_mm);
@@ -128,6 +131,7 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["central_presses_sealed"] = central_sealed;
   j["central_presses_lifted_clear"] = lifted;
   j["central_presses_lifted_clear_sealed"] = lifted_sealed;
+  j["central_presses_pressed"] = pressed;
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =
         *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());

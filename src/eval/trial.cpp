@@ -69,6 +69,7 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     step.suction = applied.suction;
     step.regime = after.contact.regime;
     step.held_block = robot.held_block();
+    step.pressed = robot.press_force() >= options.sim.cup.press_force_n;
     out.record.steps.push_back(std::move(step));
     TraceSample tick{robot.time_s(), after.contact.voltage_v, after.contact.regime,
                      applied.suction, false};
@@ -137,6 +138,7 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.central_presses_sealed += p.sealed;
     r.central_presses_lifted += lifted;
     r.central_presses_lifted_sealed += lifted && p.sealed;
+    r.central_presses_pressed += p.pressed;
   }
   return out;
 }

@@ -209,6 +209,7 @@ void SimRobot::reset(const JointVector& q) {
   leak_latched_ = false;
   press_draw_ = -1;
   lip_fraction_ = 0;
+  press_force_ = 0;
   vacuum_ = 0;
   held_block_ = -1;
   overload_s_ = 0;
@@ -428,6 +429,8 @@ void SimRobot::update_cup() {
       press += f[0];
     }
   }
+
+  press_force_ = press;
 
   // 3./4. The seal state machine.
   double target = 0;

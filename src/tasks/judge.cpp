@@ -329,12 +329,15 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
       rise = std::max(rise, geom::dot(geom::sub(r.steps[k].tool.position, face_centre), normal));
     press.rise_mm = 1000.0 * rise;
     previous_onset = t;
+    for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k)
+      press.pressed = press.pressed || r.steps[k].pressed;
     for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k) {
       if (r.steps[k].held_block >= 0) {
         press.sealed = true;
         break;
       }
     }
+    press.pressed = press.pressed || press.sealed;  // a seal needs a press
     presses.push_back(press);
   }
   return presses;

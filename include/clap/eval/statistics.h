@@ -44,6 +44,7 @@ struct TrialResult {
   // did not seal either drew the seeded failure or re-pressed a latched leak.
   int central_presses = 0, central_presses_sealed = 0;
   int central_presses_lifted = 0, central_presses_lifted_sealed = 0;
+  int central_presses_pressed = 0;  // ... that pressed the face at all (PressGeometry::pressed)
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

@@ -78,6 +78,9 @@ class SimRobot final : public robot::Robot {
   SealState seal_state() const { return seal_; }
   double line_vacuum() const { return vacuum_; }  // 0 ambient .. 1 pump limit
   double lip_coverage() const { return lip_fraction_; }  // lip fraction on the best face, 0..1
+  // The cup's normal force on the best face's block, last physics step (N);
+  // at or above CupConfig::press_force_n the press counts (sim_robot.cpp, step 2).
+  double press_force() const { return press_force_; }
   // The held seal's load, T / F_cap + M / M_cap (> 1 for overload_time_s breaks it); 0 if none.
   double seal_load() const { return held_block_ >= 0 ? last_load_ : 0.0; }
   // The raw 300 Hz stream since reset; samples_since(i) returns samples [i, end).
@@ -123,6 +126,7 @@ class SimRobot final : public robot::Robot {
   // must not roll the dice again each time its press force crosses the threshold.
   int press_draw_ = -1;
   double lip_fraction_ = 0.0;   // fraction of the lip on the best face, last physics step
+  double press_force_ = 0.0;    // cup-on-face normal force, last physics step (N)
   double vacuum_ = 0.0;
   int held_block_ = -1;
   double overload_s_ = 0.0;

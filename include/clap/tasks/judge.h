@@ -84,6 +84,8 @@ struct TrialStep {
   SuctionCode suction = SuctionCode::kRelease;  // command in force this tick
   ContactRegime regime = ContactRegime::kUnknown;  // decoded pressure (eq. 1)
   int held_block = -1;               // privileged: which block the cup holds, -1 none
+  bool pressed = false;              // privileged: the cup presses a face hard enough to seal
+                                     // (none is measured while it holds a block)
 };
 
 struct TrialRecord {
@@ -133,6 +135,10 @@ struct PressGeometry {
   // until the lip is lifted relift_clearance_m clear (sim/sim_config.h): a
   // retry that rose less cannot seal, however central.
   double rise_mm = 0.0;
+  // The cup pressed the face (TrialStep::pressed, sampled at the control
+  // ticks) on some tick of the suck command, or sealed: a lip that hovers on
+  // the face leaks without ever sealing.
+  bool pressed = false;
 };
 
 // One entry per release -> suck switch in `record.steps` (the first tick

@@ -78,6 +78,7 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
   EXPECT_GE(out.result.central_presses, 1);
   EXPECT_EQ(out.result.central_presses_sealed, out.result.central_presses);
   EXPECT_EQ(out.result.central_presses_lifted_sealed, out.result.central_presses);
+  EXPECT_EQ(out.result.central_presses_pressed, out.result.central_presses);
 }
 
 // Issue: "a trial with the seal forced to fail is classified N for a
@@ -128,11 +129,13 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.first_press_tilt_deg = 1.5;
   t.best_press_lateral_mm = 9.0;
   t.central_presses = 4, t.central_presses_sealed = 1, t.central_presses_lifted = 2, t.central_presses_lifted_sealed = 1;
+  t.central_presses_pressed = 3;
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
   EXPECT_EQ(back.central_presses_sealed, 1);
   EXPECT_EQ(back.central_presses_lifted, 2);
   EXPECT_EQ(back.central_presses_lifted_sealed, 1);
+  EXPECT_EQ(back.central_presses_pressed, 3);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
   EXPECT_EQ(back.first_press_height_mm, -0.25);
@@ -142,7 +145,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   for (const char* key : {"presses", "first_press_lateral_mm", "first_press_height_mm",
                           "first_press_tilt_deg", "best_press_lateral_mm", "central_presses",
                           "central_presses_sealed", "central_presses_lifted_clear",
-                          "central_presses_lifted_clear_sealed"})
+                          "central_presses_lifted_clear_sealed", "central_presses_pressed"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);

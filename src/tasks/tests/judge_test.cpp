@@ -246,6 +246,7 @@ TEST(PressGeometry, OneEntryPerSuctionOnsetMeasuredOnTheTopFace) {
     if (t >= 40 && t < 45) st.suction = SuctionCode::kSuck;
   }
   r.steps[42].held_block = 0;
+  r.steps[41].pressed = true;
   const std::vector<PressGeometry> presses = press_geometry(r);
   ASSERT_EQ(presses.size(), 2u);
   EXPECT_EQ(presses[0].block, 0);
@@ -254,8 +255,10 @@ TEST(PressGeometry, OneEntryPerSuctionOnsetMeasuredOnTheTopFace) {
   EXPECT_NEAR(presses[0].height_mm, 3.0, 1e-6);
   EXPECT_NEAR(presses[0].tilt_deg, 5.0, 1e-6);
   EXPECT_FALSE(presses[0].sealed);
+  EXPECT_FALSE(presses[0].pressed);
   EXPECT_NEAR(presses[1].time_s, 40 / 30.0, 1e-9);
   EXPECT_TRUE(presses[1].sealed);
+  EXPECT_TRUE(presses[1].pressed);
 }
 
 TEST(PressGeometry, AToppledBlockIsMeasuredOnTheFaceThatNowPointsUp) {
