@@ -261,18 +261,24 @@ TEST(PressGeometry, OneEntryPerSuctionOnsetMeasuredOnTheTopFace) {
   EXPECT_TRUE(presses[1].pressed);
 }
 
+// One tick: a single block, and the cup pointing straight down (its axis,
+// the tool's x, turned 90 degrees about y) with the lip centre at `lip`.
+TrialStep cup_over_block(const Pose& block, const Vec3& lip, SuctionCode suction) {
+  TrialStep st;
+  st.blocks = {block};
+  st.tool.position = lip;
+  st.tool.quat_wxyz = {std::cos(0.7853981633974483), 0.0, std::sin(0.7853981633974483), 0.0};
+  st.suction = suction;
+  return st;
+}
+
 TEST(PressGeometry, AToppledBlockIsMeasuredOnTheFaceThatNowPointsUp) {
   TrialRecord r;
-  TrialStep st;
   // Block rolled 90 degrees about x: its local y now points up.
   Pose block;
   block.position = {0.3, 0.0, kHalfEdgeM};
   block.quat_wxyz = {std::cos(0.7853981633974483), std::sin(0.7853981633974483), 0.0, 0.0};
-  st.blocks = {block};
-  st.tool.position = {0.3, 0.005, 2 * kHalfEdgeM + 0.001};
-  st.tool.quat_wxyz = {std::cos(0.7853981633974483), 0.0, std::sin(0.7853981633974483), 0.0};
-  st.suction = SuctionCode::kSuck;
-  r.steps.push_back(st);
+  r.steps.push_back(cup_over_block(block, {0.3, 0.005, 2 * kHalfEdgeM + 0.001}, SuctionCode::kSuck));
   const std::vector<PressGeometry> presses = press_geometry(r);
   ASSERT_EQ(presses.size(), 1u);
   EXPECT_NEAR(presses[0].lateral_mm, 5.0, 1e-6);
@@ -291,14 +297,8 @@ TEST(PressGeometry, RiseIsHowHighTheLipWentSinceThePreviousOnset) {
       {0.050, SuctionCode::kRelease}, {0.000, SuctionCode::kSuck},    {0.000, SuctionCode::kRelease},
       {0.002, SuctionCode::kRelease}, {0.000, SuctionCode::kSuck},    {0.001, SuctionCode::kRelease},
       {0.009, SuctionCode::kRelease}, {0.003, SuctionCode::kRelease}, {0.001, SuctionCode::kSuck}};
-  for (const auto& [above, suction] : ticks) {
-    TrialStep st;
-    st.blocks = {block};
-    st.tool.position = {0.3, 0.0, face_z + above};
-    st.tool.quat_wxyz = {std::cos(0.7853981633974483), 0.0, std::sin(0.7853981633974483), 0.0};
-    st.suction = suction;
-    r.steps.push_back(st);
-  }
+  for (const auto& [above, suction] : ticks)
+    r.steps.push_back(cup_over_block(block, {0.3, 0.0, face_z + above}, suction));
   const std::vector<PressGeometry> presses = press_geometry(r);
   ASSERT_EQ(presses.size(), 3u);
   EXPECT_NEAR(presses[0].rise_mm, 50.0, 1e-6);
