@@ -103,6 +103,8 @@ ObjectPeaks object_peaks(const Tensor& logits, int blocks) {
   const auto B = logits.size(0), M = logits.size(2), P = static_cast<std::int64_t>(blocks) + 2;
   const auto maps = logits.narrow(1, 0, 3).to(torch::kFloat);
   const auto block = maps.select(1, 0);
+  // A block peak is a position no lower than its 3 x 3 neighbourhood; the
+  // strongest `blocks` of them, then the single strongest pad and cup tip.
   const auto local_max = torch::max_pool2d(block.unsqueeze(1), {3, 3}, {1, 1}, {1, 1}).squeeze(1);
   const auto peak_logit = torch::where(block >= local_max, block, torch::full_like(block, -1e9)).flatten(1);
   ObjectPeaks out;
