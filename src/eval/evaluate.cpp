@@ -61,6 +61,8 @@ nlohmann::json to_json(const TrialResult& t) {
   j["central_presses_lifted_clear"] = t.central_presses_lifted;
   j["central_presses_lifted_clear_sealed"] = t.central_presses_lifted_sealed;
   j["central_presses_pressed"] = t.central_presses_pressed;
+  j["central_press_lowest_mm"] = t.central_press_lowest_mm;
+  j["central_press_lowest_commanded_mm"] = t.central_press_lowest_commanded_mm;
   return j;
 }
 
@@ -89,6 +91,9 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.central_presses_lifted = j.value("central_presses_lifted_clear", 0);
   t.central_presses_lifted_sealed = j.value("central_presses_lifted_clear_sealed", 0);
   t.central_presses_pressed = j.value("central_presses_pressed", 0);
+  t.central_press_lowest_mm = j.value("central_press_lowest_mm", std::vector<double>{});
+  t.central_press_lowest_commanded_mm =
+      j.value("central_press_lowest_commanded_mm", std::vector<double>{});
   return t;
 }
 
@@ -111,12 +116,16 @@ nlohmann::json summary_json(const SettingResult& r) {
   // sucked at all): what a missed grasp (N) comes from.
   std::vector<double> lateral, height, tilt, best;
   int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0, pressed = 0;
+  std::vector<double> lowest, lowest_commanded;
   for (const TrialResult& t : r.trials) {
     central += t.central_presses;
     central_sealed += t.central_presses_sealed;
     lifted += t.central_presses_lifted;
     lifted_sealed += t.central_presses_lifted_sealed;
     pressed += t.central_presses_pressed;
+    lowest.insert(lowest.end(), t.central_press_lowest_mm.begin(), t.central_press_lowest_mm.end());
+    lowest_commanded.insert(lowest_commanded.end(), t.central_press_lowest_commanded_mm.begin(),
+                            t.central_press_lowest_commanded_mm.end());
     if (t.best_press_lateral_mm) best.push_back(*t.best_press_lateral_mm);
     if (t.first_press_lateral_mm) lateral.push_back(*t.first_press_lateral_mm);
     if (t.first_press_height_mm) height.push_back(*t.first_press_height_mm);
@@ -132,6 +141,9 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["central_presses_lifted_clear"] = lifted;
   j["central_presses_lifted_clear_sealed"] = lifted_sealed;
   j["central_presses_pressed"] = pressed;
+  // Medians over the central presses: short of the face, or stopped on it?
+  j["central_press_lowest_mm_median"] = optional_json(median(lowest));
+  j["central_press_lowest_commanded_mm_median"] = optional_json(median(lowest_commanded));
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =
         *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());

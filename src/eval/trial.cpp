@@ -5,6 +5,7 @@
 
 #include "clap/sim/sim_robot.h"
 #include "clap/tasks/task_layout.h"
+#include "clap/tasks/trial.h"
 
 namespace clap::eval {
 
@@ -62,15 +63,7 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
 
   runtime::ChunkExecutor executor(policy, robot, options.executor);
   executor.set_step_callback([&](const robot::Action& applied, const robot::Observation& after) {
-    tasks::TrialStep step;
-    step.time_s = robot.time_s();
-    step.blocks = robot.block_poses();
-    step.tool = robot.tool_pose();
-    step.suction = applied.suction;
-    step.regime = after.contact.regime;
-    step.held_block = robot.held_block();
-    step.pressed = robot.press_force() >= options.sim.cup.press_force_n;
-    out.record.steps.push_back(std::move(step));
+    out.record.steps.push_back(tasks::record_step(robot, applied, after.contact.regime));
     TraceSample tick{robot.time_s(), after.contact.voltage_v, after.contact.regime,
                      applied.suction, false};
     out.trace.push_back(tick);
@@ -139,6 +132,8 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.central_presses_lifted += lifted;
     r.central_presses_lifted_sealed += lifted && p.sealed;
     r.central_presses_pressed += p.pressed;
+    r.central_press_lowest_mm.push_back(p.lowest_mm);
+    r.central_press_lowest_commanded_mm.push_back(p.lowest_commanded_mm);
   }
   return out;
 }

@@ -329,8 +329,15 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
       rise = std::max(rise, geom::dot(geom::sub(r.steps[k].tool.position, face_centre), normal));
     press.rise_mm = 1000.0 * rise;
     previous_onset = t;
-    for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k)
-      press.pressed = press.pressed || r.steps[k].pressed;
+    press.lowest_mm = press.lowest_commanded_mm = std::numeric_limits<double>::infinity();
+    for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k) {
+      const TrialStep& s = r.steps[k];
+      press.pressed = press.pressed || s.pressed;
+      const double h = geom::dot(geom::sub(s.tool.position, face_centre), normal);
+      const double hc = geom::dot(geom::sub(s.commanded_tool.position, face_centre), normal);
+      press.lowest_mm = std::min(press.lowest_mm, 1000.0 * h);
+      press.lowest_commanded_mm = std::min(press.lowest_commanded_mm, 1000.0 * hc);
+    }
     for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k) {
       if (r.steps[k].held_block >= 0) {
         press.sealed = true;

@@ -4,9 +4,25 @@
 #include <cmath>
 
 #include "clap/sim/sim_robot.h"
+#include "clap/kinematics/z1_kinematics.h"
 #include "geometry.h"
 
 namespace clap::tasks {
+
+TrialStep record_step(const sim::SimRobot& robot, const robot::Action& applied,
+                      ContactRegime regime) {
+  TrialStep step;
+  step.time_s = robot.time_s();
+  step.blocks = robot.block_poses();
+  step.tool = robot.tool_pose();
+  step.commanded_tool = kinematics::to_pose(
+      kinematics::forward_kinematics(applied.q_target, kinematics::Frame::kTool, robot.config().tool));
+  step.suction = applied.suction;
+  step.regime = regime;
+  step.held_block = robot.held_block();
+  step.pressed = robot.press_force() >= robot.config().cup.press_force_n;
+  return step;
+}
 
 ExpertTrialOutcome run_expert_trial(const sim::SceneSpec& scene, const ExpertTrialOptions& options,
                                     const ExpertFrameHook& on_frame) {
@@ -30,14 +46,7 @@ ExpertTrialOutcome run_expert_trial(const sim::SceneSpec& scene, const ExpertTri
       const ExpertPhase phase = expert.chunk_phase(i);
       const robot::StepResult res = robot.step(chunk.actions[static_cast<std::size_t>(i)]);
       const robot::ContactReading reading = robot.contact_reading();
-      TrialStep st;
-      st.time_s = robot.time_s();
-      st.blocks = robot.block_poses();
-      st.tool = robot.tool_pose();
-      st.suction = res.applied.suction;
-      st.regime = reading.regime;
-      st.held_block = robot.held_block();
-      out.record.steps.push_back(std::move(st));
+      out.record.steps.push_back(record_step(robot, res.applied, reading.regime));
       const ExpertTick tick{robot.time_s(), res.applied.suction, reading.regime,
                             reading.voltage_v, robot.held_block(), phase};
       out.trace.push_back(tick);

@@ -45,6 +45,10 @@ struct TrialResult {
   int central_presses = 0, central_presses_sealed = 0;
   int central_presses_lifted = 0, central_presses_lifted_sealed = 0;
   int central_presses_pressed = 0;  // ... that pressed the face at all (PressGeometry::pressed)
+  // Per central press, in order: the lowest the lip went and the lowest the
+  // applied targets asked for while it sucked (PressGeometry::lowest_mm,
+  // lowest_commanded_mm; mm above the face, negative into it).
+  std::vector<double> central_press_lowest_mm, central_press_lowest_commanded_mm;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

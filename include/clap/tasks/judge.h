@@ -81,6 +81,8 @@ struct TrialStep {
   double time_s = 0.0;
   std::vector<Pose> blocks;          // every block's pose, world frame
   Pose tool;                         // cup lip centre, world frame
+  Pose commanded_tool;               // where the applied joint targets put the lip
+                                     // (forward kinematics; the arm lags or is stopped by contact)
   SuctionCode suction = SuctionCode::kRelease;  // command in force this tick
   ContactRegime regime = ContactRegime::kUnknown;  // decoded pressure (eq. 1)
   int held_block = -1;               // privileged: which block the cup holds, -1 none
@@ -139,6 +141,12 @@ struct PressGeometry {
   // ticks) on some tick of the suck command, or sealed: a lip that hovers on
   // the face leaks without ever sealing.
   bool pressed = false;
+  // While the suck command lasts: the lowest the lip went, and the lowest the
+  // applied targets asked it to go, above the face plane (negative: into the
+  // face). A press that stops short of the face was commanded short; one
+  // commanded deep that stays high was stopped by something else.
+  double lowest_mm = 0.0;
+  double lowest_commanded_mm = 0.0;
 };
 
 // One entry per release -> suck switch in `record.steps` (the first tick

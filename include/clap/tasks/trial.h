@@ -57,6 +57,13 @@ struct ExpertTrialOutcome {
 
 using ExpertFrameHook = std::function<void(const sim::SimRobot&, const ExpertTick&)>;
 
+// The judge's record of the control tick `robot` has just run with `applied`
+// (both trial runners record through this): block and lip poses, where the
+// applied targets put the lip, command, decoded regime, held block and
+// whether the cup presses a face with at least the cup model's press force.
+TrialStep record_step(const sim::SimRobot& robot, const robot::Action& applied,
+                      ContactRegime regime);
+
 // Throws std::invalid_argument for an invalid scene (sim::validate_scene).
 ExpertTrialOutcome run_expert_trial(const sim::SceneSpec& scene, const ExpertTrialOptions& options,
                                     const ExpertFrameHook& on_frame = {});

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <tuple>
 
 #include "clap/tasks/judge.h"
 #include "clap/tasks/scene_random.h"
@@ -305,6 +306,31 @@ TEST(PressGeometry, RiseIsHowHighTheLipWentSinceThePreviousOnset) {
   EXPECT_NEAR(presses[1].rise_mm, 2.0, 1e-6);
   EXPECT_NEAR(presses[2].rise_mm, 9.0, 1e-6);
   EXPECT_NEAR(presses[2].height_mm, 1.0, 1e-6);
+}
+
+TEST(PressGeometry, LowestLipAndLowestTargetWhileSucking) {
+  TrialRecord r;
+  Pose block;
+  block.position = {0.3, 0.0, kHalfEdgeM};
+  const double face_z = 2 * kHalfEdgeM;
+  // (lip, target) above the face and the command: the targets go 3 mm in
+  // while the lip stops 0.5 mm in; lower targets before and after the suck
+  // run do not count.
+  const std::vector<std::tuple<double, double, SuctionCode>> ticks = {
+      {0.004, -0.010, SuctionCode::kRelease}, {0.001, -0.002, SuctionCode::kSuck},
+      {-0.0005, -0.003, SuctionCode::kSuck},  {0.0, -0.001, SuctionCode::kSuck},
+      {0.002, -0.008, SuctionCode::kRelease}};
+  for (const auto& [lip, target, suction] : ticks) {
+    TrialStep st = cup_over_block(block, {0.3, 0.0, face_z + lip}, suction);
+    st.commanded_tool = st.tool;
+    st.commanded_tool.position.z = face_z + target;
+    r.steps.push_back(st);
+  }
+  const std::vector<PressGeometry> presses = press_geometry(r);
+  ASSERT_EQ(presses.size(), 1u);
+  EXPECT_NEAR(presses[0].height_mm, 1.0, 1e-6);
+  EXPECT_NEAR(presses[0].lowest_mm, -0.5, 1e-6);
+  EXPECT_NEAR(presses[0].lowest_commanded_mm, -3.0, 1e-6);
 }
 
 TEST(FailureClass, SuccessIsNone) {
