@@ -251,6 +251,12 @@ void print_extent(const char* label, const Extent& x) {
               x.events, 1000 * x.x_span_m, 1000 * x.y_span_m, 1e4 * x.hull_area_m2, 1e4 * x.box_area_m2);
 }
 
+std::string format_mm(double m) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%+.1f", 1000.0 * m);
+  return buf;
+}
+
 void add_stats(CLI::App& data) {
   auto* cmd = data.add_subcommand("stats", "Corpus statistics of Sec. IV-A (frames, patches, coverage, travel)");
   static std::vector<fs::path> dirs;
@@ -281,6 +287,15 @@ void add_stats(CLI::App& data) {
     std::printf("travel pick-up -> set-down (3-D, tool): median %.0f mm, %.0f..%.0f mm (n=%zu)   paper %.0f mm, 97..683\n",
                 1000 * s.travel_m.median, 1000 * s.travel_min_m, 1000 * s.travel_max_m, s.travel_m.count,
                 kPaperTravelMedianMm);
+    auto mm = [](const Quartiles& q) {
+      return std::to_string(q.count) + " grasps, " + format_mm(q.q25) + " / " + format_mm(q.median) +
+             " / " + format_mm(q.q75) + " mm";
+    };
+    std::printf("grasp press, tool above the face at the suck edge (q25 / median / q75):\n");
+    std::printf("  forward   measured %s   targets down to %s\n", mm(s.grasp_height_forward_m).c_str(),
+                mm(s.grasp_target_forward_m).c_str());
+    std::printf("  reversed  measured %s   targets down to %s\n", mm(s.grasp_height_reversed_m).c_str(),
+                mm(s.grasp_target_reversed_m).c_str());
     if (!json_out.empty()) {
       auto ext = [](const Extent& x) {
         return nlohmann::json{{"events", x.events}, {"x_span_m", x.x_span_m}, {"y_span_m", x.y_span_m},
@@ -290,7 +305,11 @@ void add_stats(CLI::App& data) {
                        {"minutes", s.minutes}, {"frames", s.frames}, {"stride", stride},
                        {"training_frames", s.training_frames}, {"patch_frame_share", s.patch_frame_share},
                        {"contact_extent", ext(s.all)}, {"travel_m", quartiles_json(s.travel_m)},
-                       {"travel_min_m", s.travel_min_m}, {"travel_max_m", s.travel_max_m}};
+                       {"travel_min_m", s.travel_min_m}, {"travel_max_m", s.travel_max_m},
+                       {"grasp_height_forward_m", quartiles_json(s.grasp_height_forward_m)},
+                       {"grasp_target_forward_m", quartiles_json(s.grasp_target_forward_m)},
+                       {"grasp_height_reversed_m", quartiles_json(s.grasp_height_reversed_m)},
+                       {"grasp_target_reversed_m", quartiles_json(s.grasp_target_reversed_m)}};
       for (const auto& [task, x] : s.by_task) j["by_task"][task] = ext(x);
       write_text_atomically(json_out, j.dump(2) + "\n");
     }

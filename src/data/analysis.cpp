@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
+#include <optional>
 #include <stdexcept>
 
 #include "clap/data/conversion.h"
@@ -184,6 +186,33 @@ Extent table_extent(const std::vector<Vec3>& points) {
   return x;
 }
 
+namespace {
+// The tool's height above the nearest block's top face at a suck edge, and
+// the lowest target height from there until sealed (at most 10 frames).
+// Empty without privileged state or with no block face under the tool.
+std::optional<std::pair<double, double>> grasp_press(const Episode& e, std::size_t frame,
+                                                     const ForwardKinematics& fk) {
+  constexpr std::size_t kBlockColumns = 4, kFirstBlock = 6;
+  constexpr double kHalfEdgeM = 0.04, kOverFaceM = 0.010;
+  if (e.privileged_state.size() != e.length()) return std::nullopt;
+  const std::vector<float>& row = e.privileged_state[frame];
+  const Vec3 tool = fk(e.qpos[frame]);
+  std::optional<double> face;
+  double nearest = kOverFaceM;
+  for (std::size_t c = kFirstBlock; c + kBlockColumns <= row.size(); c += kBlockColumns) {
+    const double d = std::hypot(tool.x - row[c], tool.y - row[c + 1]);
+    if (d < nearest) nearest = d, face = row[c + 2] + kHalfEdgeM;
+  }
+  if (!face) return std::nullopt;
+  double lowest_target = fk(e.action_arm[frame]).z - *face;
+  for (std::size_t t = frame; t < std::min(e.length(), frame + 10); ++t) {
+    if (e.contact_regime[t] == CLAP_REGIME_SEALED) break;  // what follows holds, not presses
+    lowest_target = std::min(lowest_target, fk(e.action_arm[t]).z - *face);
+  }
+  return std::make_pair(tool.z - *face, lowest_target);
+}
+}  // namespace
+
 CorpusStats corpus_stats(const std::vector<std::filesystem::path>& files, const ForwardKinematics& fk,
                          int stride, double rate_hz) {
   if (stride < 1) throw std::invalid_argument("corpus_stats: stride must be >= 1");
@@ -191,6 +220,7 @@ CorpusStats corpus_stats(const std::vector<std::filesystem::path>& files, const 
   std::vector<Vec3> all;
   std::map<std::string, std::vector<Vec3>> by_task;
   std::vector<double> travel;
+  std::vector<double> grasp_height[2], grasp_target[2];  // [0] forward, [1] reversed
   ReadOptions no_images;
   no_images.images = false;
   for (const auto& path : files) {
@@ -209,6 +239,12 @@ CorpusStats corpus_stats(const std::vector<std::filesystem::path>& files, const 
       by_task[e.meta.task].push_back(ev.position);
       if (ev.engage) {
         engage = &ev;
+        const auto press = grasp_press(e, ev.frame, fk);
+        if (press) {
+          const int reversed = e.meta.reversed ? 1 : 0;
+          grasp_height[reversed].push_back(press->first);
+          grasp_target[reversed].push_back(press->second);
+        }
       } else if (engage && e.contact_regime[ev.frame - 1] == CLAP_REGIME_SEALED) {
         travel.push_back(distance(ev.position, engage->position));  // a held transfer
         engage = nullptr;
@@ -220,6 +256,10 @@ CorpusStats corpus_stats(const std::vector<std::filesystem::path>& files, const 
   s.all = table_extent(all);
   for (const auto& [task, pts] : by_task) s.by_task.emplace_back(task, table_extent(pts));
   s.travel_m = quartiles(travel);
+  s.grasp_height_forward_m = quartiles(grasp_height[0]);
+  s.grasp_target_forward_m = quartiles(grasp_target[0]);
+  s.grasp_height_reversed_m = quartiles(grasp_height[1]);
+  s.grasp_target_reversed_m = quartiles(grasp_target[1]);
   if (!travel.empty()) {
     s.travel_min_m = *std::min_element(travel.begin(), travel.end());
     s.travel_max_m = *std::max_element(travel.begin(), travel.end());

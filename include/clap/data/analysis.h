@@ -104,6 +104,16 @@ struct CorpusStats {
   std::vector<std::pair<std::string, Extent>> by_task;
   Quartiles travel_m;                  // |tool(release) - tool(engage)| per held transfer, 3-D
   double travel_min_m = 0, travel_max_m = 0;
+  // How deep the grasps press (simulation episodes: privileged block poses).
+  // Per suck edge within 10 mm (xy) of a block's top face: the tool's height
+  // above that face at the edge (FK of qpos), and the lowest the arm targets
+  // (FK of action_arm) asked for from the edge until the seal or 10 frames.
+  // The simulated cup seals only when pressed (sim/sim_config.h): a grasp
+  // whose targets never go below the face cannot teach a press. Reversed
+  // episodes' targets are the next measured joints (eq. 8), forward ones the
+  // expert's commands, so the two are reported apart.
+  Quartiles grasp_height_reversed_m, grasp_target_reversed_m;
+  Quartiles grasp_height_forward_m, grasp_target_forward_m;
 };
 
 // Streams over files (only the fields the statistics need are read).

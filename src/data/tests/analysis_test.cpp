@@ -116,5 +116,55 @@ TEST(Stats, CorpusCountsFramesEventsAndTravel) {
   fs::remove_all(dir);
 }
 
+// 20 frames over one block whose top face is at z = 0.08 (centre 0.04): the
+// tool comes down to 1 mm above the face, suction comes on at frame 8 with
+// the targets 4 mm into the face, sealed from frame 10 (targets 9 mm in after
+// the seal, which must not count).
+Episode grasp_episode(bool reversed) {
+  Episode e = testing::make_episode(20, 2, 2, 1, 1);
+  e.meta.segment = SegmentKind::kFull;
+  e.meta.reversed = reversed;
+  for (std::size_t t = 0; t < 20; ++t) {
+    const double z = t < 8 ? 0.081 + 0.002 * double(8 - t) : 0.079;
+    e.qpos[t] = {0.5, 0.003, z, 0, 0, 0};
+    e.action_arm[t] = {0.5, 0.003, t < 8 ? z - 0.002 : (t < 10 ? 0.076 : 0.071), 0, 0, 0};
+    e.suction_command[t] = t >= 8 ? 2 : 1;
+    e.contact_regime[t] = t >= 10 ? CLAP_REGIME_SEALED : CLAP_REGIME_OPEN;
+    e.privileged_state[t] = {0.5f, 0.003f, float(z), 0.3f, 0.0f, 0.0f, 0.5f, 0.0f, 0.04f, 0.0f};
+  }
+  return e;
+}
+
+TEST(Stats, GraspPressDepthAboveTheFaceByDirection) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("clap_grasp_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  write_episode(dir / "forward.hdf5", grasp_episode(false));
+  Episode reversed = grasp_episode(true);
+  for (auto& a : reversed.action_arm) a[2] += 0.002;  // its targets 2 mm higher
+  write_episode(dir / "reversed.hdf5", reversed);
+  const CorpusStats s = corpus_stats({dir / "forward.hdf5", dir / "reversed.hdf5"}, joints_as_xyz, 1);
+  ASSERT_EQ(s.grasp_height_forward_m.count, 1u);
+  ASSERT_EQ(s.grasp_height_reversed_m.count, 1u);
+  EXPECT_NEAR(s.grasp_height_forward_m.median, -0.001, 1e-6);
+  EXPECT_NEAR(s.grasp_target_forward_m.median, -0.004, 1e-6);
+  EXPECT_NEAR(s.grasp_height_reversed_m.median, -0.001, 1e-6);
+  EXPECT_NEAR(s.grasp_target_reversed_m.median, -0.002, 1e-6);
+  fs::remove_all(dir);
+}
+
+TEST(Stats, NoGraspPressWithoutABlockUnderTheTool) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("clap_nograsp_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  Episode e = grasp_episode(false);
+  for (auto& row : e.privileged_state) row[6] = 0.52f;  // the block 20 mm off in x
+  write_episode(dir / "e.hdf5", e);
+  const CorpusStats s = corpus_stats({dir / "e.hdf5"}, joints_as_xyz, 1);
+  EXPECT_EQ(s.grasp_height_forward_m.count, 0u);
+  EXPECT_EQ(s.grasp_target_forward_m.count, 0u);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace clap::data
