@@ -44,6 +44,7 @@ struct EvalArgs {
   std::uint64_t seed = 0;
   bool expert = false, json = false;
   double budget_scale = 1.0, smoothing_s = clap::eval::kDefaultTargetSmoothingS;
+  double noise_scale = 1.0;
 };
 
 void run_eval(const EvalArgs& a) {
@@ -55,6 +56,8 @@ void run_eval(const EvalArgs& a) {
   source.variant_override = a.variant;
   source.threads = a.threads;
   source.seed = a.seed;
+  if (!(a.noise_scale >= 0)) throw CommandError("--noise-scale must be >= 0");
+  source.noise_scale = a.noise_scale;
   eval::SettingSpec setting;
   try {
     setting.task = clap::sim::task_from_string(a.task);
@@ -92,7 +95,8 @@ void run_eval(const EvalArgs& a) {
                              {"trials", a.trials},         {"seed", a.seed},
                              {"variant", a.variant},       {"regime", a.regime},
                              {"image_size", a.image_size}, {"budget_scale", a.budget_scale},
-                             {"target_smoothing_s", a.smoothing_s}};
+                             {"target_smoothing_s", a.smoothing_s},
+                             {"noise_scale", a.noise_scale}};
     clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
     clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
   }
@@ -214,6 +218,9 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--budget-scale", a.budget_scale, "scale the task's time budget")->capture_default_str();
     c->add_option("--smoothing", a.smoothing_s,
                   "time constant (s) of the low-pass on the joint targets, 0 = off")->capture_default_str();
+    c->add_option("--noise-scale", a.noise_scale,
+                  "flow starting-noise scale (1: sample the policy; 0: its deterministic chunk)")
+        ->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_flag("--json", a.json, "print the summary as one JSON object");
     c->callback([] { run_eval(a); });

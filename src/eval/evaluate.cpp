@@ -202,6 +202,7 @@ class PolicyFactory {
       policy::NativePolicy::Options opt;
       opt.threads = source.threads;
       opt.seed = source.seed;
+      opt.noise_scale = source.noise_scale;
       native_ = policy::NativePolicy::load(source.checkpoint, opt);
       variant_ = native_->variant().name;
       if (!source.variant_override.empty() && source.variant_override != variant_) {

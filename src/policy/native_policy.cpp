@@ -156,7 +156,7 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
   in.state = torch::from_blob(state.data(), {1, kStateDim}, torch::kFloat).clone();
   in.u = torch::full({1, 1}, u);
   const auto prefix = m.model->encode_prefix(in);  // once per observation, reused by every Euler step
-  const auto noise = torch::randn({1, mc.chunk, kActionDim}, m.gen);
+  const auto noise = torch::randn({1, mc.chunk, kActionDim}, m.gen) * m.options.noise_scale;
   const auto actions = m.model->sample(prefix, noise).contiguous();
 
   ActionChunk chunk;

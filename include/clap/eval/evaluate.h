@@ -32,6 +32,7 @@ struct PolicySource {
   // renderer, and OpenMP threads that spin on a busy machine cost 10-100x.
   int threads = 1;
   std::uint64_t seed = 0;            // flow-noise stream
+  double noise_scale = 1.0;          // policy::NativePolicy::Options::noise_scale
 };
 
 // The joint-target low-pass every evaluation runs with (ExecutorConfig::

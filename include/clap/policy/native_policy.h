@@ -89,6 +89,10 @@ class NativePolicy final : public Policy {
     std::uint64_t seed = 0;   // flow-noise stream; reset() restarts it
     bool use_ema = true;      // use EMA weights when the checkpoint has them
     double max_contact_age_s = 0.1;  // older pressure readings count as unknown (not held)
+    // The flow's starting noise is N(0, noise_scale^2 I): 1 samples the learned
+    // distribution; below 1 narrows it toward its mode (0: the same chunk for
+    // the same observation).
+    double noise_scale = 1.0;
   };
   // Throws CheckpointError.
   static std::unique_ptr<NativePolicy> load(const std::filesystem::path& checkpoint,
