@@ -25,7 +25,7 @@ namespace policy = clap::policy;
 struct TrainArgs {
   std::string data, out, variant = "full", preset = "quick", task, model, encoder;
   std::int64_t steps = 0, pretrain_steps = -1;
-  int batch = 0, threads = 0, keypoints = -1, object_tokens = -1;
+  int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0;
   bool resume = false, fp32 = false, wrist_keypoints = false;
@@ -43,6 +43,7 @@ void run_train(const TrainArgs& a) {
     if (a.pretrain_steps >= 0) o.config.pretrain_steps = a.pretrain_steps;
     if (a.keypoints >= 0) o.config.keypoints = a.keypoints;
     if (a.object_tokens >= 0) o.config.object_tokens = a.object_tokens;
+    if (a.tool_state >= 0) o.config.tool_state = a.tool_state;
     if (a.wrist_keypoints) o.config.wrist_keypoints = true;
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
@@ -264,6 +265,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--object-tokens", args->object_tokens,
                     "Override the model's object tokens: the head camera's N strongest block peaks, "
                     "plus pad and cup tip (0 = none)");
+  train->add_option("--tool-state", args->tool_state,
+                    "1: the state token also gets the cup pose by forward kinematics (the default); 0: q and u only")
+      ->check(CLI::Range(0, 1));
   train->add_flag("--wrist-keypoints", args->wrist_keypoints,
                   "Also teach the wrist camera's keypoint maps in encoder pretraining");
   train->add_option("--lr", args->lr, "Override the peak learning rate (end = peak / 10)");

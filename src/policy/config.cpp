@@ -201,7 +201,8 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
        {"expert_layers", c.expert_layers}, {"mlp_ratio", c.mlp_ratio},
        {"max_text_tokens", c.max_text_tokens}, {"chunk", c.chunk},
        {"action_group", c.action_group}, {"keypoints", c.keypoints},
-       {"object_tokens", c.object_tokens}, {"euler_steps", c.euler_steps}};
+       {"object_tokens", c.object_tokens}, {"tool_state", c.tool_state},
+       {"euler_steps", c.euler_steps}};
 }
 
 void from_json(const nlohmann::json& j, ModelConfig& c) {
@@ -220,6 +221,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.euler_steps = j.at("euler_steps");
   c.keypoints = j.value("keypoints", 0);  // checkpoints before keypoints had none
   c.object_tokens = j.value("object_tokens", 0);  // nor object tokens
+  c.tool_state = j.value("tool_state", false);    // nor the tool pose in the state
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -245,7 +247,8 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"bf16", c.bf16},
        {"encoder", to_string(c.encoder)},
        {"pretrain_steps", c.pretrain_steps}, {"keypoints", c.keypoints},
-       {"object_tokens", c.object_tokens}, {"wrist_keypoints", c.wrist_keypoints},
+       {"object_tokens", c.object_tokens}, {"tool_state", c.tool_state},
+       {"wrist_keypoints", c.wrist_keypoints},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -274,6 +277,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.pretrain_steps = j.at("pretrain_steps");
   c.keypoints = j.value("keypoints", -1);
   c.object_tokens = j.value("object_tokens", -1);
+  c.tool_state = j.value("tool_state", -1);
   c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.checkpoint_every = j.at("checkpoint_every");
 }

@@ -263,7 +263,7 @@ PolicyModelImpl::PolicyModelImpl(const ModelConfig& c, FusionMode mode, int voca
   if (mode == FusionMode::kConcatToken) u_token = register_module("u_token", nn::Linear(1, D));
   text_embed = register_module("text_embed", nn::Embedding(vocab_size, D));
   text_position = register_parameter("text_position", torch::randn({c.max_text_tokens, D}) * 0.02);
-  state_proj = register_module("state_proj", nn::Linear(kStateDim, D));
+  state_proj = register_module("state_proj", nn::Linear(c.state_width(), D));
   backbone = register_module("backbone", nn::ModuleList());
   for (int i = 0; i < c.backbone_layers; ++i) backbone->push_back(BackboneLayer(D, c.heads, hidden));
   backbone_ln = register_module("backbone_ln", nn::LayerNorm(nn::LayerNormOptions({D})));

@@ -153,7 +153,9 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
   in.text = torch::from_blob(m.text_ids.data(), {1, mc.max_text_tokens}, torch::kInt64).clone();
   in.text_mask = torch::from_blob(m.text_mask.data(), {1, mc.max_text_tokens}, torch::kUInt8)
                      .to(torch::kBool);
-  in.state = torch::from_blob(state.data(), {1, kStateDim}, torch::kFloat).clone();
+  std::vector<float> state_row = state_token_input(state, obs.q, mc);
+  in.state = torch::from_blob(state_row.data(), {1, static_cast<std::int64_t>(state_row.size())},
+                              torch::kFloat).clone();
   in.u = torch::full({1, 1}, u);
   const auto prefix = m.model->encode_prefix(in);  // once per observation, reused by every Euler step
   const auto noise = torch::randn({1, mc.chunk, kActionDim}, m.gen) * m.options.noise_scale;

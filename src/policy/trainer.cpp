@@ -235,7 +235,7 @@ struct AutocastScope {
 struct TensorData {
   Tensor pixels;     // (N, 2, S, S, 3) uint8 (a view over ChunkDataset's buffer)
   Tensor tokens;     // (N, L, D) cached visual tokens, pretrained-encoder mode only
-  Tensor state;      // (N, 7) normalised
+  Tensor state;      // (N, ModelConfig::state_width()): normalised s_t, then the tool pose
   Tensor joints;     // (N, 6) measured joint angles, rad (where the wrist camera is)
   Tensor u;          // (N, 1) raw u_t
   Tensor actions;    // (N, K, 7) normalised
@@ -253,7 +253,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   const int K = ds.chunk(), S = ds.image_size(), T = mc.max_text_tokens;
   TensorData td;
   td.pixels = torch::from_blob(const_cast<std::uint8_t*>(ds.head(0)), {N, 2, S, S, 3}, torch::kUInt8);
-  td.state = torch::empty({N, kStateDim});
+  td.state = torch::empty({N, mc.state_width()});
   td.joints = torch::empty({N, kNumArmJoints});
   td.u = torch::empty({N, 1});
   td.actions = torch::empty({N, K, kActionDim});
@@ -275,9 +275,11 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   for (std::int64_t i = 0; i < N; ++i) {
     auto s = ds.state(i);
     uu[i][0] = s[kNumArmJoints];
-    for (int j = 0; j < kNumArmJoints; ++j) jq[i][j] = s[j];
+    JointVector q{};
+    for (int j = 0; j < kNumArmJoints; ++j) jq[i][j] = s[j], q[j] = s[j];
     state_norm.normalize(s.data());
-    for (int d = 0; d < kStateDim; ++d) st[i][d] = s[d];
+    const std::vector<float> row = state_token_input(s, q, mc);
+    for (std::size_t d = 0; d < row.size(); ++d) st[i][static_cast<std::int64_t>(d)] = row[d];
     for (int k = 0; k < K; ++k) {
       float a[kActionDim];
       std::copy_n(ds.actions(i) + k * kActionDim, kActionDim, a);
@@ -547,6 +549,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   // turn them off unless they were asked for (then validation says why not).
   if (!opt.resume && mc.keypoints < 3) mc.object_tokens = 0;
   if (!opt.resume && cfg.object_tokens >= 0) mc.object_tokens = cfg.object_tokens;
+  if (!opt.resume && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);
   ds.finish();

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "clap/data/episode_io.h"
+#include "clap/kinematics/z1_kinematics.h"
 
 namespace clap::policy {
 
@@ -139,6 +140,29 @@ std::vector<std::uint8_t> resize_rgb(const std::uint8_t* rgb, int width, int hei
     }
   }
   return out;
+}
+
+std::array<float, kToolStateDim> tool_state(const JointVector& q) {
+  const kinematics::Transform t = kinematics::forward_kinematics(q, kinematics::Frame::kTool);
+  const double p[3] = {t.position.x, t.position.y, t.position.z};
+  const Vec3 axis = t.axis_x();  // the cup axis (sim/scene_mjcf.cpp's flange body)
+  std::array<float, kToolStateDim> s{};
+  for (int i = 0; i < 3; ++i)
+    s[i] = static_cast<float>((p[i] - kToolStateCentreM[static_cast<std::size_t>(i)]) / kToolStateScaleM);
+  s[3] = static_cast<float>(axis.x);
+  s[4] = static_cast<float>(axis.y);
+  s[5] = static_cast<float>(axis.z);
+  return s;
+}
+
+std::vector<float> state_token_input(const std::array<float, kStateDim>& normalised_state,
+                                     const JointVector& q, const ModelConfig& config) {
+  std::vector<float> row(normalised_state.begin(), normalised_state.end());
+  if (config.tool_state) {
+    const auto tool = tool_state(q);
+    row.insert(row.end(), tool.begin(), tool.end());
+  }
+  return row;
 }
 
 std::array<float, kStateDim> make_state(const JointVector& q, double u) {

@@ -51,6 +51,9 @@ constexpr float relaxed_suction_target(std::uint8_t code) { return code >= 2 ? 1
 
 inline constexpr int kStateDim = kNumArmJoints + 1;   // s_t = [q_t, u_t] (eq. 2)
 inline constexpr int kActionDim = kNumArmJoints + 1;  // 6 arm displacements + relaxed suction
+// The cup's pose from q_t by forward kinematics (ModelConfig::tool_state):
+// lip centre x, y, z and the cup axis (transforms.h: tool_state).
+inline constexpr int kToolStateDim = 6;
 
 // Sizes of the model. Shapes: images image_size x image_size RGB, each camera
 // cut into (image_size / patch)^2 tokens of width `width`.
@@ -84,6 +87,12 @@ struct ModelConfig {
   // The maps are taught in encoder pretraining (--encoder pretrained); end to
   // end they are free. 4: the most blocks a task has (P4).
   int object_tokens = 4;
+  // The state token also gets the cup's pose computed from q_t by forward
+  // kinematics (kToolStateDim values; no new information). Where the lip
+  // stands relative to the table and the blocks' faces is what a press and a
+  // set-down must get to the millimetre; from six joint angles the network
+  // would have to learn the arm's kinematics to that precision first.
+  bool tool_state = true;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
@@ -103,6 +112,8 @@ struct ModelConfig {
   int chunk = kChunkSize;        // K predicted actions
   int euler_steps = 10;          // flow integration steps at inference
   int action_tokens() const { return chunk / action_group; }
+  // Width of the state token's input: eq. (2)'s s_t, then the tool pose.
+  int state_width() const { return kStateDim + (tool_state ? kToolStateDim : 0); }
   int tokens_per_camera() const { return (image_size / patch) * (image_size / patch); }
   // L: head and wrist cells, then the object tokens.
   int visual_tokens() const { return 2 * tokens_per_camera() + (object_tokens > 0 ? object_tokens + 2 : 0); }
@@ -125,6 +136,7 @@ struct TrainConfig {
   std::string model = "small";   // model size preset
   int keypoints = -1;            // overrides the preset's ModelConfig::keypoints when >= 0
   int object_tokens = -1;        // overrides the preset's ModelConfig::object_tokens when >= 0
+  int tool_state = -1;           // 0 / 1 overrides the preset's ModelConfig::tool_state
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

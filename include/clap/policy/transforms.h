@@ -62,6 +62,20 @@ std::vector<std::uint8_t> resize_rgb(const std::uint8_t* rgb, int width, int hei
 // eq. (2): s_t = [q_t, u_t].
 std::array<float, kStateDim> make_state(const JointVector& q, double u);
 
+// The cup's pose at joints q (kinematics::forward_kinematics, the default
+// suction tool): the lip centre relative to kToolStateCentreM over
+// kToolStateScaleM, then the cup axis (a unit vector). A fixed affine map, not
+// a fitted normaliser: 1 mm is 0.01, the same everywhere in the workspace.
+inline constexpr std::array<double, 3> kToolStateCentreM = {0.4, 0.0, 0.1};
+inline constexpr double kToolStateScaleM = 0.1;
+std::array<float, kToolStateDim> tool_state(const JointVector& q);
+
+// The state token's input (config.state_width() values): the normalised s_t,
+// then tool_state(q) when config.tool_state. Training and inference both
+// build it here.
+std::vector<float> state_token_input(const std::array<float, kStateDim>& normalised_state,
+                                     const JointVector& q, const ModelConfig& config);
+
 // Camera keys looked up in Episode::images for the head (third-person) and
 // wrist cameras, first match wins.
 const std::vector<std::string>& head_camera_keys();

@@ -51,7 +51,7 @@ detail::PolicyInputs random_inputs(const ModelConfig& c, int B, torch::Tensor u)
   in.text = torch::randint(0, 5, {B, c.max_text_tokens}, torch::kInt64);
   in.text_mask = torch::ones({B, c.max_text_tokens}, torch::kBool);
   in.text_mask.narrow(1, 3, c.max_text_tokens - 3).fill_(false);
-  in.state = torch::randn({B, kStateDim});
+  in.state = torch::randn({B, c.state_width()});
   in.u = u;
   return in;
 }
@@ -248,6 +248,43 @@ TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
   EXPECT_EQ(j.get<ModelConfig>().object_tokens, 0);  // checkpoints from before read back without
   c.keypoints = 2;
   EXPECT_THROW(validate(c), std::invalid_argument);
+}
+
+TEST(ToolState, IsTheCupPoseByForwardKinematicsScaledToCentimetres) {
+  const JointVector q = {0.3, 1.2, -1.0, -0.4, 0.1, 0.2};
+  const kinematics::Transform t = kinematics::forward_kinematics(q, kinematics::Frame::kTool);
+  const auto s = tool_state(q);
+  EXPECT_NEAR(s[0], (t.position.x - 0.4) / 0.1, 1e-5);
+  EXPECT_NEAR(s[1], t.position.y / 0.1, 1e-5);
+  EXPECT_NEAR(s[2], (t.position.z - 0.1) / 0.1, 1e-5);
+  const Vec3 axis = t.axis_x();
+  EXPECT_NEAR(s[3], axis.x, 1e-6);
+  EXPECT_NEAR(s[4], axis.y, 1e-6);
+  EXPECT_NEAR(s[5], axis.z, 1e-6);
+  // A millimetre of lip height is 0.01 wherever the arm is.
+  JointVector lower = q;
+  lower[1] += 1e-3;
+  const double dz = kinematics::forward_kinematics(lower, kinematics::Frame::kTool).position.z - t.position.z;
+  EXPECT_NEAR(tool_state(lower)[2] - s[2], dz / 0.1, 1e-5);
+}
+
+TEST(ToolState, FollowsTheNormalisedStateInTheStateTokenWhenOn) {
+  auto c = model_preset("tiny");
+  ASSERT_TRUE(c.tool_state);
+  std::array<float, kStateDim> normalised{};
+  for (int d = 0; d < kStateDim; ++d) normalised[static_cast<std::size_t>(d)] = 0.1f * float(d);
+  const JointVector q = {0.0, 1.0, -1.2, 0.0, 0.0, 0.0};
+  const auto row = state_token_input(normalised, q, c);
+  ASSERT_EQ(static_cast<int>(row.size()), c.state_width());
+  ASSERT_EQ(c.state_width(), kStateDim + kToolStateDim);
+  EXPECT_EQ(row[kStateDim - 1], normalised[kStateDim - 1]);
+  EXPECT_EQ(row[kStateDim + 2], tool_state(q)[2]);
+  c.tool_state = false;
+  EXPECT_EQ(state_token_input(normalised, q, c).size(), static_cast<std::size_t>(kStateDim));
+  nlohmann::json j = model_preset("tiny");
+  EXPECT_TRUE(j.get<ModelConfig>().tool_state);
+  j.erase("tool_state");
+  EXPECT_FALSE(j.get<ModelConfig>().tool_state);  // checkpoints from before read back without
 }
 
 TEST(Keypoints, DenseTargetsAreTheProjectedLabelsAndPreferMapsThatPeakThere) {
