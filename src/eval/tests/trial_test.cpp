@@ -79,6 +79,15 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
   EXPECT_EQ(out.result.central_presses_sealed, out.result.central_presses);
   EXPECT_EQ(out.result.central_presses_lifted_sealed, out.result.central_presses);
   EXPECT_EQ(out.result.central_presses_pressed, out.result.central_presses);
+  // Its targets go 4 mm into the face (ExpertConfig::press_depth_m); the face
+  // stops the lip short of them, but in it.
+  ASSERT_EQ(out.result.central_press_lowest_commanded_mm.size(),
+            static_cast<std::size_t>(out.result.central_presses));
+  for (std::size_t i = 0; i < out.result.central_press_lowest_mm.size(); ++i) {
+    EXPECT_LT(out.result.central_press_lowest_commanded_mm[i], -2.5);
+    EXPECT_LT(out.result.central_press_lowest_mm[i], 0.0);
+    EXPECT_GT(out.result.central_press_lowest_mm[i], out.result.central_press_lowest_commanded_mm[i]);
+  }
 }
 
 // Issue: "a trial with the seal forced to fail is classified N for a
@@ -130,12 +139,16 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.best_press_lateral_mm = 9.0;
   t.central_presses = 4, t.central_presses_sealed = 1, t.central_presses_lifted = 2, t.central_presses_lifted_sealed = 1;
   t.central_presses_pressed = 3;
+  t.central_press_lowest_mm = {-0.5, 4.0, 1.0, -1.5};
+  t.central_press_lowest_commanded_mm = {-1.0, 4.0, 0.5, -3.5};
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
   EXPECT_EQ(back.central_presses_sealed, 1);
   EXPECT_EQ(back.central_presses_lifted, 2);
   EXPECT_EQ(back.central_presses_lifted_sealed, 1);
   EXPECT_EQ(back.central_presses_pressed, 3);
+  EXPECT_EQ(back.central_press_lowest_mm, t.central_press_lowest_mm);
+  EXPECT_EQ(back.central_press_lowest_commanded_mm, t.central_press_lowest_commanded_mm);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
   EXPECT_EQ(back.first_press_height_mm, -0.25);
@@ -145,12 +158,14 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   for (const char* key : {"presses", "first_press_lateral_mm", "first_press_height_mm",
                           "first_press_tilt_deg", "best_press_lateral_mm", "central_presses",
                           "central_presses_sealed", "central_presses_lifted_clear",
-                          "central_presses_lifted_clear_sealed", "central_presses_pressed"})
+                          "central_presses_lifted_clear_sealed", "central_presses_pressed",
+                          "central_press_lowest_mm", "central_press_lowest_commanded_mm"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);
   EXPECT_FALSE(from_old.first_press_lateral_mm.has_value());
   EXPECT_FALSE(from_old.best_press_lateral_mm.has_value());
+  EXPECT_TRUE(from_old.central_press_lowest_mm.empty());
 }
 
 }  // namespace
