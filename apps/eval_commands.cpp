@@ -111,6 +111,14 @@ void run_eval(const EvalArgs& a) {
     std::printf(", error %.2f +- %.2f mm", *r.summary.error_mm_mean, *r.summary.error_mm_std);
   std::printf(", %d aborts, inference %.1f ms mean\n", r.summary.aborts, r.mean_inference_ms);
   for (const auto& [cls, n] : r.summary.failures) std::printf("  failures %c: %d\n", cls, n);
+  // Why grasps miss: presses where a seal was possible, and how low they went.
+  std::printf("  central presses %d: pressed %d, sealed %d", summary["central_presses"].get<int>(),
+              summary["central_presses_pressed"].get<int>(), summary["central_presses_sealed"].get<int>());
+  if (!summary["central_press_lowest_mm_median"].is_null())
+    std::printf("; lowest lip %+.1f mm over the face, targets %+.1f mm (medians)",
+                summary["central_press_lowest_mm_median"].get<double>(),
+                summary["central_press_lowest_commanded_mm_median"].get<double>());
+  std::printf("\n");
   for (const auto& v : r.videos) std::printf("  video: %s\n", v.c_str());
   for (const auto& t : r.traces) std::printf("  contact trace: %s\n", t.c_str());
 }
