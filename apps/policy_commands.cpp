@@ -7,9 +7,11 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "clap/data/analysis.h"
 #include "clap/data/episode_io.h"
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
+#include "clap/policy/suction_timing.h"
 #include "clap/policy/transforms.h"
 #include "clap/sim/camera_geometry.h"
 #include "clap/sim/scene_spec.h"
@@ -242,6 +244,45 @@ void run_infer(const std::string& ckpt, const std::string& episode, std::int64_t
   }
 }
 
+// policy::add_suction_timing over a spread of a folder's episodes; prints,
+// per lead L, the quartiles of the first sucking step (K = none in the chunk).
+void run_suction_timing(const std::string& ckpt, const std::string& data_dir, int max_episodes,
+                        int max_lead, int threads, std::uint64_t seed) {
+  std::unique_ptr<policy::NativePolicy> p;
+  std::vector<std::filesystem::path> files;
+  try {
+    p = policy::NativePolicy::load(ckpt, {.threads = threads, .seed = seed});
+    files = policy::episode_files(data_dir, "");
+  } catch (const std::exception& e) {
+    throw CommandError(e.what());
+  }
+  if (max_episodes > 0 && files.size() > static_cast<std::size_t>(max_episodes)) {
+    // Every n-th file, so that each task and kind of episode is in the sample.
+    std::vector<std::filesystem::path> every;
+    const double step = double(files.size()) / max_episodes;
+    for (int i = 0; i < max_episodes; ++i) every.push_back(files[static_cast<std::size_t>(i * step)]);
+    files = every;
+  }
+  policy::SuctionTiming timing;
+  for (const auto& file : files) {
+    try {
+      policy::add_suction_timing(*p, clap::data::read_episode(file), max_lead, timing);
+    } catch (const std::exception& e) {
+      throw CommandError(file.string() + ": " + e.what());
+    }
+    std::fprintf(stderr, "\r%s: %d suck edges so far", file.filename().c_str(), timing.edges);
+  }
+  std::fprintf(stderr, "\n");
+  std::printf("# %s: first suck step of the inferred chunk, at L frames before %d recorded suck edges "
+              "(%zu episodes); demonstrated: L\n", p->info().name.c_str(), timing.edges, files.size());
+  std::printf("#  L   q25  median   q75\n");
+  for (int lead = 0; lead <= max_lead; ++lead) {
+    const auto q = clap::data::quartiles(timing.first_suck_step[static_cast<std::size_t>(lead)]);
+    if (q.count == 0) continue;
+    std::printf("%4d %5.1f %7.1f %5.1f\n", lead, q.q25, q.median, q.q75);
+  }
+}
+
 }  // namespace
 
 CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
@@ -316,4 +357,25 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   infer->add_option("--threads", ia->threads, "Torch threads");
   infer->add_option("--seed", ia->seed, "Flow-noise seed");
   infer->callback([ia] { run_infer(ia->ckpt, ia->episode, ia->frame, ia->png, ia->keypoints_png, ia->threads, ia->seed); });
+
+  struct TimingArgs {
+    std::string ckpt, data;
+    int episodes = 40, max_lead = 15, threads = 1;
+    std::uint64_t seed = 0;
+  };
+  auto ta = std::make_shared<TimingArgs>();
+  auto* timing = pol->add_subcommand(
+      "suction-timing", "When the inferred chunks switch suction on, against the demonstrations' suck edges");
+  timing->add_option("checkpoint", ta->ckpt, "Checkpoint file or training output folder")->required();
+  timing->add_option("--data", ta->data, "Folder of HDF5 episodes")->required();
+  timing->add_option("--episodes", ta->episodes, "Spread this many episodes over the folder (0: all)")
+      ->capture_default_str();
+  timing->add_option("--max-lead", ta->max_lead, "Frames before each edge to infer at")
+      ->check(CLI::Range(0, 49))->capture_default_str();
+  timing->add_option("--threads", ta->threads, "Torch threads");
+  timing->add_option("--seed", ta->seed, "Flow-noise seed");
+  timing->callback([ta] {
+    run_suction_timing(policy::checkpoint_file(ta->ckpt).string(), ta->data, ta->episodes, ta->max_lead,
+                       ta->threads, ta->seed);
+  });
 });

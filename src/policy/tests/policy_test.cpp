@@ -12,6 +12,7 @@
 #include "clap/data/episode_io.h"
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
+#include "clap/policy/suction_timing.h"
 #include "clap/policy/transforms.h"
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/camera_geometry.h"
@@ -285,6 +286,54 @@ TEST(ToolState, FollowsTheNormalisedStateInTheStateTokenWhenOn) {
   EXPECT_TRUE(j.get<ModelConfig>().tool_state);
   j.erase("tool_state");
   EXPECT_FALSE(j.get<ModelConfig>().tool_state);  // checkpoints from before read back without
+}
+
+// A policy that sucks from a fixed step of every chunk, or, given the time
+// of the demonstration's suck edge, exactly from the step that reaches it.
+class ScheduledSuction final : public Policy {
+ public:
+  ScheduledSuction(int step, double edge_time_s = -1) : step_(step), edge_time_s_(edge_time_s) {}
+  PolicyInfo info() const override { return {}; }
+  ActionChunk infer(const robot::Observation& obs) override {
+    ActionChunk chunk;
+    chunk.actions.resize(kChunkSize);
+    const int from = edge_time_s_ < 0 ? step_
+                                      : static_cast<int>(std::lround((edge_time_s_ - obs.time_s) / kControlPeriodS));
+    for (int k = std::max(from, 0); k < kChunkSize; ++k) chunk.actions[static_cast<std::size_t>(k)].suction = SuctionCode::kSuck;
+    return chunk;
+  }
+
+ private:
+  int step_;
+  double edge_time_s_;
+};
+
+TEST(SuctionTiming, LeadBeforeEachEdgeAgainstTheFirstSuckingStep) {
+  const auto ep = synthetic_episode(9, 40, 32);
+  std::size_t edge = 0;
+  for (std::size_t t = 1; t < ep.length(); ++t)
+    if (ep.action_suction[t] == 2 && ep.action_suction[t - 1] != 2) edge = t;
+  ASSERT_GT(edge, 5u);
+  ScheduledSuction on_time(0, ep.time_s[edge]);
+  SuctionTiming timing;
+  add_suction_timing(on_time, ep, 5, timing);
+  EXPECT_EQ(timing.edges, 1);
+  ASSERT_EQ(timing.first_suck_step.size(), 6u);
+  for (std::size_t lead = 0; lead <= 5; ++lead) {
+    ASSERT_EQ(timing.first_suck_step[lead].size(), 1u);
+    EXPECT_EQ(timing.first_suck_step[lead][0], static_cast<double>(lead));
+  }
+  // Without a clock the onset is the same at every lead; a chunk that never
+  // sucks counts as its length; leads before the episode's start are skipped.
+  ScheduledSuction flat(3), never(kChunkSize);
+  SuctionTiming flat_timing, never_timing;
+  add_suction_timing(flat, ep, static_cast<int>(edge) + 4, flat_timing);
+  add_suction_timing(never, ep, 2, never_timing);
+  EXPECT_EQ(flat_timing.first_suck_step[edge].size(), 1u);
+  EXPECT_TRUE(flat_timing.first_suck_step[edge + 1].empty());
+  for (std::size_t lead = 0; lead <= edge; ++lead) EXPECT_EQ(flat_timing.first_suck_step[lead][0], 3.0);
+  EXPECT_EQ(never_timing.first_suck_step[2][0], static_cast<double>(kChunkSize));
+  EXPECT_THROW(add_suction_timing(flat, ep, -1, flat_timing), std::invalid_argument);
 }
 
 TEST(Keypoints, DenseTargetsAreTheProjectedLabelsAndPreferMapsThatPeakThere) {
