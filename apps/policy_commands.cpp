@@ -307,7 +307,7 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                     "Override the model's object tokens: the head camera's N strongest block peaks, "
                     "plus pad and cup tip (0 = none)");
   train->add_option("--tool-state", args->tool_state,
-                    "1: the state token also gets the cup pose by forward kinematics (the default); 0: q and u only")
+                    "1: the state token also gets the cup pose by forward kinematics; 0: q and u only (the default)")
       ->check(CLI::Range(0, 1));
   train->add_flag("--wrist-keypoints", args->wrist_keypoints,
                   "Also teach the wrist camera's keypoint maps in encoder pretraining");

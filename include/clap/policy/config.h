@@ -88,11 +88,11 @@ struct ModelConfig {
   // end they are free. 4: the most blocks a task has (P4).
   int object_tokens = 4;
   // The state token also gets the cup's pose computed from q_t by forward
-  // kinematics (kToolStateDim values; no new information). Where the lip
-  // stands relative to the table and the blocks' faces is what a press and a
-  // set-down must get to the millimetre; from six joint angles the network
-  // would have to learn the arm's kinematics to that precision first.
-  bool tool_state = true;
+  // kinematics (kToolStateDim values; no new information), so that the lip's
+  // height over the table need not be learned from six joint angles. Off by
+  // default: measured (docs/results.md, run G) it did not bring the presses
+  // down to the face; they stopped higher than without it.
+  bool tool_state = false;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the

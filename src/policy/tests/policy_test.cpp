@@ -271,7 +271,7 @@ TEST(ToolState, IsTheCupPoseByForwardKinematicsScaledToCentimetres) {
 
 TEST(ToolState, FollowsTheNormalisedStateInTheStateTokenWhenOn) {
   auto c = model_preset("tiny");
-  ASSERT_TRUE(c.tool_state);
+  c.tool_state = true;
   std::array<float, kStateDim> normalised{};
   for (int d = 0; d < kStateDim; ++d) normalised[static_cast<std::size_t>(d)] = 0.1f * float(d);
   const JointVector q = {0.0, 1.0, -1.2, 0.0, 0.0, 0.0};
@@ -282,7 +282,8 @@ TEST(ToolState, FollowsTheNormalisedStateInTheStateTokenWhenOn) {
   EXPECT_EQ(row[kStateDim + 2], tool_state(q)[2]);
   c.tool_state = false;
   EXPECT_EQ(state_token_input(normalised, q, c).size(), static_cast<std::size_t>(kStateDim));
-  nlohmann::json j = model_preset("tiny");
+  nlohmann::json j = c;
+  j["tool_state"] = true;
   EXPECT_TRUE(j.get<ModelConfig>().tool_state);
   j.erase("tool_state");
   EXPECT_FALSE(j.get<ModelConfig>().tool_state);  // checkpoints from before read back without
