@@ -106,7 +106,12 @@ struct ExpertConfig {
   double min_segment_s = 0.4;         // no segment shorter than this
   double press_depth_m = 0.004;       // commanded lip target below the top face
   double wait_seal_s = 0.35;          // press time before the seal is checked
-  double release_s = 0.35;            // time for the vacuum to break before retreating
+  // Time on the face after the release command before retreating. The line
+  // vents within a control tick (sim_config.h: 6 ms), so 0.1 s is ample. Longer
+  // is not harmless: a disassembly's release, reversed (eq. 8), is a stretch of
+  // identical frames before the grasp's suck edge, which no Markov policy can
+  // time (clap policy suction-timing; docs/results.md).
+  double release_s = 0.1;
   int max_grasp_attempts = 5;         // presses per block before giving up
   double detour_clearance_m = 0.115;   // carried paths stay this far (xy) from two-block stacks
   std::uint64_t seed = 0;             // disassembly targets and perturbations
