@@ -287,11 +287,18 @@ TEST(PressGeometry, AToppledBlockIsMeasuredOnTheFaceThatNowPointsUp) {
   EXPECT_NEAR(presses[0].tilt_deg, 0.0, 1e-6);
 }
 
-TEST(PressGeometry, RiseIsHowHighTheLipWentSinceThePreviousOnset) {
-  TrialRecord r;
+// An upright block on the table at x = 0.3 m, and its top face's height.
+Pose table_block() {
   Pose block;
   block.position = {0.3, 0.0, kHalfEdgeM};
-  const double face_z = 2 * kHalfEdgeM;
+  return block;
+}
+constexpr double kTableBlockFaceZ = 2 * kHalfEdgeM;
+
+TEST(PressGeometry, RiseIsHowHighTheLipWentSinceThePreviousOnset) {
+  TrialRecord r;
+  const Pose block = table_block();
+  const double face_z = kTableBlockFaceZ;
   // Lip heights above the face and the suction command, tick by tick: a first
   // press from 50 mm up, a retry that rises 2 mm, one that rises 9 mm.
   const std::vector<std::pair<double, SuctionCode>> ticks = {
@@ -310,9 +317,8 @@ TEST(PressGeometry, RiseIsHowHighTheLipWentSinceThePreviousOnset) {
 
 TEST(PressGeometry, LowestLipAndLowestTargetWhileSucking) {
   TrialRecord r;
-  Pose block;
-  block.position = {0.3, 0.0, kHalfEdgeM};
-  const double face_z = 2 * kHalfEdgeM;
+  const Pose block = table_block();
+  const double face_z = kTableBlockFaceZ;
   // (lip, target) above the face and the command: the targets go 3 mm in
   // while the lip stops 0.5 mm in; lower targets before and after the suck
   // run do not count.
