@@ -16,6 +16,8 @@ namespace clap::data {
 namespace {
 
 constexpr std::uint8_t kSuck = std::uint8_t(SuctionCode::kSuck);
+// A privileged_state row (episode.h): cup xyz, pad x y yaw, then per block x, y, z, yaw.
+constexpr std::size_t kFirstBlockColumn = 6, kBlockColumns = 4;
 
 double distance(const Vec3& a, const Vec3& b) {
   return std::sqrt((a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y) + (a.z - b.z) * (a.z - b.z));
@@ -104,11 +106,12 @@ DwellGroup analyse_dwell(const std::vector<const Episode*>& episodes, const std:
     }
     shares.push_back(dwell_sum / (double(e->length()) / config.rate_hz));
     if (goals && !e->privileged_state.empty()) {
-      // Final block-to-goal distances: row layout cup(3) pad(3) then per block x, y, z, yaw.
+      // Final block-to-goal distances.
       const std::vector<Vec3> goal = goals(*e);
       const auto& row = e->privileged_state.back();
-      for (std::size_t b = 0; b < goal.size() && 6 + 4 * b + 2 < row.size(); ++b) {
-        const Vec3 at{row[6 + 4 * b], row[6 + 4 * b + 1], row[6 + 4 * b + 2]};
+      for (std::size_t b = 0; b < goal.size() && kFirstBlockColumn + kBlockColumns * b + 2 < row.size(); ++b) {
+        const std::size_t c = kFirstBlockColumn + kBlockColumns * b;
+        const Vec3 at{row[c], row[c + 1], row[c + 2]};
         goal_errors.push_back(distance(at, goal[b]));
       }
     }
@@ -192,14 +195,13 @@ namespace {
 // Empty without privileged state or with no block face under the tool.
 std::optional<std::pair<double, double>> grasp_press(const Episode& e, std::size_t frame,
                                                      const ForwardKinematics& fk) {
-  constexpr std::size_t kBlockColumns = 4, kFirstBlock = 6;
   constexpr double kHalfEdgeM = 0.04, kOverFaceM = 0.010;
   if (e.privileged_state.size() != e.length()) return std::nullopt;
   const std::vector<float>& row = e.privileged_state[frame];
   const Vec3 tool = fk(e.qpos[frame]);
   std::optional<double> face;
   double nearest = kOverFaceM;
-  for (std::size_t c = kFirstBlock; c + kBlockColumns <= row.size(); c += kBlockColumns) {
+  for (std::size_t c = kFirstBlockColumn; c + kBlockColumns <= row.size(); c += kBlockColumns) {
     const double d = std::hypot(tool.x - row[c], tool.y - row[c + 1]);
     if (d < nearest) nearest = d, face = row[c + 2] + kHalfEdgeM;
   }
