@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
@@ -32,11 +33,43 @@ struct CollectArgs {
   fs::path out;
 };
 
+// What one call records. A preset's corpus is described by the preset's own
+// counts; the single-recording options do not apply to it and are left out.
 nlohmann::json to_json(const CollectArgs& a) {
-  return {{"task", a.task},         {"direction", a.direction}, {"colours", a.colours},
-          {"preset", a.preset},     {"patches", a.patches},     {"episodes", a.episodes},
-          {"picks", a.picks},       {"placements", a.placements}, {"recoveries", a.recoveries}, {"image_px", a.image_px},
-          {"max_seconds", a.max_seconds}, {"seed", a.seed},   {"software_version", CLAP_VERSION}};
+  nlohmann::json j{{"seed", a.seed}, {"max_seconds", a.max_seconds}, {"software_version", CLAP_VERSION}};
+  if (!a.preset.empty()) {
+    const CorpusPreset p = corpus_preset(a.preset);
+    std::vector<std::string> tasks;
+    for (sim::Task t : p.tasks) tasks.emplace_back(sim::to_string(t));
+    j["preset"] = p.name;
+    j["image_px"] = p.image_px;
+    j["corpus"] = {{"tasks", tasks},
+                   {"reverse_per_task", p.reverse_per_task},
+                   {"picks_per_task", p.picks_per_task},
+                   {"placements_per_task", p.placements_per_task},
+                   {"recoveries_per_task", p.recoveries_per_task},
+                   {"forward_p2", p.forward_p2}};
+    return j;
+  }
+  j["task"] = a.task;
+  j["colours"] = a.colours;
+  j["image_px"] = a.image_px;
+  if (a.patches) {
+    j["patches"] = {{"picks", a.picks}, {"placements", a.placements}, {"recoveries", a.recoveries}};
+  } else {
+    j["direction"] = a.direction;
+    j["episodes"] = a.episodes;
+  }
+  return j;
+}
+
+// The expert's timings shape what a policy can learn (release_s: the dwell
+// before a reversed suck edge), so a corpus records the ones it was made with.
+nlohmann::json expert_json(const tasks::ExpertConfig& e) {
+  return {{"speed_m_s", e.speed_m_s},           {"min_segment_s", e.min_segment_s},
+          {"press_depth_m", e.press_depth_m},   {"wait_seal_s", e.wait_seal_s},
+          {"release_s", e.release_s},           {"max_grasp_attempts", e.max_grasp_attempts},
+          {"detour_clearance_m", e.detour_clearance_m}};
 }
 
 nlohmann::json operator_json(const OperatorConfig& o) {
@@ -174,6 +207,8 @@ void add_collect(CLI::App& app) {
     fs::create_directories(a.out);
     nlohmann::json cfg = to_json(a);
     cfg["operator"] = operator_json(base.op);
+    cfg["expert"] = expert_json(base.expert);
+    cfg["off_centre_m"] = base.off_centre_m;
     write_text_atomically(a.out / "collect_config.json", cfg.dump(2) + "\n");
     if (!a.preset.empty()) {
       run_preset(a, base);
