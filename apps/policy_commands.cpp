@@ -89,6 +89,10 @@ void run_train(const TrainArgs& a) {
     if (r.encoder_object_block_px_held_out > 0)
       std::printf("; nearest block peak %.2f px (90th percentile %.2f px)", r.encoder_object_block_px_held_out,
                   r.encoder_object_block_px90_held_out);
+    if (r.encoder_object_pad_px_held_out > 0)
+      std::printf("; pad peak %.2f px (%.2f), cup-tip peak %.2f px (%.2f)", r.encoder_object_pad_px_held_out,
+                  r.encoder_object_pad_px90_held_out, r.encoder_object_tip_px_held_out,
+                  r.encoder_object_tip_px90_held_out);
     std::printf(")");
   }
   std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());

@@ -277,6 +277,12 @@ std::vector<double> block_keypoint_errors(const torch::Tensor& logits, const tor
 // `blocks` block peaks of object_peaks(logits, blocks), in image pixels.
 std::vector<double> object_block_errors(const torch::Tensor& logits, const torch::Tensor& points, int blocks,
                                         int image_size);
+// How far the pad's peak (kind 1) or the cup tip's (kind 2) of
+// object_peaks(logits, blocks) is from that object's projected point, in
+// image pixels, one value per frame where the point is in view. Throws
+// std::invalid_argument for another kind.
+std::vector<double> object_landmark_errors(const torch::Tensor& logits, const torch::Tensor& points, int blocks,
+                                           int kind, int image_size);
 
 // Throws std::invalid_argument naming two instructions that become the same
 // tokens when truncated to max_tokens: a multi-task policy must tell them apart.

@@ -203,6 +203,19 @@ std::vector<double> object_block_errors(const torch::Tensor& logits, const torch
   return {picked.data_ptr<double>(), picked.data_ptr<double>() + picked.numel()};
 }
 
+std::vector<double> object_landmark_errors(const torch::Tensor& logits, const torch::Tensor& points, int blocks,
+                                           int kind, int image_size) {
+  if (kind != 1 && kind != 2) throw std::invalid_argument("object_landmark_errors: kind is 1 (pad) or 2 (cup tip)");
+  // object_peaks orders the blocks, then the pad, then the cup tip;
+  // head_camera_points orders the cup tip, then the pad.
+  const auto peak = object_peaks(logits, blocks).xy.select(1, blocks + kind - 1);  // (B, 2)
+  const auto point = points.select(1, kind == 1 ? 1 : 0);                           // (B, 2)
+  const auto in_view = (point.abs() < 1.0).all(-1);                                 // NaN compares false
+  const auto gap = (point - peak).pow(2).sum(-1).sqrt() * (image_size / 2.0);
+  const auto picked = gap.masked_select(in_view).to(torch::kDouble).contiguous();
+  return {picked.data_ptr<double>(), picked.data_ptr<double>() + picked.numel()};
+}
+
 }  // namespace clap::policy::detail
 
 namespace clap::policy {
@@ -431,7 +444,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       AutocastScope autocast(cfg.bf16);
       const auto rows = torch::nonzero(held_out).flatten();
       double sq = 0, n = 0;
-      std::vector<double> px, wrist_px, object_px;
+      std::vector<double> px, wrist_px, object_px, pad_px, tip_px;
       for (std::int64_t i = 0; i < rows.size(0); i += 64) {
         const auto idx = rows.narrow(0, i, std::min<std::int64_t>(64, rows.size(0) - i));
         const auto B = idx.size(0);
@@ -449,6 +462,13 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
           const auto e = detail::object_block_errors(logits.narrow(0, 0, B), points.index_select(0, idx),
                                                      mc.object_tokens, mc.image_size);
           object_px.insert(object_px.end(), e.begin(), e.end());
+          const auto head_logits = logits.narrow(0, 0, B);
+          const auto head_points = points.index_select(0, idx);
+          const int blocks = mc.object_tokens;
+          const auto pad = detail::object_landmark_errors(head_logits, head_points, blocks, 1, mc.image_size);
+          const auto tip = detail::object_landmark_errors(head_logits, head_points, blocks, 2, mc.image_size);
+          pad_px.insert(pad_px.end(), pad.begin(), pad.end());
+          tip_px.insert(tip_px.end(), tip.begin(), tip.end());
         }
         if (wrist) {
           const auto e = detail::block_keypoint_errors(logits.narrow(0, B, B), wrist_points.index_select(0, idx),
@@ -470,6 +490,8 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
                      report.encoder_wrist_block_keypoint_px90_held_out);
       median_and_p90(object_px, report.encoder_object_block_px_held_out,
                      report.encoder_object_block_px90_held_out);
+      median_and_p90(pad_px, report.encoder_object_pad_px_held_out, report.encoder_object_pad_px90_held_out);
+      median_and_p90(tip_px, report.encoder_object_tip_px_held_out, report.encoder_object_tip_px90_held_out);
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
@@ -638,6 +660,10 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"encoder_object_block_px_median_held_out_episodes",
                            report.encoder_object_block_px_held_out},
                           {"encoder_object_block_px_p90_held_out_episodes", report.encoder_object_block_px90_held_out},
+                          {"encoder_object_pad_px_median_held_out_episodes", report.encoder_object_pad_px_held_out},
+                          {"encoder_object_pad_px_p90_held_out_episodes", report.encoder_object_pad_px90_held_out},
+                          {"encoder_object_tip_px_median_held_out_episodes", report.encoder_object_tip_px_held_out},
+                          {"encoder_object_tip_px_p90_held_out_episodes", report.encoder_object_tip_px90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }

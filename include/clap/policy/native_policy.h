@@ -159,6 +159,12 @@ struct TrainReport {
   // the head camera's block peaks (object_peaks), image pixels, same episodes.
   double encoder_object_block_px_held_out = 0.0;
   double encoder_object_block_px90_held_out = 0.0;
+  // From the pad's and the cup tip's projected points to their peaks, frames
+  // where they are in view (placement needs the pad to the centimetre).
+  double encoder_object_pad_px_held_out = 0.0;
+  double encoder_object_pad_px90_held_out = 0.0;
+  double encoder_object_tip_px_held_out = 0.0;
+  double encoder_object_tip_px90_held_out = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;

@@ -214,6 +214,19 @@ TEST(ObjectTokens, TwoBlocksInOneCellAreTwoPeaksWhereTheCellAveragesThem) {
   const auto e = detail::object_block_errors(logits, points, 2, 96);
   ASSERT_EQ(e.size(), 2u);
   EXPECT_LT(std::max(e[0], e[1]), 2.0);
+  // The pad's and the cup tip's peaks against their own points: the pad on its
+  // pixel, the tip labelled two map pixels (8 image pixels) to the right of
+  // its peak, and no value while a point is out of view.
+  EXPECT_TRUE(detail::object_landmark_errors(logits, points, 2, 1, 96).empty());
+  points[0][1][0] = px(12), points[0][1][1] = px(20);
+  points[0][0][0] = px(22), points[0][0][1] = px(10);
+  const auto pad = detail::object_landmark_errors(logits, points, 2, 1, 96);
+  const auto tip = detail::object_landmark_errors(logits, points, 2, 2, 96);
+  ASSERT_EQ(pad.size(), 1u);
+  ASSERT_EQ(tip.size(), 1u);
+  EXPECT_LT(pad[0], 0.01);
+  EXPECT_NEAR(tip[0], 8.0, 0.01);
+  EXPECT_THROW(detail::object_landmark_errors(logits, points, 2, 0, 96), std::invalid_argument);
   // One token row per peak: x, y, heat, kind one-hot, then the features under it.
   auto features = torch::zeros({1, 5, M, M});
   features[0][3][20][12] = 7.0;
