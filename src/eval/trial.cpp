@@ -135,6 +135,14 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.central_press_lowest_mm.push_back(p.lowest_mm);
     r.central_press_lowest_commanded_mm.push_back(p.lowest_commanded_mm);
   }
+  for (const tasks::SetDownGeometry& s : tasks::set_down_geometry(out.record)) {
+    if (!s.released) {
+      r.drops += 1;
+      continue;
+    }
+    r.set_down_lateral_mm.push_back(s.lateral_mm);
+    r.set_down_height_mm.push_back(s.height_mm);
+  }
   return out;
 }
 

@@ -288,6 +288,34 @@ FailureClass classify_failure(const TrialRecord& r, const Verdict& v) {
   return FailureClass::kF;
 }
 
+std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
+  std::vector<SetDownGeometry> set_downs;
+  const std::vector<Pose> goals = goal_poses(r.scene);
+  if (goals.empty()) return set_downs;
+  for (std::size_t t = 1; t < r.steps.size(); ++t) {
+    const TrialStep& before = r.steps[t - 1];
+    const TrialStep& step = r.steps[t];
+    if (before.held_block < 0 || step.held_block == before.held_block) continue;
+    if (static_cast<std::size_t>(before.held_block) >= step.blocks.size()) continue;
+    SetDownGeometry s;
+    s.time_s = step.time_s;
+    s.block = before.held_block;
+    s.released = step.suction == SuctionCode::kRelease;
+    const Vec3& centre = step.blocks[static_cast<std::size_t>(s.block)].position;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const Pose& g : goals) {  // stacked slots share x, y: the nearest in 3-D
+      const double d = geom::dist(centre, g.position);
+      if (d < nearest) {
+        nearest = d;
+        s.lateral_mm = 1000.0 * std::hypot(centre.x - g.position.x, centre.y - g.position.y);
+        s.height_mm = 1000.0 * (centre.z - g.position.z);
+      }
+    }
+    set_downs.push_back(s);
+  }
+  return set_downs;
+}
+
 std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
   std::vector<PressGeometry> presses;
   std::size_t previous_onset = 0;

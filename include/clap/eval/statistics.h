@@ -49,6 +49,11 @@ struct TrialResult {
   // applied targets asked for while it sucked (PressGeometry::lowest_mm,
   // lowest_commanded_mm; mm above the face, negative into it).
   std::vector<double> central_press_lowest_mm, central_press_lowest_commanded_mm;
+  // Per set-down under the release command, in order: the block's offset from
+  // the nearest goal slot as it was let go (tasks::set_down_geometry), and how
+  // many carried blocks were lost under suction instead.
+  std::vector<double> set_down_lateral_mm, set_down_height_mm;
+  int drops = 0;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

@@ -153,4 +153,20 @@ struct PressGeometry {
 // counts when it sucks). Empty for a record without blocks.
 std::vector<PressGeometry> press_geometry(const TrialRecord& record);
 
+// Where a carried block was let go: one entry per tick on which the cup no
+// longer holds the block it held on the tick before. Measured from the block's
+// centre on that tick to the nearest goal slot's centre (goal_poses; nearest
+// in 3-D, since stacked slots share x and y), so a placement's aim shows apart
+// from what the judge makes of the final structure: a policy that misjudges
+// where the pad is shows as lateral offset, one that lets go from above the
+// slot as height.
+struct SetDownGeometry {
+  double time_s = 0.0;     // the first tick without the block
+  int block = -1;          // the block let go
+  bool released = false;   // the release command was in force (else the seal gave way under suction)
+  double lateral_mm = 0.0; // block centre to the slot centre, horizontally
+  double height_mm = 0.0;  // block centre above the slot centre
+};
+std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& record);
+
 }  // namespace clap::tasks

@@ -123,8 +123,8 @@ TEST(Trial, AbortReactsWithinNPlusOneSteps) {
   for (int steps : out.abort_reaction_steps) EXPECT_LE(steps, o.executor.abort_after_steps + 1);
 }
 
-// trials.jsonl carries where the presses landed, and a line written before
-// those fields existed still reads back, without them.
+// trials.jsonl carries where the presses landed and the blocks were let go,
+// and a line written before those fields existed still reads back, without them.
 TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   TrialResult t;
   t.method = "full";
@@ -141,6 +141,9 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.central_presses_pressed = 3;
   t.central_press_lowest_mm = {-0.5, 4.0, 1.0, -1.5};
   t.central_press_lowest_commanded_mm = {-1.0, 4.0, 0.5, -3.5};
+  t.set_down_lateral_mm = {48.0, 3.5};
+  t.set_down_height_mm = {12.0, 0.5};
+  t.drops = 2;
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
   EXPECT_EQ(back.central_presses_sealed, 1);
@@ -149,6 +152,9 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.central_presses_pressed, 3);
   EXPECT_EQ(back.central_press_lowest_mm, t.central_press_lowest_mm);
   EXPECT_EQ(back.central_press_lowest_commanded_mm, t.central_press_lowest_commanded_mm);
+  EXPECT_EQ(back.set_down_lateral_mm, t.set_down_lateral_mm);
+  EXPECT_EQ(back.set_down_height_mm, t.set_down_height_mm);
+  EXPECT_EQ(back.drops, 2);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
   EXPECT_EQ(back.first_press_height_mm, -0.25);
@@ -159,13 +165,16 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
                           "first_press_tilt_deg", "best_press_lateral_mm", "central_presses",
                           "central_presses_sealed", "central_presses_lifted_clear",
                           "central_presses_lifted_clear_sealed", "central_presses_pressed",
-                          "central_press_lowest_mm", "central_press_lowest_commanded_mm"})
+                          "central_press_lowest_mm", "central_press_lowest_commanded_mm",
+                          "set_down_lateral_mm", "set_down_height_mm", "drops"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);
   EXPECT_FALSE(from_old.first_press_lateral_mm.has_value());
   EXPECT_FALSE(from_old.best_press_lateral_mm.has_value());
   EXPECT_TRUE(from_old.central_press_lowest_mm.empty());
+  EXPECT_TRUE(from_old.set_down_lateral_mm.empty());
+  EXPECT_EQ(from_old.drops, 0);
 }
 
 }  // namespace

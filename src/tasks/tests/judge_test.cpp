@@ -232,6 +232,42 @@ TEST(FailureClass, PlacedBlockKnockedIsE) {
   EXPECT_EQ(classify_failure(r, v), FailureClass::kE);
 }
 
+TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
+  // P2: two slots stacked on the pad. Block 0 is carried and let go 15 mm in y
+  // off the first slot and 4 mm above it under the release command; block 1 is
+  // carried over the second slot and lost while the cup still sucks.
+  auto s = scene_with_pad(Task::kP2, Colours::kMono, 0.35, 0.0, 0.0);
+  const auto goals = goal_poses(s);
+  TrialRecord r;
+  r.scene = s;
+  const Pose aside = pose_from_xyz_yaw(0.3, 0.25, kHalfEdgeM, 0.0);
+  for (int t = 0; t < 30; ++t) {
+    TrialStep st;
+    st.time_s = t / 30.0;
+    st.blocks = {shifted(goals[0], 0.0, 0.015), aside};
+    st.blocks[0].position.z += 0.004;
+    st.suction = SuctionCode::kSuck;
+    st.held_block = t < 10 ? 0 : -1;
+    if (t == 10) st.suction = SuctionCode::kRelease;
+    if (t >= 15) {
+      st.blocks[1] = shifted(goals[1], 0.002, 0.0);
+      st.held_block = t < 20 ? 1 : -1;
+    }
+    r.steps.push_back(st);
+  }
+  const std::vector<SetDownGeometry> set_downs = set_down_geometry(r);
+  ASSERT_EQ(set_downs.size(), 2u);
+  EXPECT_EQ(set_downs[0].block, 0);
+  EXPECT_NEAR(set_downs[0].time_s, 10 / 30.0, 1e-9);
+  EXPECT_TRUE(set_downs[0].released);
+  EXPECT_NEAR(set_downs[0].lateral_mm, 15.0, 1e-6);
+  EXPECT_NEAR(set_downs[0].height_mm, 4.0, 1e-6);
+  EXPECT_EQ(set_downs[1].block, 1);
+  EXPECT_FALSE(set_downs[1].released);
+  EXPECT_NEAR(set_downs[1].lateral_mm, 2.0, 1e-6);
+  EXPECT_NEAR(set_downs[1].height_mm, 0.0, 1e-6);  // the upper slot, not the pad's
+}
+
 TEST(PressGeometry, OneEntryPerSuctionOnsetMeasuredOnTheTopFace) {
   const auto s = random_scene(Task::kP1, Colours::kMono, 4).spec;
   TrialRecord r = trial(s, /*seals=*/false, /*keeps_sucking=*/false);
