@@ -309,6 +309,9 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
         nearest = d;
         s.lateral_mm = 1000.0 * std::hypot(centre.x - g.position.x, centre.y - g.position.y);
         s.height_mm = 1000.0 * (centre.z - g.position.z);
+        s.yaw_deg = std::fabs(symmetric_yaw_residual(
+                        yaw_of(step.blocks[static_cast<std::size_t>(s.block)]), yaw_of(g), 4)) *
+                    180.0 / geom::kPi;
       }
     }
     set_downs.push_back(s);

@@ -52,7 +52,7 @@ struct TrialResult {
   // Per set-down under the release command, in order: the block's offset from
   // the nearest goal slot as it was let go (tasks::set_down_geometry), and how
   // many carried blocks were lost under suction instead.
-  std::vector<double> set_down_lateral_mm, set_down_height_mm;
+  std::vector<double> set_down_lateral_mm, set_down_height_mm, set_down_yaw_deg;
   int drops = 0;
 };
 

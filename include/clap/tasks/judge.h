@@ -166,6 +166,7 @@ struct SetDownGeometry {
   bool released = false;   // the release command was in force (else the seal gave way under suction)
   double lateral_mm = 0.0; // block centre to the slot centre, horizontally
   double height_mm = 0.0;  // block centre above the slot centre
+  double yaw_deg = 0.0;    // block yaw against the slot's, either way (four-fold symmetric: 0..45)
 };
 std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& record);
 
