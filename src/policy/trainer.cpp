@@ -459,14 +459,13 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
           px.insert(px.end(), e.begin(), e.end());
         }
         if (mc.object_tokens > 0) {
-          const auto e = detail::object_block_errors(logits.narrow(0, 0, B), points.index_select(0, idx),
-                                                     mc.object_tokens, mc.image_size);
-          object_px.insert(object_px.end(), e.begin(), e.end());
           const auto head_logits = logits.narrow(0, 0, B);
           const auto head_points = points.index_select(0, idx);
           const int blocks = mc.object_tokens;
+          const auto e = detail::object_block_errors(head_logits, head_points, blocks, mc.image_size);
           const auto pad = detail::object_landmark_errors(head_logits, head_points, blocks, 1, mc.image_size);
           const auto tip = detail::object_landmark_errors(head_logits, head_points, blocks, 2, mc.image_size);
+          object_px.insert(object_px.end(), e.begin(), e.end());
           pad_px.insert(pad_px.end(), pad.begin(), pad.end());
           tip_px.insert(tip_px.end(), tip.begin(), tip.end());
         }

@@ -301,7 +301,8 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
     s.time_s = step.time_s;
     s.block = before.held_block;
     s.released = step.suction == SuctionCode::kRelease;
-    const Vec3& centre = step.blocks[static_cast<std::size_t>(s.block)].position;
+    const Pose& block = step.blocks[static_cast<std::size_t>(s.block)];
+    const Vec3& centre = block.position;
     double nearest = std::numeric_limits<double>::infinity();
     for (const Pose& g : goals) {  // stacked slots share x, y: the nearest in 3-D
       const double d = geom::dist(centre, g.position);
@@ -309,9 +310,7 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
         nearest = d;
         s.lateral_mm = 1000.0 * std::hypot(centre.x - g.position.x, centre.y - g.position.y);
         s.height_mm = 1000.0 * (centre.z - g.position.z);
-        s.yaw_deg = std::fabs(symmetric_yaw_residual(
-                        yaw_of(step.blocks[static_cast<std::size_t>(s.block)]), yaw_of(g), 4)) *
-                    180.0 / geom::kPi;
+        s.yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(block), yaw_of(g), 4)) * 180.0 / geom::kPi;
       }
     }
     set_downs.push_back(s);
