@@ -122,9 +122,11 @@ void run_eval(const EvalArgs& a) {
   // Why structures fail once grasps hold: where the blocks were let go.
   std::printf("  set-downs %d, drops under suction %d", summary["set_downs"].get<int>(), summary["drops"].get<int>());
   if (!summary["set_down_lateral_mm_median"].is_null())
-    std::printf("; let go %.1f mm from the nearest slot, %+.1f mm above it, %.1f deg off its yaw (medians)",
+    std::printf("; let go %.1f mm from the nearest slot, %+.1f mm above it, %.1f deg off its yaw "
+                "(picked up %.1f deg off; medians)",
                 summary["set_down_lateral_mm_median"].get<double>(), summary["set_down_height_mm_median"].get<double>(),
-                summary["set_down_yaw_deg_median"].get<double>());
+                summary["set_down_yaw_deg_median"].get<double>(),
+                summary["set_down_grasp_yaw_deg_median"].get<double>());
   std::printf("\n");
   for (const auto& v : r.videos) std::printf("  video: %s\n", v.c_str());
   for (const auto& t : r.traces) std::printf("  contact trace: %s\n", t.c_str());

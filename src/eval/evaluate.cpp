@@ -66,6 +66,7 @@ nlohmann::json to_json(const TrialResult& t) {
   j["set_down_lateral_mm"] = t.set_down_lateral_mm;
   j["set_down_height_mm"] = t.set_down_height_mm;
   j["set_down_yaw_deg"] = t.set_down_yaw_deg;
+  j["set_down_grasp_yaw_deg"] = t.set_down_grasp_yaw_deg;
   j["drops"] = t.drops;
   return j;
 }
@@ -101,6 +102,7 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.set_down_lateral_mm = j.value("set_down_lateral_mm", std::vector<double>{});
   t.set_down_height_mm = j.value("set_down_height_mm", std::vector<double>{});
   t.set_down_yaw_deg = j.value("set_down_yaw_deg", std::vector<double>{});
+  t.set_down_grasp_yaw_deg = j.value("set_down_grasp_yaw_deg", std::vector<double>{});
   t.drops = j.value("drops", 0);
   return t;
 }
@@ -124,12 +126,13 @@ nlohmann::json summary_json(const SettingResult& r) {
   // sucked at all): what a missed grasp (N) comes from.
   std::vector<double> lateral, height, tilt, best;
   int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0, pressed = 0;
-  std::vector<double> lowest, lowest_commanded, set_down_lateral, set_down_height, set_down_yaw;
+  std::vector<double> lowest, lowest_commanded, set_down_lateral, set_down_height, set_down_yaw, grasp_yaw;
   int drops = 0;
   for (const TrialResult& t : r.trials) {
     set_down_lateral.insert(set_down_lateral.end(), t.set_down_lateral_mm.begin(), t.set_down_lateral_mm.end());
     set_down_height.insert(set_down_height.end(), t.set_down_height_mm.begin(), t.set_down_height_mm.end());
     set_down_yaw.insert(set_down_yaw.end(), t.set_down_yaw_deg.begin(), t.set_down_yaw_deg.end());
+    grasp_yaw.insert(grasp_yaw.end(), t.set_down_grasp_yaw_deg.begin(), t.set_down_grasp_yaw_deg.end());
     drops += t.drops;
     central += t.central_presses;
     central_sealed += t.central_presses_sealed;
@@ -162,6 +165,7 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["set_down_lateral_mm_median"] = optional_json(median(set_down_lateral));
   j["set_down_height_mm_median"] = optional_json(median(set_down_height));
   j["set_down_yaw_deg_median"] = optional_json(median(set_down_yaw));
+  j["set_down_grasp_yaw_deg_median"] = optional_json(median(grasp_yaw));
   j["drops"] = drops;
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =

@@ -143,6 +143,7 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.set_down_lateral_mm.push_back(s.lateral_mm);
     r.set_down_height_mm.push_back(s.height_mm);
     r.set_down_yaw_deg.push_back(s.yaw_deg);
+    r.set_down_grasp_yaw_deg.push_back(s.grasp_yaw_deg);
   }
   return out;
 }

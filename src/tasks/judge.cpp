@@ -301,8 +301,12 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
     s.time_s = step.time_s;
     s.block = before.held_block;
     s.released = step.suction == SuctionCode::kRelease;
-    const Pose& block = step.blocks[static_cast<std::size_t>(s.block)];
+    const auto b = static_cast<std::size_t>(s.block);
+    const Pose& block = step.blocks[b];
     const Vec3& centre = block.position;
+    std::size_t grasp = t - 1;
+    while (grasp > 0 && r.steps[grasp - 1].held_block == s.block) --grasp;
+    const Pose& grasped = r.steps[grasp].blocks.size() > b ? r.steps[grasp].blocks[b] : block;
     double nearest = std::numeric_limits<double>::infinity();
     for (const Pose& g : goals) {  // stacked slots share x, y: the nearest in 3-D
       const double d = geom::dist(centre, g.position);
@@ -311,6 +315,7 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
         s.lateral_mm = 1000.0 * std::hypot(centre.x - g.position.x, centre.y - g.position.y);
         s.height_mm = 1000.0 * (centre.z - g.position.z);
         s.yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(block), yaw_of(g), 4)) * 180.0 / geom::kPi;
+        s.grasp_yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(grasped), yaw_of(g), 4)) * 180.0 / geom::kPi;
       }
     }
     set_downs.push_back(s);

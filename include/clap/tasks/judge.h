@@ -167,6 +167,9 @@ struct SetDownGeometry {
   double lateral_mm = 0.0; // block centre to the slot centre, horizontally
   double height_mm = 0.0;  // block centre above the slot centre
   double yaw_deg = 0.0;    // block yaw against the slot's, either way (four-fold symmetric: 0..45)
+  // The same on the first tick of this hold: what the carry had to turn. A
+  // carry that never turns the wrist lets go at the yaw it picked up.
+  double grasp_yaw_deg = 0.0;
 };
 std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& record);
 

@@ -144,6 +144,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.set_down_lateral_mm = {48.0, 3.5};
   t.set_down_height_mm = {12.0, 0.5};
   t.set_down_yaw_deg = {20.0, 1.0};
+  t.set_down_grasp_yaw_deg = {21.0, 30.0};
   t.drops = 2;
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
@@ -156,6 +157,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.set_down_lateral_mm, t.set_down_lateral_mm);
   EXPECT_EQ(back.set_down_height_mm, t.set_down_height_mm);
   EXPECT_EQ(back.set_down_yaw_deg, t.set_down_yaw_deg);
+  EXPECT_EQ(back.set_down_grasp_yaw_deg, t.set_down_grasp_yaw_deg);
   EXPECT_EQ(back.drops, 2);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
@@ -168,7 +170,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
                           "central_presses_sealed", "central_presses_lifted_clear",
                           "central_presses_lifted_clear_sealed", "central_presses_pressed",
                           "central_press_lowest_mm", "central_press_lowest_commanded_mm",
-                          "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "drops"})
+                          "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "set_down_grasp_yaw_deg", "drops"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);

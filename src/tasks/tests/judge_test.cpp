@@ -246,7 +246,8 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
     st.time_s = t / 30.0;
     st.blocks = {shifted(goals[0], 0.0, 0.015), aside};
     st.blocks[0].position.z += 0.004;
-    st.blocks[0].quat_wxyz = {std::cos(0.5 * 0.2), 0.0, 0.0, std::sin(0.5 * 0.2)};  // 0.2 rad about z
+    const double turn = t < 5 ? 0.3 : 0.2;  // picked up 0.3 rad off, turned to 0.2 by the let-go
+    st.blocks[0].quat_wxyz = {std::cos(0.5 * turn), 0.0, 0.0, std::sin(0.5 * turn)};
     st.suction = SuctionCode::kSuck;
     st.held_block = t < 10 ? 0 : -1;
     if (t == 10) st.suction = SuctionCode::kRelease;
@@ -264,7 +265,9 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
   EXPECT_NEAR(set_downs[0].lateral_mm, 15.0, 1e-6);
   EXPECT_NEAR(set_downs[0].height_mm, 4.0, 1e-6);
   EXPECT_NEAR(set_downs[0].yaw_deg, 0.2 * 180.0 / 3.14159265358979323846, 1e-6);
+  EXPECT_NEAR(set_downs[0].grasp_yaw_deg, 0.3 * 180.0 / 3.14159265358979323846, 1e-6);
   EXPECT_NEAR(set_downs[1].yaw_deg, 0.0, 1e-6);
+  EXPECT_NEAR(set_downs[1].grasp_yaw_deg, 0.0, 1e-6);
   EXPECT_EQ(set_downs[1].block, 1);
   EXPECT_FALSE(set_downs[1].released);
   EXPECT_NEAR(set_downs[1].lateral_mm, 2.0, 1e-6);
