@@ -27,7 +27,7 @@ namespace policy = clap::policy;
 struct TrainArgs {
   std::string data, out, variant = "full", preset = "quick", task, model, encoder;
   std::int64_t steps = 0, pretrain_steps = -1;
-  int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1;
+  int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0;
   bool resume = false, fp32 = false, wrist_keypoints = false;
@@ -46,6 +46,7 @@ void run_train(const TrainArgs& a) {
     if (a.keypoints >= 0) o.config.keypoints = a.keypoints;
     if (a.object_tokens >= 0) o.config.object_tokens = a.object_tokens;
     if (a.tool_state >= 0) o.config.tool_state = a.tool_state;
+    if (a.object_yaw >= 0) o.config.object_yaw = a.object_yaw;
     if (a.wrist_keypoints) o.config.wrist_keypoints = true;
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
@@ -93,6 +94,10 @@ void run_train(const TrainArgs& a) {
       std::printf("; pad peak %.2f px (%.2f), cup-tip peak %.2f px (%.2f)", r.encoder_object_pad_px_held_out,
                   r.encoder_object_pad_px90_held_out, r.encoder_object_tip_px_held_out,
                   r.encoder_object_tip_px90_held_out);
+    if (r.encoder_object_block_yaw_deg_held_out > 0)
+      std::printf("; yaw at the block peaks %.1f deg off (%.1f), at the pad's %.1f deg (%.1f)",
+                  r.encoder_object_block_yaw_deg_held_out, r.encoder_object_block_yaw_deg90_held_out,
+                  r.encoder_object_pad_yaw_deg_held_out, r.encoder_object_pad_yaw_deg90_held_out);
     std::printf(")");
   }
   std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());
@@ -312,6 +317,10 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                     "plus pad and cup tip (0 = none)");
   train->add_option("--tool-state", args->tool_state,
                     "1: the state token also gets the cup pose by forward kinematics; 0: q and u only (the default)")
+      ->check(CLI::Range(0, 1));
+  train->add_option("--object-yaw", args->object_yaw,
+                    "1: the object tokens carry the blocks' and the pad's yaw (the default with object tokens); "
+                    "0: position only, as checkpoints before it")
       ->check(CLI::Range(0, 1));
   train->add_flag("--wrist-keypoints", args->wrist_keypoints,
                   "Also teach the wrist camera's keypoint maps in encoder pretraining");

@@ -135,11 +135,24 @@ ObjectPeaks object_peaks(const Tensor& logits, int blocks) {
   return out;
 }
 
-Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features) {
-  const auto B = features.size(0), C = features.size(1), P = peaks.index.size(1);
-  const auto under = features.to(torch::kFloat).flatten(2).gather(2, peaks.index.unsqueeze(1).expand({B, C, P}));
+Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw) {
+  const auto B = features.size(0), P = peaks.index.size(1);
+  const auto under = [&](const Tensor& maps) {  // (B, C, M, M) -> (B, P, C) at each peak
+    return maps.to(torch::kFloat).flatten(2).gather(2, peaks.index.unsqueeze(1).expand({B, maps.size(1), P}))
+        .transpose(1, 2);
+  };
   const auto kind = torch::one_hot(peaks.kind, 3).to(torch::kFloat).unsqueeze(0).expand({B, P, 3});
-  return torch::cat({peaks.xy, peaks.heat.unsqueeze(2), kind, under.transpose(1, 2)}, 2);
+  std::vector<Tensor> parts = {peaks.xy, peaks.heat.unsqueeze(2), kind};
+  if (yaw.defined()) {
+    // A block's peak keeps the block maps, the pad's the pad maps: the other
+    // kind's values there were never taught and would only be noise.
+    auto own = torch::zeros({P, kYawMaps});
+    own.index_put_({peaks.kind == 0, torch::indexing::Slice(kBlockYawMap, kBlockYawMap + 2)}, 1.0);
+    own.index_put_({peaks.kind == 1, torch::indexing::Slice(kPadYawMap, kPadYawMap + 4)}, 1.0);
+    parts.push_back(under(yaw) * own.to(yaw.device()).unsqueeze(0));
+  }
+  parts.push_back(under(features));
+  return torch::cat(parts, 2);
 }
 
 ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
@@ -157,7 +170,13 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
         keypoint_proj = register_module("keypoint_proj", nn::Linear(3 * c.keypoints, c.width));
         if (c.object_tokens > 0) {
           object_tokens = c.object_tokens;
-          object_proj = register_module("object_proj", nn::Linear(6 + out, c.width));
+          object_proj = register_module("object_proj", nn::Linear(6 + (c.object_yaw ? kYawMaps : 0) + out, c.width));
+          if (c.object_yaw) {
+            // Two layers: a harmonic of an edge's direction is not a linear
+            // function of the features that see the edge.
+            yaw_hidden = register_module("yaw_hidden", nn::Conv2d(nn::Conv2dOptions(out, kYawHidden, 3).padding(1)));
+            yaw_maps = register_module("yaw_maps", nn::Conv2d(nn::Conv2dOptions(kYawHidden, kYawMaps, 1)));
+          }
         }
       }
       in = out;
@@ -175,7 +194,8 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
   ln = register_module("ln", nn::LayerNorm(nn::LayerNormOptions({c.width})));
 }
 
-Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor* keypoint_logits) {
+Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor* keypoint_logits,
+                                 Tensor* yaw_out) {
   const auto B = head.size(0);
   Tensor objects;  // (B, object_tokens + 2, D) when object_tokens > 0
   // Both cameras through the shared convs in one batch; pixels to [-1, 1].
@@ -199,8 +219,12 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor
         if (keypoint_logits) *keypoint_logits = logits;
         if (object_proj) {  // the head camera's rows only: its maps are the trained ones
           const auto head_logits = logits.narrow(0, 0, B);
-          objects = object_proj->forward(object_token_inputs(object_peaks(head_logits, object_tokens),
-                                                             x.narrow(0, 0, B)));
+          const auto head_features = x.narrow(0, 0, B);
+          Tensor yaw;
+          if (yaw_maps) yaw = yaw_maps->forward(gelu_tanh(yaw_hidden->forward(head_features))).to(torch::kFloat);
+          if (yaw_out) *yaw_out = yaw;
+          objects = object_proj->forward(
+              object_token_inputs(object_peaks(head_logits, object_tokens), head_features, yaw));
         }
       }
     }

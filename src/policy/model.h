@@ -82,13 +82,17 @@ struct ImageEncoderImpl : torch::nn::Module {
   // keypoint_logits, when given and keypoints > 0: both cameras' keypoint
   // maps before the softmax, (2B, keypoints, S/4, S/4) float, the head
   // camera's B rows first (pretraining's dense targets).
+  // yaw_maps, when given and object_yaw: the head camera's yaw maps
+  // (B, kYawMaps, S/4, S/4) float, pretraining's yaw targets.
   torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist,
-                        torch::Tensor* keypoint_logits = nullptr);
+                        torch::Tensor* keypoint_logits = nullptr, torch::Tensor* yaw_maps = nullptr);
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};  // "patchify"
   torch::nn::ModuleList stages{nullptr};              // "convnet"
   torch::nn::Conv2d keypoint_maps{nullptr};           // keypoints > 0
   torch::nn::Linear keypoint_proj{nullptr};
   torch::nn::Linear object_proj{nullptr};             // object_tokens > 0
+  torch::nn::Conv2d yaw_hidden{nullptr}, yaw_maps{nullptr};  // object_yaw
+  static constexpr int kYawHidden = 32;
   int object_tokens = 0;
   int cells = 0;  // tokens per camera edge (image_size / patch)
   torch::Tensor position;  // (2, tokens_per_camera, D)
@@ -231,9 +235,19 @@ struct ObjectPeaks {
   torch::Tensor kind;      // (P) int64: 0 block, 1 pad, 2 cup tip
 };
 ObjectPeaks object_peaks(const torch::Tensor& logits, int blocks);
-// One row per peak: x, y, heat, kind one-hot (3), then the features
-// (B, C, M, M) under the peak: (B, P, 6 + C).
-torch::Tensor object_token_inputs(const ObjectPeaks& peaks, const torch::Tensor& features);
+// The yaw head's maps (ModelConfig::object_yaw), in this order: a block's
+// cos 4 psi, sin 4 psi, then the pad's cos 2 psi, sin 2 psi, cos 4 psi,
+// sin 4 psi (psi the world yaw; the harmonics of transforms.h's
+// privileged_labels, which respect each object's symmetry).
+inline constexpr std::int64_t kYawMaps = 6;
+inline constexpr std::int64_t kBlockYawMap = 0;  // and 1
+inline constexpr std::int64_t kPadYawMap = 2;    // to 5
+// One row per peak: x, y, heat, kind one-hot (3), with yaw (B, kYawMaps, M,
+// M) given the yaw maps under the peak that belong to its kind (a block's
+// two, the pad's four, zeros for the rest and for the cup tip: kYawMaps
+// values), then the features (B, C, M, M) under the peak: (B, P, 6 [+ 6] + C).
+torch::Tensor object_token_inputs(const ObjectPeaks& peaks, const torch::Tensor& features,
+                                  const torch::Tensor& yaw = {});
 
 // Encoder pretraining (trainer.cpp). privileged_labels' blocks start at this column.
 inline constexpr std::int64_t kLabelBlocks = 9;
@@ -283,6 +297,23 @@ std::vector<double> object_block_errors(const torch::Tensor& logits, const torch
 // std::invalid_argument for another kind.
 std::vector<double> object_landmark_errors(const torch::Tensor& logits, const torch::Tensor& points, int blocks,
                                            int kind, int image_size);
+
+// Pretraining's yaw targets (ModelConfig::object_yaw): per head_camera_points
+// row, the yaw maps' values there (N, kHeatPoints, kYawMaps) from the labels
+// (N, kPrivilegedLabelDim): the pad's row its four, each block's row its
+// two, NaN for the rest (not taught).
+torch::Tensor yaw_targets(const torch::Tensor& labels);
+// Squared error of the head camera's yaw maps (B, kYawMaps, M, M) against
+// those targets on the 3 x 3 map pixels around each in-view point.
+torch::Tensor object_yaw_loss(const torch::Tensor& yaw, const torch::Tensor& points, const torch::Tensor& targets);
+// How far the yaw read at the object peaks (as the tokens read it) is from
+// the labels, degrees, four-fold (0..45): per in-view block at the block
+// peak nearest its centre, and the pad at its peak.
+struct ObjectYawErrors {
+  std::vector<double> block_deg, pad_deg;
+};
+ObjectYawErrors object_yaw_errors(const torch::Tensor& logits, const torch::Tensor& yaw, const torch::Tensor& points,
+                                  const torch::Tensor& targets, int blocks);
 
 // Throws std::invalid_argument naming two instructions that become the same
 // tokens when truncated to max_tokens: a multi-task policy must tell them apart.

@@ -216,6 +216,95 @@ std::vector<double> object_landmark_errors(const torch::Tensor& logits, const to
   return {picked.data_ptr<double>(), picked.data_ptr<double>() + picked.numel()};
 }
 
+torch::Tensor yaw_targets(const torch::Tensor& labels) {
+  const auto N = labels.size(0);
+  auto out = torch::full({N, kHeatPoints, kYawMaps}, NAN);
+  // The pad's harmonics are privileged_labels' columns 5..8 (after the cup
+  // and the pad's x, y); each block's its last two of five.
+  out.select(1, 1).narrow(1, kPadYawMap, 4).copy_(labels.narrow(1, 5, 4));
+  for (std::int64_t b = 0; b < 4; ++b)
+    out.select(1, 2 + b).narrow(1, kBlockYawMap, 2).copy_(labels.narrow(1, kLabelBlocks + 5 * b + 3, 2));
+  return out;
+}
+
+namespace {
+// Each point's 3 x 3 map pixels around the one holding it: flat positions
+// (B, points, 9), whether each is on the map and the point in view, and a
+// Gaussian weight of one map pixel on its distance from the point.
+struct PointWindows {
+  torch::Tensor index, valid, weight;
+};
+PointWindows point_windows(const torch::Tensor& points, std::int64_t M) {
+  const auto u = torch::nan_to_num(points.select(2, 0), 0.0), v = torch::nan_to_num(points.select(2, 1), 0.0);
+  const auto in_view = (points.abs() < 1.0).all(-1);  // NaN compares false
+  const auto fx = (u + 1) / 2 * M, fy = (v + 1) / 2 * M;  // map pixels, pixel centres at k + 0.5
+  const auto off = torch::tensor({-1, 0, 1}, torch::kLong);
+  const auto col = fx.floor().to(torch::kLong).unsqueeze(2) + off.repeat({3}).view({1, 1, 9});
+  const auto row = fy.floor().to(torch::kLong).unsqueeze(2) + off.repeat_interleave(3).view({1, 1, 9});
+  PointWindows w;
+  w.valid = in_view.unsqueeze(2) & (col >= 0) & (col < M) & (row >= 0) & (row < M);
+  w.index = (row.clamp(0, M - 1) * M + col.clamp(0, M - 1));
+  const auto dx = col.to(torch::kFloat) + 0.5 - fx.unsqueeze(2), dy = row.to(torch::kFloat) + 0.5 - fy.unsqueeze(2);
+  w.weight = torch::exp(-(dx * dx + dy * dy) / 2.0);
+  return w;
+}
+
+// Wrapped difference of two angles, radians, in [0, pi].
+torch::Tensor angle_gap(const torch::Tensor& a, const torch::Tensor& b) {
+  return torch::atan2(torch::sin(a - b), torch::cos(a - b)).abs();
+}
+}  // namespace
+
+// The yaw head learns each object's harmonics where the object is: every
+// map pixel of the 3 x 3 around a labelled point regresses them (weighted
+// by a one-pixel Gaussian), so whichever of them the object's peak lands on
+// reads a taught value. Squared error, averaged over the taught values.
+torch::Tensor object_yaw_loss(const torch::Tensor& yaw, const torch::Tensor& points, const torch::Tensor& targets) {
+  const auto B = yaw.size(0), M = yaw.size(2), P = points.size(1);
+  const auto w = point_windows(points, M);
+  const auto pred = yaw.to(torch::kFloat).flatten(2)
+                        .gather(2, w.index.view({B, 1, P * 9}).expand({B, kYawMaps, P * 9}))
+                        .view({B, kYawMaps, P, 9})
+                        .permute({0, 2, 3, 1});                    // (B, P, 9, maps)
+  const auto target = targets.unsqueeze(2).expand({B, P, 9, kYawMaps});
+  const auto taught = target.isfinite() & w.valid.unsqueeze(3);
+  const auto weight = torch::where(taught, w.weight.unsqueeze(3).expand_as(target), torch::zeros_like(target));
+  const auto err = (pred - torch::nan_to_num(target, 0.0)).pow(2);
+  return (weight * err).sum() / weight.sum().clamp_min(1e-6);
+}
+
+ObjectYawErrors object_yaw_errors(const torch::Tensor& logits, const torch::Tensor& yaw, const torch::Tensor& points,
+                                  const torch::Tensor& targets, int blocks) {
+  const auto B = logits.size(0);
+  const auto peaks = object_peaks(logits, blocks);
+  const auto at_peaks = yaw.to(torch::kFloat).flatten(2)
+                            .gather(2, peaks.index.unsqueeze(1).expand({B, kYawMaps, peaks.index.size(1)}))
+                            .transpose(1, 2);  // (B, P, maps)
+  const auto to_vector = [](const torch::Tensor& t) {
+    const auto d = t.to(torch::kDouble).contiguous();
+    return std::vector<double>(d.data_ptr<double>(), d.data_ptr<double>() + d.numel());
+  };
+  ObjectYawErrors out;
+  // Blocks: the peak nearest each in-view block's centre, four-fold.
+  const auto centres = points.narrow(1, 2, kHeatPoints - 2);
+  const auto gap = (centres.unsqueeze(2) - peaks.xy.narrow(1, 0, blocks).unsqueeze(1)).pow(2).sum(-1);
+  const auto nearest = std::get<1>(torch::nan_to_num(gap, 1e9).min(-1));  // (B, 4)
+  const auto block_yaw = at_peaks.narrow(1, 0, blocks).gather(1, nearest.unsqueeze(2).expand({B, 4, kYawMaps}));
+  const auto truth = targets.narrow(1, 2, kHeatPoints - 2);
+  const auto harmonic = [](const torch::Tensor& t, std::int64_t c) {
+    return torch::atan2(t.select(-1, c + 1), t.select(-1, c));
+  };
+  const auto block_in = (centres.abs() < 1.0).all(-1) & truth.select(-1, kBlockYawMap).isfinite();
+  const auto block_deg = angle_gap(harmonic(block_yaw, kBlockYawMap), harmonic(truth, kBlockYawMap)) / 4.0 * 180.0 / M_PI;
+  out.block_deg = to_vector(block_deg.masked_select(block_in));
+  // The pad: its peak, four-fold (the harmonic every pad shares).
+  const auto pad_in = (points.select(1, 1).abs() < 1.0).all(-1) & targets.select(1, 1).select(-1, kPadYawMap + 2).isfinite();
+  const auto pad_deg = angle_gap(harmonic(at_peaks.select(1, blocks), kPadYawMap + 2),
+                                 harmonic(targets.select(1, 1), kPadYawMap + 2)) / 4.0 * 180.0 / M_PI;
+  out.pad_deg = to_vector(pad_deg.masked_select(pad_in));
+  return out;
+}
+
 }  // namespace clap::policy::detail
 
 namespace clap::policy {
@@ -391,19 +480,27 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     const std::int64_t cells = mc.image_size / mc.patch;
     const auto points = dense ? detail::head_camera_points(td.privileged) : Tensor();
     const auto wrist_points = wrist ? detail::wrist_camera_points(td.privileged, td.joints) : Tensor();
-    // logits_out: both cameras' maps, head rows first (ImageEncoder::forward).
-    auto predict = [&](const Tensor& idx, Tensor* heat_loss = nullptr, Tensor* logits_out = nullptr) {
+    const bool yaw = mc.object_yaw;
+    const auto yaw_targets = yaw ? detail::yaw_targets(td.privileged) : Tensor();
+    // logits_out: both cameras' maps, head rows first (ImageEncoder::forward);
+    // yaw_out: the head camera's yaw maps.
+    auto predict = [&](const Tensor& idx, Tensor* heat_loss = nullptr, Tensor* logits_out = nullptr,
+                       Tensor* yaw_out = nullptr) {
       const auto px = td.pixels.index_select(0, idx);
       const auto B = idx.size(0);
-      Tensor logits;
-      const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1), dense ? &logits : nullptr);
+      Tensor logits, yaw_maps;
+      const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1), dense ? &logits : nullptr,
+                                             yaw ? &yaw_maps : nullptr);
       if (heat_loss && dense) {
-        *heat_loss = detail::keypoint_heat_loss(logits.narrow(0, 0, B), points.index_select(0, idx), cells);
+        const auto head_points = points.index_select(0, idx);
+        *heat_loss = detail::keypoint_heat_loss(logits.narrow(0, 0, B), head_points, cells);
         if (wrist)
           *heat_loss = *heat_loss + detail::keypoint_heat_loss(logits.narrow(0, B, B),
                                                                wrist_points.index_select(0, idx), cells);
+        if (yaw) *heat_loss = *heat_loss + detail::object_yaw_loss(yaw_maps, head_points, yaw_targets.index_select(0, idx));
       }
       if (logits_out) *logits_out = logits;
+      if (yaw_out) *yaw_out = yaw_maps;
       return head->forward(v).to(torch::kFloat);
     };
     for (std::int64_t s = 0; s < cfg.pretrain_steps; ++s) {
@@ -444,12 +541,12 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       AutocastScope autocast(cfg.bf16);
       const auto rows = torch::nonzero(held_out).flatten();
       double sq = 0, n = 0;
-      std::vector<double> px, wrist_px, object_px, pad_px, tip_px;
+      std::vector<double> px, wrist_px, object_px, pad_px, tip_px, block_yaw_deg, pad_yaw_deg;
       for (std::int64_t i = 0; i < rows.size(0); i += 64) {
         const auto idx = rows.narrow(0, i, std::min<std::int64_t>(64, rows.size(0) - i));
         const auto B = idx.size(0);
-        Tensor logits;
-        const auto l = detail::label_loss(predict(idx, nullptr, &logits), target_all.index_select(0, idx),
+        Tensor logits, yaw_maps;
+        const auto l = detail::label_loss(predict(idx, nullptr, &logits, &yaw_maps), target_all.index_select(0, idx),
                                           have.index_select(0, idx), scale);
         sq += l.block_xy_sq_m2;
         n += l.block_xy_count;
@@ -468,6 +565,12 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
           object_px.insert(object_px.end(), e.begin(), e.end());
           pad_px.insert(pad_px.end(), pad.begin(), pad.end());
           tip_px.insert(tip_px.end(), tip.begin(), tip.end());
+          if (yaw) {
+            const auto y = detail::object_yaw_errors(head_logits, yaw_maps, head_points,
+                                                     yaw_targets.index_select(0, idx), blocks);
+            block_yaw_deg.insert(block_yaw_deg.end(), y.block_deg.begin(), y.block_deg.end());
+            pad_yaw_deg.insert(pad_yaw_deg.end(), y.pad_deg.begin(), y.pad_deg.end());
+          }
         }
         if (wrist) {
           const auto e = detail::block_keypoint_errors(logits.narrow(0, B, B), wrist_points.index_select(0, idx),
@@ -491,6 +594,10 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
                      report.encoder_object_block_px90_held_out);
       median_and_p90(pad_px, report.encoder_object_pad_px_held_out, report.encoder_object_pad_px90_held_out);
       median_and_p90(tip_px, report.encoder_object_tip_px_held_out, report.encoder_object_tip_px90_held_out);
+      median_and_p90(block_yaw_deg, report.encoder_object_block_yaw_deg_held_out,
+                     report.encoder_object_block_yaw_deg90_held_out);
+      median_and_p90(pad_yaw_deg, report.encoder_object_pad_yaw_deg_held_out,
+                     report.encoder_object_pad_yaw_deg90_held_out);
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
@@ -570,6 +677,9 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   // turn them off unless they were asked for (then validation says why not).
   if (!opt.resume && mc.keypoints < 3) mc.object_tokens = 0;
   if (!opt.resume && cfg.object_tokens >= 0) mc.object_tokens = cfg.object_tokens;
+  // Yaw is read at the object tokens' peaks: none, no yaw, unless asked for.
+  if (!opt.resume && mc.object_tokens == 0) mc.object_yaw = false;
+  if (!opt.resume && cfg.object_yaw >= 0) mc.object_yaw = cfg.object_yaw != 0;
   if (!opt.resume && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);
@@ -663,6 +773,14 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"encoder_object_pad_px_p90_held_out_episodes", report.encoder_object_pad_px90_held_out},
                           {"encoder_object_tip_px_median_held_out_episodes", report.encoder_object_tip_px_held_out},
                           {"encoder_object_tip_px_p90_held_out_episodes", report.encoder_object_tip_px90_held_out},
+                          {"encoder_object_block_yaw_deg_median_held_out_episodes",
+                           report.encoder_object_block_yaw_deg_held_out},
+                          {"encoder_object_block_yaw_deg_p90_held_out_episodes",
+                           report.encoder_object_block_yaw_deg90_held_out},
+                          {"encoder_object_pad_yaw_deg_median_held_out_episodes",
+                           report.encoder_object_pad_yaw_deg_held_out},
+                          {"encoder_object_pad_yaw_deg_p90_held_out_episodes",
+                           report.encoder_object_pad_yaw_deg90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }

@@ -87,6 +87,15 @@ struct ModelConfig {
   // The maps are taught in encoder pretraining (--encoder pretrained); end to
   // end they are free. 4: the most blocks a task has (P4).
   int object_tokens = 4;
+  // The object tokens also carry yaw (needs object_tokens > 0): a yaw head
+  // on the same quarter-resolution features regresses, at every map pixel,
+  // a block's four-fold yaw (cos 4 psi, sin 4 psi) and the pad's (cos/sin
+  // 2 psi, cos/sin 4 psi), taught around the labelled points in encoder
+  // pretraining; each token reads the values under its peak. Without it a
+  // token says where a block is but not how it is turned, and the set-downs
+  // landed about 29 deg off the slot's yaw (docs/results.md, run I).
+  // Checkpoints from before read back without.
+  bool object_yaw = true;
   // The state token also gets the cup's pose computed from q_t by forward
   // kinematics (kToolStateDim values; no new information), so that the lip's
   // height over the table need not be learned from six joint angles. Off by
@@ -137,6 +146,7 @@ struct TrainConfig {
   int keypoints = -1;            // overrides the preset's ModelConfig::keypoints when >= 0
   int object_tokens = -1;        // overrides the preset's ModelConfig::object_tokens when >= 0
   int tool_state = -1;           // 0 / 1 overrides the preset's ModelConfig::tool_state
+  int object_yaw = -1;           // 0 / 1 overrides the preset's ModelConfig::object_yaw
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

@@ -165,6 +165,13 @@ struct TrainReport {
   double encoder_object_pad_px90_held_out = 0.0;
   double encoder_object_tip_px_held_out = 0.0;
   double encoder_object_tip_px90_held_out = 0.0;
+  // With object_yaw: how far the yaw read at the peaks is from the labels,
+  // degrees, four-fold (0..45; a guess would be 22.5 at the median): each
+  // in-view block at its nearest block peak, and the pad at its peak.
+  double encoder_object_block_yaw_deg_held_out = 0.0;
+  double encoder_object_block_yaw_deg90_held_out = 0.0;
+  double encoder_object_pad_yaw_deg_held_out = 0.0;
+  double encoder_object_pad_yaw_deg90_held_out = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;

@@ -237,6 +237,70 @@ TEST(ObjectTokens, TwoBlocksInOneCellAreTwoPeaksWhereTheCellAveragesThem) {
   EXPECT_EQ(rows[0][3][6 + 3].item<float>(), 0.0f);
 }
 
+TEST(ObjectYaw, IsTaughtAroundEachLabelledPointAndReadAtItsPeak) {
+  // Labels as privileged_labels writes them: the pad turned 0.3 rad, one
+  // block turned 0.2 rad (four-fold: 0.8 rad on its harmonic), the rest absent.
+  std::vector<float> row = {0.1f, 0.0f, 0.2f, 0.5f, 0.1f, 0.3f, 0.4f, -0.1f, 0.04f, 0.2f};
+  const auto labels_row = privileged_labels(row);
+  const auto labels = torch::from_blob(const_cast<float*>(labels_row.data()),
+                                       {1, static_cast<std::int64_t>(kPrivilegedLabelDim)}, torch::kFloat).clone();
+  const auto targets = detail::yaw_targets(labels);
+  ASSERT_EQ(targets.sizes(), (std::vector<std::int64_t>{1, detail::kHeatPoints, detail::kYawMaps}));
+  EXPECT_NEAR(targets[0][2][detail::kBlockYawMap].item<double>(), std::cos(0.8), 1e-6);
+  EXPECT_NEAR(targets[0][2][detail::kBlockYawMap + 1].item<double>(), std::sin(0.8), 1e-6);
+  EXPECT_NEAR(targets[0][1][detail::kPadYawMap].item<double>(), std::cos(0.6), 1e-6);
+  EXPECT_NEAR(targets[0][1][detail::kPadYawMap + 3].item<double>(), std::sin(1.2), 1e-6);
+  EXPECT_TRUE(std::isnan(targets[0][2][detail::kPadYawMap].item<float>()));  // a block's row has no pad yaw
+  EXPECT_TRUE(std::isnan(targets[0][3][0].item<float>()));                   // an absent block: nothing
+  EXPECT_TRUE(std::isnan(targets[0][0][0].item<float>()));                   // the cup tip: nothing
+
+  // A 24 x 24 map: the block at pixel (row 6, col 4), the pad at (18, 12).
+  const int M = 24;
+  const auto px = [&](double i) { return (i + 0.5) * 2.0 / M - 1.0; };
+  auto points = torch::full({1, detail::kHeatPoints, 2}, NAN);
+  points[0][2][0] = px(4), points[0][2][1] = px(6);
+  points[0][1][0] = px(12), points[0][1][1] = px(18);
+  auto logits = torch::full({1, 3, M, M}, -6.0);
+  logits[0][0][6][4] = 6.0;
+  logits[0][1][18][12] = 6.0;
+  logits[0][2][2][2] = 6.0;
+  // Yaw maps that hold the right values on the 3 x 3 around each object.
+  auto yaw = torch::zeros({1, detail::kYawMaps, M, M});
+  for (int c = 0; c < 2; ++c)
+    yaw[0][detail::kBlockYawMap + c].narrow(0, 5, 3).narrow(1, 3, 3).fill_(targets[0][2][detail::kBlockYawMap + c]);
+  for (int c = 0; c < 4; ++c)
+    yaw[0][detail::kPadYawMap + c].narrow(0, 17, 3).narrow(1, 11, 3).fill_(targets[0][1][detail::kPadYawMap + c]);
+  EXPECT_LT(detail::object_yaw_loss(yaw, points, targets).item<double>(), 1e-10);
+  const auto right = detail::object_yaw_errors(logits, yaw, points, targets, 2);
+  ASSERT_EQ(right.block_deg.size(), 1u);
+  ASSERT_EQ(right.pad_deg.size(), 1u);
+  EXPECT_LT(right.block_deg[0], 1e-3);
+  EXPECT_LT(right.pad_deg[0], 1e-3);
+  // The block's maps say 0.2 + 0.1 rad: 0.1 rad off, read at its peak; the
+  // values far from any object are not taught and do not count.
+  auto turned = yaw.clone();
+  turned[0][detail::kBlockYawMap][6][4] = std::cos(1.2);
+  turned[0][detail::kBlockYawMap + 1][6][4] = std::sin(1.2);
+  turned[0][0][0][20] = 5.0;
+  EXPECT_GT(detail::object_yaw_loss(turned, points, targets).item<double>(), 1e-3);
+  EXPECT_NEAR(detail::object_yaw_errors(logits, turned, points, targets, 2).block_deg[0], 0.1 * 180 / M_PI, 1e-3);
+  auto far = yaw.clone();
+  far[0][0][0][20] = 5.0;
+  EXPECT_LT(detail::object_yaw_loss(far, points, targets).item<double>(), 1e-10);
+
+  // The tokens: a block's row carries the block maps, the pad's the pad
+  // maps, the cup tip's none, between the kind and the features.
+  const auto peaks = detail::object_peaks(logits, 2);
+  const auto rows = detail::object_token_inputs(peaks, torch::zeros({1, 5, M, M}), yaw);
+  ASSERT_EQ(rows.sizes(), (std::vector<std::int64_t>{1, 4, 6 + detail::kYawMaps + 5}));
+  const int block = peaks.index[0][0].item<std::int64_t>() == 6 * M + 4 ? 0 : 1;
+  EXPECT_NEAR(rows[0][block][6 + detail::kBlockYawMap].item<double>(), std::cos(0.8), 1e-6);
+  EXPECT_EQ(rows[0][block][6 + detail::kPadYawMap].item<float>(), 0.0f);
+  EXPECT_NEAR(rows[0][2][6 + detail::kPadYawMap + 1].item<double>(), std::sin(0.6), 1e-6);
+  EXPECT_EQ(rows[0][2][6 + detail::kBlockYawMap].item<float>(), 0.0f);
+  EXPECT_EQ(rows[0][3].narrow(0, 6, detail::kYawMaps).abs().sum().item<float>(), 0.0f);
+}
+
 TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
   torch::manual_seed(4);
   auto c = model_preset("small");
@@ -260,6 +324,16 @@ TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
   EXPECT_EQ(j.get<ModelConfig>().object_tokens, 4);
   j.erase("object_tokens");
   EXPECT_EQ(j.get<ModelConfig>().object_tokens, 0);  // checkpoints from before read back without
+  EXPECT_TRUE(j.get<ModelConfig>().object_yaw);
+  j.erase("object_yaw");
+  EXPECT_FALSE(j.get<ModelConfig>().object_yaw);  // nor yaw in them
+  {
+    auto no_tokens = c;
+    no_tokens.object_tokens = 0;
+    EXPECT_THROW(validate(no_tokens), std::invalid_argument);  // yaw is read at the object peaks
+    no_tokens.object_yaw = false;
+    EXPECT_NO_THROW(validate(no_tokens));
+  }
   c.keypoints = 2;
   EXPECT_THROW(validate(c), std::invalid_argument);
 }
