@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <numbers>
 #include <nlohmann/json.hpp>
 
 #include "clap/data/analysis.h"
@@ -154,7 +155,7 @@ void write_attention_png(const std::string& path, const clap::robot::Image& head
 
 // The head image with the keypoint heatmaps blended in (blocks red, pad
 // green, cup tip blue), the object tokens' peaks as squares in the same
-// colours (only those with heat above one half), and, when the episode
+// colours (only those with heat above one half) with the yaw they read, and, when the episode
 // carries simulator labels, the true projected points as white crosses.
 void write_keypoints_png(const std::string& path, const clap::robot::Image& head,
                          const policy::KeypointMaps& maps, const std::vector<float>* privileged) {
@@ -188,6 +189,31 @@ void write_keypoints_png(const std::string& path, const clap::robot::Image& head
           p[0] = p[1] = p[2] = 0;
           p[peak.kind] = 255;
         }
+  }
+  // The yaw a peak's token reads: a block's (four-fold) as a cross along its
+  // faces' normals, the pad's (two-fold) as a line along its axis, drawn on
+  // the table plane through the peak (a block's centre height on the table,
+  // the pad's surface), 40 mm each way.
+  const auto camera = clap::sim::camera_frame(clap::sim::kHeadCameraPose);
+  for (const auto& peak : maps.peaks) {
+    if (peak.heat < 0.5f || !std::isfinite(peak.yaw)) continue;
+    const double z = peak.kind == 0 ? clap::sim::kBlockEdgeM / 2 : clap::sim::kPadThicknessM;
+    const auto centre = clap::sim::unproject_to_height(camera, {peak.x, peak.y}, z);
+    if (!centre) continue;
+    for (int k = 0; k < (peak.kind == 0 ? 4 : 2); ++k) {
+      const double a = peak.yaw + k * std::numbers::pi / (peak.kind == 0 ? 2 : 1);
+      const auto end = clap::sim::project(camera, {(*centre)[0] + 0.04 * std::cos(a), (*centre)[1] + 0.04 * std::sin(a), z});
+      if (!end) continue;
+      for (int step = 0; step <= 32; ++step) {
+        const double f = step / 32.0;
+        const int x = static_cast<int>(((1 - f) * peak.x + f * (*end)[0] + 1) / 2 * out.width);
+        const int y = static_cast<int>(((1 - f) * peak.y + f * (*end)[1] + 1) / 2 * out.height);
+        if (x < 0 || y < 0 || x >= out.width || y >= out.height) continue;
+        auto* p = &out.rgb[(static_cast<std::size_t>(y) * out.width + x) * 3];
+        p[0] = p[1] = p[2] = 0;
+        p[peak.kind] = 255;
+      }
+    }
   }
   if (privileged) {
     std::vector<std::array<double, 3>> points;

@@ -55,7 +55,7 @@ struct NativePolicy::Impl {
   // Both cameras resized and through the encoder: V_t (1, L, D), and the head
   // camera's keypoint logits when asked. Call under a NoGradGuard.
   torch::Tensor encode_cameras(const robot::Observation& obs, const char* who,
-                               torch::Tensor* keypoint_logits = nullptr) {
+                               torch::Tensor* keypoint_logits = nullptr, torch::Tensor* yaw_maps = nullptr) {
     if (obs.third_person.empty() || obs.wrist.empty())
       throw std::invalid_argument(std::string(who) + ": the observation lacks a camera image");
     at::set_num_threads(options.threads);
@@ -63,7 +63,7 @@ struct NativePolicy::Impl {
     const auto head = resize_rgb(obs.third_person.rgb.data(), obs.third_person.width, obs.third_person.height, S);
     const auto wrist = resize_rgb(obs.wrist.rgb.data(), obs.wrist.width, obs.wrist.height, S);
     return model->encoder->forward(detail::pixels_tensor(head.data(), 1, S),
-                                   detail::pixels_tensor(wrist.data(), 1, S), keypoint_logits);
+                                   detail::pixels_tensor(wrist.data(), 1, S), keypoint_logits, yaw_maps);
   }
 };
 
@@ -114,17 +114,25 @@ KeypointMaps NativePolicy::keypoint_maps(const robot::Observation& obs) {
   KeypointMaps out;
   if (mc.keypoints < 3) return out;
   torch::NoGradGuard no_grad;
-  torch::Tensor logits;
-  m.encode_cameras(obs, "NativePolicy::keypoint_maps", &logits);
+  torch::Tensor logits, yaw;
+  m.encode_cameras(obs, "NativePolicy::keypoint_maps", &logits, &yaw);
   const auto heat = torch::sigmoid(logits[0].narrow(0, 0, 3)).contiguous();
   out.maps = 3;
   out.size = static_cast<int>(heat.size(1));
   out.heat.assign(heat.data_ptr<float>(), heat.data_ptr<float>() + heat.numel());
   if (mc.object_tokens > 0) {
     const auto peaks = detail::object_peaks(logits.narrow(0, 0, 1), mc.object_tokens);
-    for (std::int64_t i = 0; i < peaks.kind.size(0); ++i)
-      out.peaks.push_back({static_cast<int>(peaks.kind[i].item<std::int64_t>()), peaks.xy[0][i][0].item<float>(),
-                           peaks.xy[0][i][1].item<float>(), peaks.heat[0][i].item<float>()});
+    for (std::int64_t i = 0; i < peaks.kind.size(0); ++i) {
+      ObjectPeak peak{static_cast<int>(peaks.kind[i].item<std::int64_t>()), peaks.xy[0][i][0].item<float>(),
+                      peaks.xy[0][i][1].item<float>(), peaks.heat[0][i].item<float>()};
+      if (yaw.defined() && peak.kind < 2) {
+        const auto at = yaw[0].flatten(1).select(1, peaks.index[0][i].item<std::int64_t>());
+        const auto c = peak.kind == 0 ? detail::kBlockYawMap : detail::kPadYawMap;  // cos, sin of n psi
+        const double n = peak.kind == 0 ? 4.0 : 2.0;
+        peak.yaw = static_cast<float>(std::atan2(at[c + 1].item<double>(), at[c].item<double>()) / n);
+      }
+      out.peaks.push_back(peak);
+    }
   }
   return out;
 }

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -50,9 +51,13 @@ struct AttentionMap {
 // size, row 0 at the image's top. Empty for models without keypoints.
 // With object tokens (ModelConfig::object_tokens > 0), also the peaks those
 // tokens carry: image (x, y) in [-1, 1], kind 0 block, 1 pad, 2 cup tip.
+// With object yaw (ModelConfig::object_yaw), also the world yaw the tokens
+// read there, radians: a block's four-fold (-pi/4..pi/4), the pad's
+// two-fold (-pi/2..pi/2); NaN for the cup tip and for models without it.
 struct ObjectPeak {
   int kind = 0;
   float x = 0, y = 0, heat = 0;
+  float yaw = std::numeric_limits<float>::quiet_NaN();
 };
 struct KeypointMaps {
   int maps = 0;

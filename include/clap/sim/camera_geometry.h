@@ -101,4 +101,19 @@ inline std::optional<std::array<double, 2>> project(const CameraPose& pose, cons
   return project(camera_frame(pose), p);
 }
 
+// The world point at height z that lands on image point uv (project's
+// inverse on a horizontal plane): nullopt where the ray through uv does not
+// meet the plane in front of the camera.
+inline std::optional<std::array<double, 3>> unproject_to_height(const CameraFrame& camera,
+                                                                const std::array<double, 2>& uv, double z) {
+  const auto& a = camera.axes;
+  const double t = std::tan(camera.fovy_deg * std::numbers::pi / 360.0);
+  std::array<double, 3> ray{};
+  for (int i = 0; i < 3; ++i) ray[i] = a.forward[i] + uv[0] * t * a.right[i] - uv[1] * t * a.up[i];
+  if (std::abs(ray[2]) < 1e-9) return std::nullopt;
+  const double s = (z - camera.position[2]) / ray[2];
+  if (s <= 0) return std::nullopt;
+  return std::array<double, 3>{camera.position[0] + s * ray[0], camera.position[1] + s * ray[1], z};
+}
+
 }  // namespace clap::sim

@@ -184,6 +184,17 @@ TEST(CameraGeometry, TheHeadCameraIsWhereProjectAssumesIt) {
   EXPECT_NEAR((*centre)[0], 0.0, 1e-12);
   EXPECT_NEAR((*centre)[1], 0.0, 1e-12);
   EXPECT_FALSE(project(kHeadCameraPose, {1.0, -1.0, 1.0}).has_value());
+  // unproject_to_height inverts project on a horizontal plane; above the
+  // camera no ray of its image meets the plane in front of it.
+  const auto frame = camera_frame(kHeadCameraPose);
+  for (const auto& p : {std::array<double, 3>{0.3, 0.1, kBlockEdgeM / 2}, std::array<double, 3>{0.45, -0.2, 0.0}}) {
+    const auto uv = project(frame, p);
+    ASSERT_TRUE(uv.has_value());
+    const auto back = unproject_to_height(frame, *uv, p[2]);
+    ASSERT_TRUE(back.has_value());
+    for (std::size_t i = 0; i < 3; ++i) EXPECT_NEAR((*back)[i], p[i], 1e-9);
+  }
+  EXPECT_FALSE(unproject_to_height(frame, {0.0, 0.0}, 1.5).has_value());
 }
 
 // The wrist camera from the joints (forward kinematics of the flange, then
