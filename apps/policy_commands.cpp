@@ -345,8 +345,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                     "1: the state token also gets the cup pose by forward kinematics; 0: q and u only (the default)")
       ->check(CLI::Range(0, 1));
   train->add_option("--object-yaw", args->object_yaw,
-                    "1: the object tokens carry the blocks' and the pad's yaw (the default with object tokens); "
-                    "0: position only, as checkpoints before it")
+                    "1: the object tokens also carry the blocks' and the pad's yaw, read by a pretrained yaw head; "
+                    "0: position only (the default)")
       ->check(CLI::Range(0, 1));
   train->add_flag("--wrist-keypoints", args->wrist_keypoints,
                   "Also teach the wrist camera's keypoint maps in encoder pretraining");

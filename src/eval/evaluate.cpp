@@ -67,6 +67,8 @@ nlohmann::json to_json(const TrialResult& t) {
   j["set_down_height_mm"] = t.set_down_height_mm;
   j["set_down_yaw_deg"] = t.set_down_yaw_deg;
   j["set_down_grasp_yaw_deg"] = t.set_down_grasp_yaw_deg;
+  j["set_down_carry_turn_deg"] = t.set_down_carry_turn_deg;
+  j["set_down_carry_azimuth_deg"] = t.set_down_carry_azimuth_deg;
   j["drops"] = t.drops;
   return j;
 }
@@ -103,6 +105,8 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.set_down_height_mm = j.value("set_down_height_mm", std::vector<double>{});
   t.set_down_yaw_deg = j.value("set_down_yaw_deg", std::vector<double>{});
   t.set_down_grasp_yaw_deg = j.value("set_down_grasp_yaw_deg", std::vector<double>{});
+  t.set_down_carry_turn_deg = j.value("set_down_carry_turn_deg", std::vector<double>{});
+  t.set_down_carry_azimuth_deg = j.value("set_down_carry_azimuth_deg", std::vector<double>{});
   t.drops = j.value("drops", 0);
   return t;
 }

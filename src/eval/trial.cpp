@@ -144,6 +144,8 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.set_down_height_mm.push_back(s.height_mm);
     r.set_down_yaw_deg.push_back(s.yaw_deg);
     r.set_down_grasp_yaw_deg.push_back(s.grasp_yaw_deg);
+    r.set_down_carry_turn_deg.push_back(s.carry_turn_deg);
+    r.set_down_carry_azimuth_deg.push_back(s.carry_azimuth_deg);
   }
   return out;
 }

@@ -307,6 +307,15 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
     std::size_t grasp = t - 1;
     while (grasp > 0 && r.steps[grasp - 1].held_block == s.block) --grasp;
     const Pose& grasped = r.steps[grasp].blocks.size() > b ? r.steps[grasp].blocks[b] : block;
+    // Summed tick by tick, so that a turn past +-180 deg is not folded back.
+    for (std::size_t k = grasp + 1; k <= t; ++k) {
+      if (r.steps[k - 1].blocks.size() <= b || r.steps[k].blocks.size() <= b) continue;
+      const Pose& from = r.steps[k - 1].blocks[b];
+      const Pose& to = r.steps[k].blocks[b];
+      s.carry_turn_deg += geom::wrap_pi(yaw_of(to) - yaw_of(from)) * 180.0 / geom::kPi;
+      s.carry_azimuth_deg += geom::wrap_pi(std::atan2(to.position.y, to.position.x) -
+                                           std::atan2(from.position.y, from.position.x)) * 180.0 / geom::kPi;
+    }
     double nearest = std::numeric_limits<double>::infinity();
     for (const Pose& g : goals) {  // stacked slots share x, y: the nearest in 3-D
       const double d = geom::dist(centre, g.position);

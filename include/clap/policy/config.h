@@ -92,10 +92,11 @@ struct ModelConfig {
   // a block's four-fold yaw (cos 4 psi, sin 4 psi) and the pad's (cos/sin
   // 2 psi, cos/sin 4 psi), taught around the labelled points in encoder
   // pretraining; each token reads the values under its peak. Without it a
-  // token says where a block is but not how it is turned, and the set-downs
-  // landed about 29 deg off the slot's yaw (docs/results.md, run I).
-  // Checkpoints from before read back without.
-  bool object_yaw = true;
+  // token says where a block is but not how it is turned. Off by default:
+  // measured (docs/results.md, run Y) the peaks read yaw to 5 deg, but the
+  // policy trained on them still kept its wrist still through the carry and
+  // did worse closed loop than without. Checkpoints from before read back without.
+  bool object_yaw = false;
   // The state token also gets the cup's pose computed from q_t by forward
   // kinematics (kToolStateDim values; no new information), so that the lip's
   // height over the table need not be learned from six joint angles. Off by

@@ -170,6 +170,12 @@ struct SetDownGeometry {
   // The same on the first tick of this hold: what the carry had to turn. A
   // carry that never turns the wrist lets go at the yaw it picked up.
   double grasp_yaw_deg = 0.0;
+  // What the carry turned, signed, degrees, from that first tick to the
+  // let-go: the block's yaw, and its azimuth about the base (the turn the
+  // base joint alone would give it). Their difference is the wrist's own
+  // turn, which the expert sizes to the slot.
+  double carry_turn_deg = 0.0;
+  double carry_azimuth_deg = 0.0;
 };
 std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& record);
 

@@ -145,6 +145,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.set_down_height_mm = {12.0, 0.5};
   t.set_down_yaw_deg = {20.0, 1.0};
   t.set_down_grasp_yaw_deg = {21.0, 30.0};
+  t.set_down_carry_turn_deg = {-19.0, 0.5};
+  t.set_down_carry_azimuth_deg = {-24.0, 1.0};
   t.drops = 2;
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
@@ -158,6 +160,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.set_down_height_mm, t.set_down_height_mm);
   EXPECT_EQ(back.set_down_yaw_deg, t.set_down_yaw_deg);
   EXPECT_EQ(back.set_down_grasp_yaw_deg, t.set_down_grasp_yaw_deg);
+  EXPECT_EQ(back.set_down_carry_turn_deg, t.set_down_carry_turn_deg);
+  EXPECT_EQ(back.set_down_carry_azimuth_deg, t.set_down_carry_azimuth_deg);
   EXPECT_EQ(back.drops, 2);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);

@@ -324,6 +324,9 @@ TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
   EXPECT_EQ(j.get<ModelConfig>().object_tokens, 4);
   j.erase("object_tokens");
   EXPECT_EQ(j.get<ModelConfig>().object_tokens, 0);  // checkpoints from before read back without
+  EXPECT_FALSE(j.get<ModelConfig>().object_yaw);  // off unless asked for
+  c.object_yaw = true;
+  j = c;
   EXPECT_TRUE(j.get<ModelConfig>().object_yaw);
   j.erase("object_yaw");
   EXPECT_FALSE(j.get<ModelConfig>().object_yaw);  // nor yaw in them
@@ -809,7 +812,9 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   auto o = smoke_options(out);
   o.config.encoder = EncoderMode::kPretrained;
   o.config.steps = 30;
+  o.config.object_yaw = 1;  // the yaw head is pretrained and read into the object tokens too
   const auto r = train_on_episodes(o, {synthetic_episode(51), synthetic_episode(52)});
+  EXPECT_TRUE(read_checkpoint_summary(out).model.object_yaw);
   EXPECT_LT(r.trainable_parameters, r.parameters);
   EXPECT_GT(r.encoder_pretrain_seconds, 0.0);
   EXPECT_LT(r.last_loss, r.first_loss);

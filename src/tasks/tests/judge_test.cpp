@@ -248,6 +248,11 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
     st.blocks[0].position.z += 0.004;
     const double turn = t < 5 ? 0.3 : 0.2;  // picked up 0.3 rad off, turned to 0.2 by the let-go
     st.blocks[0].quat_wxyz = {std::cos(0.5 * turn), 0.0, 0.0, std::sin(0.5 * turn)};
+    if (t < 5) {  // and carried 0.05 rad round the base to its let-go place
+      const double x = st.blocks[0].position.x, y = st.blocks[0].position.y, c = std::cos(-0.05), sn = std::sin(-0.05);
+      st.blocks[0].position.x = c * x - sn * y;
+      st.blocks[0].position.y = sn * x + c * y;
+    }
     st.suction = SuctionCode::kSuck;
     st.held_block = t < 10 ? 0 : -1;
     if (t == 10) st.suction = SuctionCode::kRelease;
@@ -266,6 +271,9 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
   EXPECT_NEAR(set_downs[0].height_mm, 4.0, 1e-6);
   EXPECT_NEAR(set_downs[0].yaw_deg, 0.2 * 180.0 / 3.14159265358979323846, 1e-6);
   EXPECT_NEAR(set_downs[0].grasp_yaw_deg, 0.3 * 180.0 / 3.14159265358979323846, 1e-6);
+  EXPECT_NEAR(set_downs[0].carry_turn_deg, -0.1 * 180.0 / 3.14159265358979323846, 1e-6);
+  EXPECT_NEAR(set_downs[0].carry_azimuth_deg, 0.05 * 180.0 / 3.14159265358979323846, 1e-6);
+  EXPECT_NEAR(set_downs[1].carry_turn_deg, 0.0, 1e-9);
   EXPECT_NEAR(set_downs[1].yaw_deg, 0.0, 1e-6);
   EXPECT_NEAR(set_downs[1].grasp_yaw_deg, 0.0, 1e-6);
   EXPECT_EQ(set_downs[1].block, 1);
