@@ -482,22 +482,23 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     const auto wrist_points = wrist ? detail::wrist_camera_points(td.privileged, td.joints) : Tensor();
     const bool yaw = mc.object_yaw;
     const auto yaw_targets = yaw ? detail::yaw_targets(td.privileged) : Tensor();
-    // logits_out: both cameras' maps, head rows first (ImageEncoder::forward);
-    // yaw_out: the head camera's yaw maps.
-    auto predict = [&](const Tensor& idx, Tensor* heat_loss = nullptr, Tensor* logits_out = nullptr,
+    // dense_loss: the per-pixel targets' loss (keypoint heatmaps, and yaw
+    // with object_yaw); logits_out: both cameras' maps, head rows first
+    // (ImageEncoder::forward); yaw_out: the head camera's yaw maps.
+    auto predict = [&](const Tensor& idx, Tensor* dense_loss = nullptr, Tensor* logits_out = nullptr,
                        Tensor* yaw_out = nullptr) {
       const auto px = td.pixels.index_select(0, idx);
       const auto B = idx.size(0);
       Tensor logits, yaw_maps;
       const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1), dense ? &logits : nullptr,
                                              yaw ? &yaw_maps : nullptr);
-      if (heat_loss && dense) {
+      if (dense_loss && dense) {
         const auto head_points = points.index_select(0, idx);
-        *heat_loss = detail::keypoint_heat_loss(logits.narrow(0, 0, B), head_points, cells);
+        *dense_loss = detail::keypoint_heat_loss(logits.narrow(0, 0, B), head_points, cells);
         if (wrist)
-          *heat_loss = *heat_loss + detail::keypoint_heat_loss(logits.narrow(0, B, B),
+          *dense_loss = *dense_loss + detail::keypoint_heat_loss(logits.narrow(0, B, B),
                                                                wrist_points.index_select(0, idx), cells);
-        if (yaw) *heat_loss = *heat_loss + detail::object_yaw_loss(yaw_maps, head_points, yaw_targets.index_select(0, idx));
+        if (yaw) *dense_loss = *dense_loss + detail::object_yaw_loss(yaw_maps, head_points, yaw_targets.index_select(0, idx));
       }
       if (logits_out) *logits_out = logits;
       if (yaw_out) *yaw_out = yaw_maps;
@@ -511,11 +512,11 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       detail::LabelLoss loss;
       {
         AutocastScope autocast(cfg.bf16);
-        Tensor heat_loss;
-        const auto pred = predict(idx, &heat_loss);
+        Tensor dense_loss;
+        const auto pred = predict(idx, &dense_loss);
         loss = detail::label_loss(pred, target_all.index_select(0, idx), have.index_select(0, idx),
                                   scale, /*measure=*/in_tail);
-        if (heat_loss.defined()) loss.loss = loss.loss + heat_loss;
+        if (dense_loss.defined()) loss.loss = loss.loss + dense_loss;
       }
       loss.loss.backward();
       opt.step();
