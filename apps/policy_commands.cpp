@@ -10,6 +10,7 @@
 
 #include "clap/data/analysis.h"
 #include "clap/data/episode_io.h"
+#include "clap/policy/chunk_tracking.h"
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/suction_timing.h"
@@ -279,25 +280,35 @@ void run_infer(const std::string& ckpt, const std::string& episode, std::int64_t
   }
 }
 
+// A checkpoint and a spread of at most max_episodes of a folder's episodes
+// (every n-th file, so that each task and kind of episode is in the sample).
+struct OpenLoopInputs {
+  std::unique_ptr<policy::NativePolicy> policy;
+  std::vector<std::filesystem::path> files;
+};
+OpenLoopInputs open_loop_inputs(const std::string& ckpt, const std::string& data_dir, int max_episodes,
+                                int threads, std::uint64_t seed) {
+  OpenLoopInputs in;
+  try {
+    in.policy = policy::NativePolicy::load(ckpt, {.threads = threads, .seed = seed});
+    in.files = policy::episode_files(data_dir, "");
+  } catch (const std::exception& e) {
+    throw CommandError(e.what());
+  }
+  if (max_episodes > 0 && in.files.size() > static_cast<std::size_t>(max_episodes)) {
+    std::vector<std::filesystem::path> every;
+    const double step = double(in.files.size()) / max_episodes;
+    for (int i = 0; i < max_episodes; ++i) every.push_back(in.files[static_cast<std::size_t>(i * step)]);
+    in.files = every;
+  }
+  return in;
+}
+
 // policy::add_suction_timing over a spread of a folder's episodes; prints,
 // per lead L, the quartiles of the first sucking step (K = none in the chunk).
 void run_suction_timing(const std::string& ckpt, const std::string& data_dir, int max_episodes,
                         int max_lead, int threads, std::uint64_t seed) {
-  std::unique_ptr<policy::NativePolicy> p;
-  std::vector<std::filesystem::path> files;
-  try {
-    p = policy::NativePolicy::load(ckpt, {.threads = threads, .seed = seed});
-    files = policy::episode_files(data_dir, "");
-  } catch (const std::exception& e) {
-    throw CommandError(e.what());
-  }
-  if (max_episodes > 0 && files.size() > static_cast<std::size_t>(max_episodes)) {
-    // Every n-th file, so that each task and kind of episode is in the sample.
-    std::vector<std::filesystem::path> every;
-    const double step = double(files.size()) / max_episodes;
-    for (int i = 0; i < max_episodes; ++i) every.push_back(files[static_cast<std::size_t>(i * step)]);
-    files = every;
-  }
+  auto [p, files] = open_loop_inputs(ckpt, data_dir, max_episodes, threads, seed);
   policy::SuctionTiming timing;
   for (const auto& file : files) {
     try {
@@ -318,6 +329,42 @@ void run_suction_timing(const std::string& ckpt, const std::string& data_dir, in
   }
 }
 
+
+// policy::add_joint_tracking over a spread of a folder's episodes; prints, per
+// joint, the demonstrated and predicted move over `step` steps of the phase,
+// the error, the slope (1: follows, 0: holds still) and the normaliser's range.
+void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, const std::string& phase_name,
+                        int max_episodes, int step, int stride, int threads, std::uint64_t seed) {
+  policy::TrackedPhase phase{};
+  try {
+    phase = policy::tracked_phase_from_string(phase_name);
+  } catch (const std::exception& e) {
+    throw CommandError(e.what());
+  }
+  auto [p, files] = open_loop_inputs(ckpt, data_dir, max_episodes, threads, seed);
+  policy::JointTracking tracking;
+  for (const auto& file : files) {
+    try {
+      policy::add_joint_tracking(*p, clap::data::read_episode(file), phase, step, stride, tracking);
+    } catch (const std::exception& e) {
+      throw CommandError(file.string() + ": " + e.what());
+    }
+    std::fprintf(stderr, "\r%s: %d %s frames so far", file.filename().c_str(), tracking.frames,
+                 policy::to_string(phase));
+  }
+  std::fprintf(stderr, "\n");
+  if (tracking.frames == 0)
+    throw CommandError(std::string("no ") + policy::to_string(phase) + " frames in " + data_dir);
+  const auto& norm = p->action_normalizer();
+  constexpr double kDeg = 180.0 / std::numbers::pi;
+  std::printf("# %s: joint moves over %d steps from the current joints at %d %s frames (%zu episodes)\n",
+              p->info().name.c_str(), step, tracking.frames, policy::to_string(phase), files.size());
+  std::printf("# joint  demonstrated_rms_deg  predicted_rms_deg  error_rms_deg  slope  normaliser_range_deg\n");
+  for (std::size_t j = 0; j < clap::kNumArmJoints; ++j)
+    std::printf("%7zu %21.2f %18.2f %14.2f %6.2f %21.1f\n", j + 1, kDeg * tracking.demonstrated_rms(j),
+                kDeg * tracking.predicted_rms(j), kDeg * tracking.error_rms(j), tracking.slope(j),
+                kDeg * (norm.q99()[j] - norm.q01()[j]));
+}
 }  // namespace
 
 CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
@@ -416,5 +463,30 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   timing->callback([ta] {
     run_suction_timing(policy::checkpoint_file(ta->ckpt).string(), ta->data, ta->episodes, ta->max_lead,
                        ta->threads, ta->seed);
+  });
+
+  struct TrackingArgs {
+    std::string ckpt, data, phase = "carry";
+    int episodes = 40, step = policy::kExecutedSteps - 1, stride = 3, threads = 1;
+    std::uint64_t seed = 0;
+  };
+  auto ca = std::make_shared<TrackingArgs>();
+  auto* tracking = pol->add_subcommand(
+      "joint-tracking", "How closely the inferred chunks follow the demonstrations' joint moves in one phase");
+  tracking->add_option("checkpoint", ca->ckpt, "Checkpoint file or training output folder")->required();
+  tracking->add_option("--data", ca->data, "Folder of HDF5 episodes")->required();
+  tracking->add_option("--phase", ca->phase, "carry (holding a block) or approach (to the next pick)")
+      ->capture_default_str();
+  tracking->add_option("--episodes", ca->episodes, "Spread this many episodes over the folder (0: all)")
+      ->capture_default_str();
+  tracking->add_option("--step", ca->step, "Chunk step to compare (24: the last executed)")
+      ->check(CLI::Range(0, 49))->capture_default_str();
+  tracking->add_option("--stride", ca->stride, "Infer at every n-th carry frame")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  tracking->add_option("--threads", ca->threads, "Torch threads");
+  tracking->add_option("--seed", ca->seed, "Flow-noise seed");
+  tracking->callback([ca] {
+    run_joint_tracking(policy::checkpoint_file(ca->ckpt).string(), ca->data, ca->phase, ca->episodes, ca->step,
+                       ca->stride, ca->threads, ca->seed);
   });
 });

@@ -103,6 +103,7 @@ PolicyInfo NativePolicy::info() const {
 
 const VariantSpec& NativePolicy::variant() const { return *impl_->variant; }
 const CheckpointSummary& NativePolicy::summary() const { return impl_->summary; }
+const QuantileNormalizer& NativePolicy::action_normalizer() const { return impl_->action_norm; }
 
 void NativePolicy::reset() { impl_->restart_noise(); }
 

@@ -23,6 +23,8 @@
 
 namespace clap::policy {
 
+class QuantileNormalizer;
+
 // A checkpoint that is missing, unreadable, of another format, or holds
 // non-finite weights. The message names the file and the problem.
 struct CheckpointError : std::runtime_error {
@@ -120,6 +122,8 @@ class NativePolicy final : public Policy {
 
   const VariantSpec& variant() const;
   const CheckpointSummary& summary() const;
+  // The chunk targets' normaliser (transforms.h), per action dimension.
+  const QuantileNormalizer& action_normalizer() const;
 
  private:
   struct Impl;

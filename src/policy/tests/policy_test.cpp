@@ -10,6 +10,7 @@
 
 #include "clap/common/files.h"
 #include "clap/data/episode_io.h"
+#include "clap/policy/chunk_tracking.h"
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/suction_timing.h"
@@ -425,6 +426,76 @@ TEST(SuctionTiming, LeadBeforeEachEdgeAgainstTheFirstSuckingStep) {
   for (std::size_t lead = 0; lead <= edge; ++lead) EXPECT_EQ(flat_timing.first_suck_step[lead][0], 3.0);
   EXPECT_EQ(never_timing.first_suck_step[2][0], static_cast<double>(kChunkSize));
   EXPECT_THROW(add_suction_timing(flat, ep, -1, flat_timing), std::invalid_argument);
+}
+
+// Replays an episode's own targets (scaled by `gain` about the current
+// joints): gain 1 follows the demonstration, gain 0 holds every joint still.
+class ScaledReplay final : public Policy {
+ public:
+  ScaledReplay(const data::Episode& episode, double gain) : episode_(episode), gain_(gain) {}
+  PolicyInfo info() const override { return {}; }
+  ActionChunk infer(const robot::Observation& obs) override {
+    const auto t = static_cast<std::size_t>(std::lround(obs.time_s * 30.0));
+    ActionChunk chunk;
+    chunk.actions.resize(kChunkSize);
+    for (std::size_t k = 0; k < chunk.actions.size(); ++k) {
+      const auto& target = episode_.action_arm[std::min(t + k, episode_.length() - 1)];
+      for (std::size_t j = 0; j < target.size(); ++j)
+        chunk.actions[k].q_target[j] = episode_.qpos[t][j] + gain_ * (target[j] - episode_.qpos[t][j]);
+    }
+    return chunk;
+  }
+
+ private:
+  const data::Episode& episode_;
+  double gain_;
+};
+
+TEST(ChunkTracking, SlopeSaysWhetherTheChunkMakesTheDemonstratedMoveInEachPhase) {
+  const auto ep = synthetic_episode(9, 60, 32);
+  std::size_t edge = 0;
+  for (std::size_t t = 1; t < ep.length(); ++t)
+    if (ep.action_suction[t] == 2 && ep.action_suction[t - 1] != 2) edge = t;
+  ASSERT_GT(edge, 10u);
+  for (const auto phase : {TrackedPhase::kCarry, TrackedPhase::kApproach}) {
+    SCOPED_TRACE(to_string(phase));
+    ScaledReplay follows(ep, 1.0), half(ep, 0.5), still(ep, 0.0);
+    JointTracking f, h, s;
+    add_joint_tracking(follows, ep, phase, 5, 1, f);
+    add_joint_tracking(half, ep, phase, 5, 1, h);
+    add_joint_tracking(still, ep, phase, 5, 1, s);
+    // Only the phase's frames count: held and sucking through the step, or
+    // holding nothing and released through the step before the suck edge.
+    int frames = 0;
+    for (std::size_t t = 0; t + 5 < ep.length(); ++t) {
+      const bool carry = phase == TrackedPhase::kCarry;
+      bool in = ep.u[t] == (carry ? 0.0f : 1.0f) && (carry || t + 5 < edge);
+      for (std::size_t i = t; i <= t + 5; ++i) in = in && (ep.action_suction[i] == 2) == carry;
+      frames += in;
+    }
+    ASSERT_GT(frames, 3);
+    EXPECT_EQ(f.frames, frames);
+    std::size_t moving = 0;
+    for (std::size_t j = 0; j < kNumArmJoints; ++j) {
+      if (f.demonstrated_rms(j) < 1e-6) continue;
+      ++moving;
+      EXPECT_NEAR(f.slope(j), 1.0, 1e-9);
+      EXPECT_NEAR(f.error_rms(j), 0.0, 1e-9);
+      EXPECT_NEAR(h.slope(j), 0.5, 1e-9);
+      EXPECT_NEAR(h.error_rms(j), 0.5 * f.demonstrated_rms(j), 1e-9);
+      EXPECT_NEAR(s.slope(j), 0.0, 1e-12);
+      EXPECT_NEAR(s.error_rms(j), s.demonstrated_rms(j), 1e-12);
+    }
+    EXPECT_GT(moving, 0u);
+    JointTracking strided;
+    add_joint_tracking(follows, ep, phase, 5, 4, strided);
+    EXPECT_LT(strided.frames, f.frames);
+    EXPECT_GT(strided.frames, 0);
+    EXPECT_THROW(add_joint_tracking(follows, ep, phase, kChunkSize, 1, f), std::invalid_argument);
+    EXPECT_THROW(add_joint_tracking(follows, ep, phase, 5, 0, f), std::invalid_argument);
+  }
+  EXPECT_EQ(tracked_phase_from_string("approach"), TrackedPhase::kApproach);
+  EXPECT_THROW(tracked_phase_from_string("lift"), std::invalid_argument);
 }
 
 TEST(Keypoints, DenseTargetsAreTheProjectedLabelsAndPreferMapsThatPeakThere) {

@@ -1,0 +1,46 @@
+// How closely does an inferred chunk follow the demonstration, joint by joint,
+// in one phase of the task? At the phase's frames t of an episode, the chunk
+// inferred at t moves joint j by p = a_j[step] - q_t[j]; the
+// demonstration moved it by d = action_arm[t + step][j] - q_t[j]. The slope
+// of the fit p = s d through the origin says whether the policy makes a
+// joint's move: s near 1 follows the demonstration, s near 0 holds the joint
+// still whatever the demonstration did.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <string>
+
+#include "clap/data/episode.h"
+#include "clap/policy/policy.h"
+
+namespace clap::policy {
+
+// Carry: the cup holds (u_t = 0) and the recorded suction sucks from t
+// through t + step. Approach: the cup holds nothing (u_t = 1), the suction is
+// released from t through t + step, and a suck edge follows later in the
+// episode (a pick is still to come). In reversed demonstrations (eq. 8) the
+// wrist meets each block already turned to its yaw, so the approach is where
+// a policy must read that yaw; the carry only turns the wrist back.
+enum class TrackedPhase { kCarry, kApproach };
+const char* to_string(TrackedPhase phase);
+TrackedPhase tracked_phase_from_string(const std::string& name);  // throws std::invalid_argument
+
+struct JointTracking {
+  int frames = 0;
+  // Sums over frames, per joint, of d^2, p^2, p d and (p - d)^2 (radians^2).
+  std::array<double, kNumArmJoints> demonstrated_sq{}, predicted_sq{}, cross{}, error_sq{};
+
+  double slope(std::size_t joint) const;             // sum p d / sum d^2 (NaN without motion)
+  double demonstrated_rms(std::size_t joint) const;  // radians
+  double predicted_rms(std::size_t joint) const;
+  double error_rms(std::size_t joint) const;
+};
+
+// Adds the phase's frames among t = 0, stride, 2 stride, ... of one episode.
+// Throws std::invalid_argument for step outside [0, chunk) or stride < 1; the
+// episode needs both cameras (observation_from_episode).
+void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPhase phase, int step,
+                        int stride, JointTracking& tracking);
+
+}  // namespace clap::policy

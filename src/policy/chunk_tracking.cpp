@@ -1,0 +1,64 @@
+#include "clap/policy/chunk_tracking.h"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "clap/policy/transforms.h"
+
+namespace clap::policy {
+
+namespace {
+double rms(double sum_sq, int n) { return n > 0 ? std::sqrt(sum_sq / n) : 0.0; }
+}  // namespace
+
+const char* to_string(TrackedPhase phase) { return phase == TrackedPhase::kCarry ? "carry" : "approach"; }
+
+TrackedPhase tracked_phase_from_string(const std::string& name) {
+  if (name == "carry") return TrackedPhase::kCarry;
+  if (name == "approach") return TrackedPhase::kApproach;
+  throw std::invalid_argument("unknown phase '" + name + "' (carry or approach)");
+}
+
+double JointTracking::slope(std::size_t joint) const {
+  return demonstrated_sq.at(joint) > 0 ? cross.at(joint) / demonstrated_sq.at(joint)
+                                       : std::numeric_limits<double>::quiet_NaN();
+}
+double JointTracking::demonstrated_rms(std::size_t joint) const { return rms(demonstrated_sq.at(joint), frames); }
+double JointTracking::predicted_rms(std::size_t joint) const { return rms(predicted_sq.at(joint), frames); }
+double JointTracking::error_rms(std::size_t joint) const { return rms(error_sq.at(joint), frames); }
+
+void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPhase phase, int step,
+                        int stride, JointTracking& tracking) {
+  if (step < 0 || step >= policy.info().chunk_size)
+    throw std::invalid_argument("add_joint_tracking: step must be in [0, chunk)");
+  if (stride < 1) throw std::invalid_argument("add_joint_tracking: stride must be >= 1");
+  constexpr auto kSuck = static_cast<std::uint8_t>(SuctionCode::kSuck);
+  const bool carry = phase == TrackedPhase::kCarry;
+  const auto k = static_cast<std::size_t>(step);
+  const auto& codes = episode.action_suction;
+  // last_edge: the last release -> suck edge (picks come before it).
+  std::size_t last_edge = 0;
+  for (std::size_t i = 1; i < codes.size(); ++i)
+    if (codes[i] == kSuck && codes[i - 1] != kSuck) last_edge = i;
+  for (std::size_t t = 0; t + k < episode.length(); t += static_cast<std::size_t>(stride)) {
+    if (t >= episode.u.size() || episode.u[t] != (carry ? 0.0f : 1.0f)) continue;  // u_t = 1 - h_t (eq. 2)
+    if (!carry && t + k >= last_edge) continue;
+    bool in_phase = true;
+    for (std::size_t i = t; i <= t + k && in_phase; ++i) in_phase = (codes[i] == kSuck) == carry;
+    if (!in_phase) continue;
+    const ActionChunk chunk = policy.infer(observation_from_episode(episode, t));
+    const auto& q = episode.qpos[t];
+    for (std::size_t j = 0; j < q.size(); ++j) {
+      const double p = chunk.actions.at(k).q_target[j] - q[j];
+      const double d = episode.action_arm[t + k][j] - q[j];
+      tracking.demonstrated_sq[j] += d * d;
+      tracking.predicted_sq[j] += p * p;
+      tracking.cross[j] += p * d;
+      tracking.error_sq[j] += (p - d) * (p - d);
+    }
+    ++tracking.frames;
+  }
+}
+
+}  // namespace clap::policy
