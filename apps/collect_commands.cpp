@@ -69,7 +69,8 @@ nlohmann::json expert_json(const tasks::ExpertConfig& e) {
   return {{"speed_m_s", e.speed_m_s},           {"min_segment_s", e.min_segment_s},
           {"press_depth_m", e.press_depth_m},   {"wait_seal_s", e.wait_seal_s},
           {"release_s", e.release_s},           {"max_grasp_attempts", e.max_grasp_attempts},
-          {"detour_clearance_m", e.detour_clearance_m}};
+          {"detour_clearance_m", e.detour_clearance_m},
+          {"disassembly_turns_at_pick", e.disassembly_turns_at_pick}};
 }
 
 nlohmann::json operator_json(const OperatorConfig& o) {

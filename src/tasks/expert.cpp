@@ -225,9 +225,18 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
   const Pose b = robot_.block_pose(block);
   const double top = b.position.z + kHalfEdgeM;
   const double transit = std::max(kEmptyTransitZ, top + kHoverAboveTopM);
-  // The cup is round: any yaw seals; keep the wrist unturned.
+  // The cup is round: any yaw seals; keep the wrist unturned, or turned ahead
+  // by the yaw the block must turn (ExpertConfig::disassembly_turns_at_pick).
   CupWaypoint above = CupWaypoint::at(b.position.x, b.position.y, transit, 0.0);
   above.yaw_offset = 0.0;
+  if (config_.mode == ExpertMode::kDisassemble && config_.disassembly_turns_at_pick) {
+    // plan_after_seal() lets go with the cup at goal_yaw - (block yaw - cup
+    // yaw), modulo 90 deg, nearest the goal's azimuth: pick with the cup at
+    // the azimuth plus the block's residual and it lets go unturned.
+    const Pose goal = goal_of(block);
+    above.yaw_offset = symmetric_yaw_residual(yaw_of(goal) - std::atan2(goal.position.y, goal.position.x),
+                                              yaw_of(b) - above.azimuth, 4);
+  }
   // Press first, then suck (Sec. III-C): the descent ends just above the
   // face, the cup is pressed on it with the driver released, and suction is
   // commanded with the lip already on the face, so a seal that will form

@@ -2,7 +2,11 @@
 // forward from seeded scenes and takes a built structure apart in reverse.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "clap/sim/sim_robot.h"
+#include "clap/kinematics/z1_kinematics.h"
 #include "clap/tasks/scene_random.h"
 #include "clap/tasks/trial.h"
 
@@ -76,6 +80,41 @@ TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
         std::find(first_held.begin(), first_held.end(), t.held_block) == first_held.end())
       first_held.push_back(t.held_block);
   EXPECT_EQ(first_held, (std::vector<int>{3, 2, 1, 0}));
+}
+
+// The wrist's turn (the cup's yaw less its azimuth about the base, modulo
+// 90 deg, degrees) at each let-go of a disassembly: what the reversed
+// demonstration (eq. 8) meets that block with.
+std::vector<double> wrist_turn_at_each_let_go(bool turns_at_pick) {
+  const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
+  auto opt = fast_options();
+  opt.expert.mode = ExpertMode::kDisassemble;
+  opt.expert.disassembly_turns_at_pick = turns_at_pick;
+  std::vector<double> turns;
+  int held = -1;
+  const auto out = run_expert_trial(built, opt, [&](const sim::SimRobot& robot, const ExpertTick& tick) {
+    if (held >= 0 && tick.held_block < 0) {
+      const Pose tool = robot.tool_pose();
+      const Vec3 z = kinematics::from_pose(tool).axis_z();  // top-down: the cup's yaw in the table plane
+      const double turn = symmetric_yaw_residual(std::atan2(tool.position.y, tool.position.x),
+                                                 std::atan2(z.y, z.x), 4);
+      turns.push_back(turn * 180.0 / M_PI);
+    }
+    held = tick.held_block;
+  });
+  EXPECT_TRUE(out.disassembled);
+  return turns;
+}
+
+TEST(ScriptedExpert, DisassemblyTurnsTheWristAtThePickSoReversedItTurnsWhileCarrying) {
+  const auto turned_at_pick = wrist_turn_at_each_let_go(true);
+  ASSERT_EQ(turned_at_pick.size(), 4u);
+  for (const double turn : turned_at_pick) EXPECT_NEAR(turn, 0.0, 3.0);
+  // Picking unturned instead, the disassembly lets go turned to each table
+  // target's yaw, which the reversed approach would have to read.
+  double largest = 0.0;
+  for (const double turn : wrist_turn_at_each_let_go(false)) largest = std::max(largest, std::fabs(turn));
+  EXPECT_GT(largest, 10.0);
 }
 
 }  // namespace
