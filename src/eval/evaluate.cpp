@@ -64,6 +64,8 @@ nlohmann::json to_json(const TrialResult& t) {
   j["central_press_lowest_mm"] = t.central_press_lowest_mm;
   j["central_press_lowest_commanded_mm"] = t.central_press_lowest_commanded_mm;
   j["set_down_lateral_mm"] = t.set_down_lateral_mm;
+  j["set_down_radial_mm"] = t.set_down_radial_mm;
+  j["set_down_tangential_mm"] = t.set_down_tangential_mm;
   j["set_down_height_mm"] = t.set_down_height_mm;
   j["set_down_yaw_deg"] = t.set_down_yaw_deg;
   j["set_down_grasp_yaw_deg"] = t.set_down_grasp_yaw_deg;
@@ -102,6 +104,8 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.central_press_lowest_commanded_mm =
       j.value("central_press_lowest_commanded_mm", std::vector<double>{});
   t.set_down_lateral_mm = j.value("set_down_lateral_mm", std::vector<double>{});
+  t.set_down_radial_mm = j.value("set_down_radial_mm", std::vector<double>{});
+  t.set_down_tangential_mm = j.value("set_down_tangential_mm", std::vector<double>{});
   t.set_down_height_mm = j.value("set_down_height_mm", std::vector<double>{});
   t.set_down_yaw_deg = j.value("set_down_yaw_deg", std::vector<double>{});
   t.set_down_grasp_yaw_deg = j.value("set_down_grasp_yaw_deg", std::vector<double>{});

@@ -321,7 +321,11 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
       const double d = geom::dist(centre, g.position);
       if (d < nearest) {
         nearest = d;
-        s.lateral_mm = 1000.0 * std::hypot(centre.x - g.position.x, centre.y - g.position.y);
+        const double dx = centre.x - g.position.x, dy = centre.y - g.position.y;
+        const double azimuth = std::atan2(g.position.y, g.position.x);
+        s.lateral_mm = 1000.0 * std::hypot(dx, dy);
+        s.radial_mm = 1000.0 * (dx * std::cos(azimuth) + dy * std::sin(azimuth));
+        s.tangential_mm = 1000.0 * (-dx * std::sin(azimuth) + dy * std::cos(azimuth));
         s.height_mm = 1000.0 * (centre.z - g.position.z);
         s.yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(block), yaw_of(g), 4)) * 180.0 / geom::kPi;
         s.grasp_yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(grasped), yaw_of(g), 4)) * 180.0 / geom::kPi;

@@ -53,6 +53,7 @@ struct TrialResult {
   // the nearest goal slot as it was let go (tasks::set_down_geometry), and how
   // many carried blocks were lost under suction instead.
   std::vector<double> set_down_lateral_mm, set_down_height_mm, set_down_yaw_deg;
+  std::vector<double> set_down_radial_mm, set_down_tangential_mm;  // the lateral offset about the base
   std::vector<double> set_down_grasp_yaw_deg;  // ... and the yaw it had when picked up
   // ... and what the carry turned it, signed: its yaw, and its azimuth about the base
   std::vector<double> set_down_carry_turn_deg, set_down_carry_azimuth_deg;

@@ -165,6 +165,12 @@ struct SetDownGeometry {
   int block = -1;          // the block let go
   bool released = false;   // the release command was in force (else the seal gave way under suction)
   double lateral_mm = 0.0; // block centre to the slot centre, horizontally
+  // ... split about the base: along the base -> slot direction (+: beyond the
+  // slot, -: short of it) and across it (+: anticlockwise seen from above).
+  // An arm that sags or lags shows as radial offset, one that misjudges the
+  // base's turn as tangential.
+  double radial_mm = 0.0;
+  double tangential_mm = 0.0;
   double height_mm = 0.0;  // block centre above the slot centre
   double yaw_deg = 0.0;    // block yaw against the slot's, either way (four-fold symmetric: 0..45)
   // The same on the first tick of this hold: what the carry had to turn. A

@@ -142,6 +142,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.central_press_lowest_mm = {-0.5, 4.0, 1.0, -1.5};
   t.central_press_lowest_commanded_mm = {-1.0, 4.0, 0.5, -3.5};
   t.set_down_lateral_mm = {48.0, 3.5};
+  t.set_down_radial_mm = {-40.0, 3.0};
+  t.set_down_tangential_mm = {26.5, -1.8};
   t.set_down_height_mm = {12.0, 0.5};
   t.set_down_yaw_deg = {20.0, 1.0};
   t.set_down_grasp_yaw_deg = {21.0, 30.0};
@@ -157,6 +159,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.central_press_lowest_mm, t.central_press_lowest_mm);
   EXPECT_EQ(back.central_press_lowest_commanded_mm, t.central_press_lowest_commanded_mm);
   EXPECT_EQ(back.set_down_lateral_mm, t.set_down_lateral_mm);
+  EXPECT_EQ(back.set_down_radial_mm, t.set_down_radial_mm);
+  EXPECT_EQ(back.set_down_tangential_mm, t.set_down_tangential_mm);
   EXPECT_EQ(back.set_down_height_mm, t.set_down_height_mm);
   EXPECT_EQ(back.set_down_yaw_deg, t.set_down_yaw_deg);
   EXPECT_EQ(back.set_down_grasp_yaw_deg, t.set_down_grasp_yaw_deg);

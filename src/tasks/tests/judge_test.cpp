@@ -268,6 +268,9 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
   EXPECT_NEAR(set_downs[0].time_s, 10 / 30.0, 1e-9);
   EXPECT_TRUE(set_downs[0].released);
   EXPECT_NEAR(set_downs[0].lateral_mm, 15.0, 1e-6);
+  // 15 mm along +y with the pad straight out along +x: across, anticlockwise.
+  EXPECT_NEAR(set_downs[0].radial_mm, 0.0, 1e-6);
+  EXPECT_NEAR(set_downs[0].tangential_mm, 15.0, 1e-6);
   EXPECT_NEAR(set_downs[0].height_mm, 4.0, 1e-6);
   EXPECT_NEAR(set_downs[0].yaw_deg, 0.2 * 180.0 / 3.14159265358979323846, 1e-6);
   EXPECT_NEAR(set_downs[0].grasp_yaw_deg, 0.3 * 180.0 / 3.14159265358979323846, 1e-6);
@@ -279,6 +282,8 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
   EXPECT_EQ(set_downs[1].block, 1);
   EXPECT_FALSE(set_downs[1].released);
   EXPECT_NEAR(set_downs[1].lateral_mm, 2.0, 1e-6);
+  EXPECT_NEAR(set_downs[1].radial_mm, 2.0, 1e-6);  // the pad is straight out along +x: beyond it
+  EXPECT_NEAR(set_downs[1].tangential_mm, 0.0, 1e-6);
   EXPECT_NEAR(set_downs[1].height_mm, 0.0, 1e-6);  // the upper slot, not the pad's
 }
 
