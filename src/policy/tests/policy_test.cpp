@@ -380,6 +380,14 @@ TEST(ToolState, FollowsTheNormalisedStateInTheStateTokenWhenOn) {
   EXPECT_FALSE(j.get<ModelConfig>().tool_state);  // checkpoints from before read back without
 }
 
+// The last release -> suck edge of an episode's executed suction (0: none).
+std::size_t last_suck_edge(const data::Episode& ep) {
+  std::size_t edge = 0;
+  for (std::size_t t = 1; t < ep.length(); ++t)
+    if (ep.action_suction[t] == 2 && ep.action_suction[t - 1] != 2) edge = t;
+  return edge;
+}
+
 // A policy that sucks from a fixed step of every chunk, or, given the time
 // of the demonstration's suck edge, exactly from the step that reaches it.
 class ScheduledSuction final : public Policy {
@@ -402,9 +410,7 @@ class ScheduledSuction final : public Policy {
 
 TEST(SuctionTiming, LeadBeforeEachEdgeAgainstTheFirstSuckingStep) {
   const auto ep = synthetic_episode(9, 40, 32);
-  std::size_t edge = 0;
-  for (std::size_t t = 1; t < ep.length(); ++t)
-    if (ep.action_suction[t] == 2 && ep.action_suction[t - 1] != 2) edge = t;
+  const std::size_t edge = last_suck_edge(ep);
   ASSERT_GT(edge, 5u);
   ScheduledSuction on_time(0, ep.time_s[edge]);
   SuctionTiming timing;
@@ -453,9 +459,7 @@ class ScaledReplay final : public Policy {
 
 TEST(ChunkTracking, SlopeSaysWhetherTheChunkMakesTheDemonstratedMoveInEachPhase) {
   const auto ep = synthetic_episode(9, 60, 32);
-  std::size_t edge = 0;
-  for (std::size_t t = 1; t < ep.length(); ++t)
-    if (ep.action_suction[t] == 2 && ep.action_suction[t - 1] != 2) edge = t;
+  const std::size_t edge = last_suck_edge(ep);
   ASSERT_GT(edge, 10u);
   for (const auto phase : {TrackedPhase::kCarry, TrackedPhase::kApproach}) {
     SCOPED_TRACE(to_string(phase));
