@@ -115,12 +115,13 @@ struct ExpertConfig {
   int max_grasp_attempts = 5;         // presses per block before giving up
   double detour_clearance_m = 0.115;   // carried paths stay this far (xy) from two-block stacks
   // Disassembly: turn the wrist before each pick by what the block's yaw
-  // must turn to reach its table target (modulo 90 deg), so that the block is
-  // carried with the wrist unturned. Reversed (eq. 8), each demonstration
-  // meets its block with the wrist unturned and makes the turn on the way to
-  // the slot, where the held block and the slot are both in view, as the
-  // assembling expert does. Off, the reversed approach makes the turn, by the
-  // block's yaw read against a slot far away (clap policy joint-tracking).
+  // must turn to reach its table target (modulo 90 deg), so that the carry
+  // turns it back and lets the block go with the wrist unturned. Reversed
+  // (eq. 8), each demonstration meets its block with the wrist unturned and
+  // makes the turn on the way to the slot, where the held block and the slot
+  // are both in view, as the assembling expert does. Off, the reversed
+  // approach makes the turn, by the block's yaw read against a slot far away
+  // (clap policy joint-tracking).
   bool disassembly_turns_at_pick = true;
   std::uint64_t seed = 0;             // disassembly targets and perturbations
 };
