@@ -365,6 +365,30 @@ void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, co
                 kDeg * tracking.predicted_rms(j), kDeg * tracking.error_rms(j), tracking.slope(j),
                 kDeg * (norm.q99()[j] - norm.q01()[j]));
 }
+// The options every open-loop check over a folder of episodes takes.
+struct OpenLoopArgs {
+  std::string ckpt, data;
+  int episodes = 40, threads = 1;
+  std::uint64_t seed = 0;
+};
+void add_open_loop_options(CLI::App& sub, OpenLoopArgs& a) {
+  sub.add_option("checkpoint", a.ckpt, "Checkpoint file or training output folder")->required();
+  sub.add_option("--data", a.data, "Folder of HDF5 episodes")->required();
+  sub.add_option("--episodes", a.episodes, "Spread this many episodes over the folder (0: all)")
+      ->capture_default_str();
+  sub.add_option("--threads", a.threads, "Torch threads");
+  sub.add_option("--seed", a.seed, "Flow-noise seed");
+}
+struct TimingArgs {
+  OpenLoopArgs in;
+  int max_lead = 15;
+};
+struct TrackingArgs {
+  OpenLoopArgs in;
+  std::string phase = "carry";
+  int step = policy::kExecutedSteps - 1, stride = 3;
+};
+
 }  // namespace
 
 CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
@@ -444,49 +468,29 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   infer->add_option("--seed", ia->seed, "Flow-noise seed");
   infer->callback([ia] { run_infer(ia->ckpt, ia->episode, ia->frame, ia->png, ia->keypoints_png, ia->threads, ia->seed); });
 
-  struct TimingArgs {
-    std::string ckpt, data;
-    int episodes = 40, max_lead = 15, threads = 1;
-    std::uint64_t seed = 0;
-  };
   auto ta = std::make_shared<TimingArgs>();
   auto* timing = pol->add_subcommand(
       "suction-timing", "When the inferred chunks switch suction on, against the demonstrations' suck edges");
-  timing->add_option("checkpoint", ta->ckpt, "Checkpoint file or training output folder")->required();
-  timing->add_option("--data", ta->data, "Folder of HDF5 episodes")->required();
-  timing->add_option("--episodes", ta->episodes, "Spread this many episodes over the folder (0: all)")
-      ->capture_default_str();
+  add_open_loop_options(*timing, ta->in);
   timing->add_option("--max-lead", ta->max_lead, "Frames before each edge to infer at")
       ->check(CLI::Range(0, 49))->capture_default_str();
-  timing->add_option("--threads", ta->threads, "Torch threads");
-  timing->add_option("--seed", ta->seed, "Flow-noise seed");
   timing->callback([ta] {
-    run_suction_timing(policy::checkpoint_file(ta->ckpt).string(), ta->data, ta->episodes, ta->max_lead,
-                       ta->threads, ta->seed);
+    run_suction_timing(policy::checkpoint_file(ta->in.ckpt).string(), ta->in.data, ta->in.episodes, ta->max_lead,
+                       ta->in.threads, ta->in.seed);
   });
 
-  struct TrackingArgs {
-    std::string ckpt, data, phase = "carry";
-    int episodes = 40, step = policy::kExecutedSteps - 1, stride = 3, threads = 1;
-    std::uint64_t seed = 0;
-  };
   auto ca = std::make_shared<TrackingArgs>();
   auto* tracking = pol->add_subcommand(
       "joint-tracking", "How closely the inferred chunks follow the demonstrations' joint moves in one phase");
-  tracking->add_option("checkpoint", ca->ckpt, "Checkpoint file or training output folder")->required();
-  tracking->add_option("--data", ca->data, "Folder of HDF5 episodes")->required();
+  add_open_loop_options(*tracking, ca->in);
   tracking->add_option("--phase", ca->phase, "carry (holding a block) or approach (to the next pick)")
-      ->capture_default_str();
-  tracking->add_option("--episodes", ca->episodes, "Spread this many episodes over the folder (0: all)")
       ->capture_default_str();
   tracking->add_option("--step", ca->step, "Chunk step to compare (24: the last executed)")
       ->check(CLI::Range(0, 49))->capture_default_str();
-  tracking->add_option("--stride", ca->stride, "Infer at every n-th carry frame")
+  tracking->add_option("--stride", ca->stride, "Infer at every n-th frame (those in the phase)")
       ->check(CLI::PositiveNumber)->capture_default_str();
-  tracking->add_option("--threads", ca->threads, "Torch threads");
-  tracking->add_option("--seed", ca->seed, "Flow-noise seed");
   tracking->callback([ca] {
-    run_joint_tracking(policy::checkpoint_file(ca->ckpt).string(), ca->data, ca->phase, ca->episodes, ca->step,
-                       ca->stride, ca->threads, ca->seed);
+    run_joint_tracking(policy::checkpoint_file(ca->in.ckpt).string(), ca->in.data, ca->phase, ca->in.episodes,
+                       ca->step, ca->stride, ca->in.threads, ca->in.seed);
   });
 });
