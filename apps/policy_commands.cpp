@@ -29,7 +29,8 @@ namespace policy = clap::policy;
 struct TrainArgs {
   std::string data, out, variant = "full", preset = "quick", task, model, encoder;
   std::int64_t steps = 0, pretrain_steps = -1;
-  int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1;
+  int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1,
+      object_turn = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0;
   bool resume = false, fp32 = false, wrist_keypoints = false;
@@ -49,6 +50,7 @@ void run_train(const TrainArgs& a) {
     if (a.object_tokens >= 0) o.config.object_tokens = a.object_tokens;
     if (a.tool_state >= 0) o.config.tool_state = a.tool_state;
     if (a.object_yaw >= 0) o.config.object_yaw = a.object_yaw;
+    if (a.object_turn >= 0) o.config.object_turn = a.object_turn;
     if (a.wrist_keypoints) o.config.wrist_keypoints = true;
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
@@ -418,6 +420,10 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--object-yaw", args->object_yaw,
                     "1: the object tokens also carry the blocks' and the pad's yaw, read by a pretrained yaw head; "
                     "0: position only (the default)")
+      ->check(CLI::Range(0, 1));
+  train->add_option("--object-turn", args->object_turn,
+                    "1: the object tokens also carry each block's turn to the pad's yaw, and the cup tip's "
+                    "that of the block it holds (needs --object-yaw 1); 0: not (the default)")
       ->check(CLI::Range(0, 1));
   train->add_flag("--wrist-keypoints", args->wrist_keypoints,
                   "Also teach the wrist camera's keypoint maps in encoder pretraining");

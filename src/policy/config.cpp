@@ -106,6 +106,7 @@ void validate(const ModelConfig& c) {
   need(c.object_tokens == 0 || c.keypoints >= 3,
        "object_tokens need keypoints >= 3 (the trained block, pad and cup tip maps)");
   need(!c.object_yaw || c.object_tokens > 0, "object_yaw needs object_tokens > 0 (it is read at their peaks)");
+  need(!c.object_turn || c.object_yaw, "object_turn needs object_yaw (the turn is the pad's yaw less a block's)");
   need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
   need(c.backbone_layers >= 1 && c.expert_layers >= 1, "need at least one layer of each");
   need(c.mlp_ratio >= 1 && c.max_text_tokens >= 1, "mlp_ratio and max_text_tokens must be >= 1");
@@ -203,7 +204,7 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
        {"max_text_tokens", c.max_text_tokens}, {"chunk", c.chunk},
        {"action_group", c.action_group}, {"keypoints", c.keypoints},
        {"object_tokens", c.object_tokens}, {"object_yaw", c.object_yaw},
-       {"tool_state", c.tool_state},       {"euler_steps", c.euler_steps}};
+       {"object_turn", c.object_turn},     {"tool_state", c.tool_state},       {"euler_steps", c.euler_steps}};
 }
 
 void from_json(const nlohmann::json& j, ModelConfig& c) {
@@ -224,6 +225,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.object_tokens = j.value("object_tokens", 0);  // nor object tokens
   c.tool_state = j.value("tool_state", false);    // nor the tool pose in the state
   c.object_yaw = j.value("object_yaw", false);    // nor yaw in the object tokens
+  c.object_turn = j.value("object_turn", false);  // nor the turn each block needs
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -250,7 +252,8 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"encoder", to_string(c.encoder)},
        {"pretrain_steps", c.pretrain_steps}, {"keypoints", c.keypoints},
        {"object_tokens", c.object_tokens}, {"tool_state", c.tool_state},
-       {"object_yaw", c.object_yaw},       {"wrist_keypoints", c.wrist_keypoints},
+       {"object_yaw", c.object_yaw},       {"object_turn", c.object_turn},
+       {"wrist_keypoints", c.wrist_keypoints},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -281,6 +284,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.object_tokens = j.value("object_tokens", -1);
   c.tool_state = j.value("tool_state", -1);
   c.object_yaw = j.value("object_yaw", -1);
+  c.object_turn = j.value("object_turn", -1);
   c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.checkpoint_every = j.at("checkpoint_every");
 }

@@ -135,7 +135,27 @@ ObjectPeaks object_peaks(const Tensor& logits, int blocks) {
   return out;
 }
 
-Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw) {
+Tensor object_turns(const ObjectPeaks& peaks, const Tensor& yaw_under) {
+  const auto B = yaw_under.size(0), P = peaks.index.size(1), blocks = P - 2;
+  // Unit harmonics, so that the product below is an angle, not a confidence.
+  const auto unit = [](const Tensor& cs) { return cs / cs.norm(2, -1, true).clamp_min(1e-3); };
+  const auto block = unit(yaw_under.narrow(1, 0, blocks).narrow(2, kBlockYawMap, 2));          // (B, n, 2)
+  const auto pad = unit(yaw_under.select(1, blocks).narrow(1, kPadYawMap + 2, 2)).unsqueeze(1);  // (B, 1, 2)
+  // e^{i 4 (pad - block)} = e^{i 4 pad} * conj(e^{i 4 block}).
+  const auto c = pad.select(2, 0) * block.select(2, 0) + pad.select(2, 1) * block.select(2, 1);
+  const auto s = pad.select(2, 1) * block.select(2, 0) - pad.select(2, 0) * block.select(2, 1);
+  const auto turn = torch::stack({c, s, torch::atan2(s, c) / M_PI}, -1);  // atan2 / 4 / (pi / 4)
+  // The cup tip's: the block peaks weighted by nearness to the tip's, a
+  // block's width (about 0.2 in image units at 96 px) making the held block's
+  // weight all but one.
+  const auto xy = peaks.xy.detach();
+  const auto tip = xy.select(1, P - 1).unsqueeze(1);
+  const auto near = torch::softmax(-(xy.narrow(1, 0, blocks) - tip).pow(2).sum(-1) / 0.01, 1);
+  const auto held = (near.unsqueeze(2) * turn).sum(1, true);
+  return torch::cat({turn, torch::zeros({B, 1, kTurnValues}, turn.options()), held}, 1);
+}
+
+Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw, bool turn) {
   const auto B = features.size(0), P = peaks.index.size(1);
   const auto under = [&](const Tensor& maps) {  // (B, C, M, M) -> (B, P, C) at each peak
     return maps.to(torch::kFloat).flatten(2).gather(2, peaks.index.unsqueeze(1).expand({B, maps.size(1), P}))
@@ -149,7 +169,11 @@ Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, con
     auto own = torch::zeros({P, kYawMaps});
     own.index_put_({peaks.kind == 0, torch::indexing::Slice(kBlockYawMap, kBlockYawMap + 2)}, 1.0);
     own.index_put_({peaks.kind == 1, torch::indexing::Slice(kPadYawMap, kPadYawMap + 4)}, 1.0);
-    parts.push_back(under(yaw) * own.to(yaw.device()).unsqueeze(0));
+    const auto yaw_under = under(yaw);
+    parts.push_back(yaw_under * own.to(yaw.device()).unsqueeze(0));
+    // Detached: the yaw head is taught by its own targets, and atan2 has no
+    // gradient where both harmonics vanish.
+    if (turn) parts.push_back(object_turns(peaks, yaw_under.detach()));
   }
   parts.push_back(under(features));
   return torch::cat(parts, 2);
@@ -170,7 +194,9 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
         keypoint_proj = register_module("keypoint_proj", nn::Linear(3 * c.keypoints, c.width));
         if (c.object_tokens > 0) {
           object_tokens = c.object_tokens;
-          object_proj = register_module("object_proj", nn::Linear(6 + (c.object_yaw ? kYawMaps : 0) + out, c.width));
+          object_turn = c.object_turn;
+          const int yaw_values = (c.object_yaw ? kYawMaps : 0) + (c.object_turn ? kTurnValues : 0);
+          object_proj = register_module("object_proj", nn::Linear(6 + yaw_values + out, c.width));
           if (c.object_yaw) {
             // Two layers: a harmonic of an edge's direction is not a linear
             // function of the features that see the edge.
@@ -224,7 +250,7 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor
           if (yaw_maps) yaw = yaw_maps->forward(gelu_tanh(yaw_hidden->forward(head_features))).to(torch::kFloat);
           if (yaw_out) *yaw_out = yaw;
           objects = object_proj->forward(
-              object_token_inputs(object_peaks(head_logits, object_tokens), head_features, yaw));
+              object_token_inputs(object_peaks(head_logits, object_tokens), head_features, yaw, object_turn));
         }
       }
     }

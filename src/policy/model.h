@@ -94,6 +94,7 @@ struct ImageEncoderImpl : torch::nn::Module {
   torch::nn::Conv2d yaw_hidden{nullptr}, yaw_maps{nullptr};  // object_yaw
   static constexpr int kYawHidden = 32;
   int object_tokens = 0;
+  bool object_turn = false;
   int cells = 0;  // tokens per camera edge (image_size / patch)
   torch::Tensor position;  // (2, tokens_per_camera, D)
   torch::nn::LayerNorm ln{nullptr};
@@ -245,9 +246,18 @@ inline constexpr std::int64_t kPadYawMap = 2;    // to 5
 // One row per peak: x, y, heat, kind one-hot (3), with yaw (B, kYawMaps, M,
 // M) given the yaw maps under the peak that belong to its kind (a block's
 // two, the pad's four, zeros for the rest and for the cup tip: kYawMaps
-// values), then the features (B, C, M, M) under the peak: (B, P, 6 [+ 6] + C).
+// values), with turn also object_turns' kTurnValues, then the features
+// (B, C, M, M) under the peak: (B, P, 6 [+ 6 [+ 3]] + C).
 torch::Tensor object_token_inputs(const ObjectPeaks& peaks, const torch::Tensor& features,
-                                  const torch::Tensor& yaw = {});
+                                  const torch::Tensor& yaw = {}, bool turn = false);
+// The turn each block needs to reach its slot (ModelConfig::object_turn),
+// from the yaw maps under the peaks (B, P, kYawMaps): per block peak the
+// pad's four-fold yaw less the block's, as cos 4d, sin 4d and d / 45 deg
+// (d in -45..45 deg); zeros for the pad; for the cup tip, the turns of the
+// block peaks weighted by a softmax of their nearness to it (the held
+// block's). (B, P, kTurnValues).
+inline constexpr std::int64_t kTurnValues = 3;
+torch::Tensor object_turns(const ObjectPeaks& peaks, const torch::Tensor& yaw_under);
 
 // Encoder pretraining (trainer.cpp). privileged_labels' blocks start at this column.
 inline constexpr std::int64_t kLabelBlocks = 9;

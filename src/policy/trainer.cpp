@@ -681,6 +681,8 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   // Yaw is read at the object tokens' peaks: none, no yaw, unless asked for.
   if (!opt.resume && mc.object_tokens == 0) mc.object_yaw = false;
   if (!opt.resume && cfg.object_yaw >= 0) mc.object_yaw = cfg.object_yaw != 0;
+  if (!opt.resume && !mc.object_yaw) mc.object_turn = false;  // the turn is a difference of yaws
+  if (!opt.resume && cfg.object_turn >= 0) mc.object_turn = cfg.object_turn != 0;
   if (!opt.resume && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);

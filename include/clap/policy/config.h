@@ -97,6 +97,16 @@ struct ModelConfig {
   // policy trained on them still kept its wrist still through the carry and
   // did worse closed loop than without. Checkpoints from before read back without.
   bool object_yaw = false;
+  // The object tokens also carry the turn each block needs to reach its slot
+  // (needs object_yaw): the pad's four-fold yaw less the block's, read from
+  // the yaw head at the two peaks, as (cos 4 d, sin 4 d, d / 45 deg); the cup
+  // tip's token carries the turn of the block nearest it, the one it holds.
+  // Every block's slot has the pad's yaw (tasks/task_layout.h), so this is the
+  // wrist's remaining turn while carrying. The yaws alone were not enough:
+  // measured (docs/results.md, run J) the policy learnt each training scene's
+  // turn instead of taking the difference, a product the token's linear
+  // projection cannot form. Off by default; checkpoints from before read back without.
+  bool object_turn = false;
   // The state token also gets the cup's pose computed from q_t by forward
   // kinematics (kToolStateDim values; no new information), so that the lip's
   // height over the table need not be learned from six joint angles. Off by
@@ -148,6 +158,7 @@ struct TrainConfig {
   int object_tokens = -1;        // overrides the preset's ModelConfig::object_tokens when >= 0
   int tool_state = -1;           // 0 / 1 overrides the preset's ModelConfig::tool_state
   int object_yaw = -1;           // 0 / 1 overrides the preset's ModelConfig::object_yaw
+  int object_turn = -1;          // 0 / 1 overrides the preset's ModelConfig::object_turn
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

@@ -302,6 +302,45 @@ TEST(ObjectYaw, IsTaughtAroundEachLabelledPointAndReadAtItsPeak) {
   EXPECT_EQ(rows[0][3].narrow(0, 6, detail::kYawMaps).abs().sum().item<float>(), 0.0f);
 }
 
+TEST(ObjectTurn, IsThePadsYawLessEachBlocksAndTheCupTipCarriesTheHeldOnes) {
+  // A 24 x 24 map: block a at (row 6, col 4) turned 0.2 rad, block b at
+  // (6, 16) turned -1.0 rad, the pad at (18, 12) turned 0.3 rad, the cup tip
+  // one pixel below block a (holding it).
+  const int M = 24;
+  auto logits = torch::full({1, 3, M, M}, -6.0);
+  logits[0][0][6][4] = 6.0;
+  logits[0][0][6][16] = 5.0;
+  logits[0][1][18][12] = 6.0;
+  logits[0][2][7][4] = 6.0;
+  auto yaw = torch::zeros({1, detail::kYawMaps, M, M});
+  const auto fill = [&](int map, int row, int col, double value) {
+    yaw[0][map].narrow(0, row - 1, 3).narrow(1, col - 1, 3).fill_(value);
+  };
+  // Harmonics at half strength: the turn reads their angle, not their length.
+  fill(detail::kBlockYawMap, 6, 4, 0.5 * std::cos(4 * 0.2));
+  fill(detail::kBlockYawMap + 1, 6, 4, 0.5 * std::sin(4 * 0.2));
+  fill(detail::kBlockYawMap, 6, 16, std::cos(4 * -1.0));
+  fill(detail::kBlockYawMap + 1, 6, 16, std::sin(4 * -1.0));
+  fill(detail::kPadYawMap + 2, 18, 12, std::cos(4 * 0.3));
+  fill(detail::kPadYawMap + 3, 18, 12, std::sin(4 * 0.3));
+  const auto peaks = detail::object_peaks(logits, 2);
+  const auto rows = detail::object_token_inputs(peaks, torch::zeros({1, 5, M, M}), yaw, true);
+  ASSERT_EQ(rows.sizes(), (std::vector<std::int64_t>{1, 4, 6 + detail::kYawMaps + detail::kTurnValues + 5}));
+  const auto turn = rows[0].narrow(1, 6 + detail::kYawMaps, detail::kTurnValues);
+  const int a = peaks.index[0][0].item<std::int64_t>() == 6 * M + 4 ? 0 : 1, b = 1 - a;
+  const auto expect_turn = [&](int row, double d) {
+    EXPECT_NEAR(turn[row][0].item<double>(), std::cos(4 * d), 1e-5) << "row " << row;
+    EXPECT_NEAR(turn[row][1].item<double>(), std::sin(4 * d), 1e-5) << "row " << row;
+    EXPECT_NEAR(turn[row][2].item<double>(), d / (M_PI / 4), 1e-5) << "row " << row;
+  };
+  expect_turn(a, 0.1);                 // 0.3 - 0.2
+  expect_turn(b, 1.3 - M_PI / 2);      // 0.3 + 1.0, the same slot a quarter turn back
+  EXPECT_EQ(turn[2].abs().sum().item<float>(), 0.0f);  // the pad's own row
+  expect_turn(3, 0.1);                 // the cup tip: block a's, the one under it
+  // Without the option the rows are as before.
+  EXPECT_EQ(detail::object_token_inputs(peaks, torch::zeros({1, 5, M, M}), yaw).size(2), 6 + detail::kYawMaps + 5);
+}
+
 TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
   torch::manual_seed(4);
   auto c = model_preset("small");
@@ -338,6 +377,18 @@ TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
     no_tokens.object_yaw = false;
     EXPECT_NO_THROW(validate(no_tokens));
   }
+  EXPECT_FALSE(j.get<ModelConfig>().object_turn);  // off unless asked for
+  c.object_turn = true;
+  j = c;
+  EXPECT_TRUE(j.get<ModelConfig>().object_turn);
+  j.erase("object_turn");
+  EXPECT_FALSE(j.get<ModelConfig>().object_turn);  // checkpoints from before read back without
+  {
+    auto no_yaw = c;
+    no_yaw.object_yaw = false;
+    EXPECT_THROW(validate(no_yaw), std::invalid_argument);  // the turn is a difference of yaws
+  }
+  c.object_turn = false;
   c.keypoints = 2;
   EXPECT_THROW(validate(c), std::invalid_argument);
 }
@@ -887,9 +938,11 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   auto o = smoke_options(out);
   o.config.encoder = EncoderMode::kPretrained;
   o.config.steps = 30;
-  o.config.object_yaw = 1;  // the yaw head is pretrained and read into the object tokens too
+  o.config.object_yaw = 1;   // the yaw head is pretrained and read into the object tokens too
+  o.config.object_turn = 1;  // and the turns taken from it
   const auto r = train_on_episodes(o, {synthetic_episode(51), synthetic_episode(52)});
   EXPECT_TRUE(read_checkpoint_summary(out).model.object_yaw);
+  EXPECT_TRUE(read_checkpoint_summary(out).model.object_turn);
   EXPECT_LT(r.trainable_parameters, r.parameters);
   EXPECT_GT(r.encoder_pretrain_seconds, 0.0);
   EXPECT_LT(r.last_loss, r.first_loss);
