@@ -15,6 +15,7 @@
 #include "clap/policy/native_policy.h"
 #include "clap/policy/suction_timing.h"
 #include "clap/policy/transforms.h"
+#include "clap/policy/turn_reading.h"
 #include "clap/sim/camera_geometry.h"
 #include "clap/sim/scene_spec.h"
 #include "clap/viz/image_io.h"
@@ -367,6 +368,34 @@ void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, co
                 kDeg * tracking.predicted_rms(j), kDeg * tracking.error_rms(j), tracking.slope(j),
                 kDeg * (norm.q99()[j] - norm.q01()[j]));
 }
+
+// policy::add_turn_reading over a spread of a folder's episodes; prints how
+// far the held block's turn, as the encoder reads it, is from the true one.
+void run_turn_reading(const std::string& ckpt, const std::string& data_dir, int max_episodes, int stride,
+                      int threads, std::uint64_t seed) {
+  auto [p, files] = open_loop_inputs(ckpt, data_dir, max_episodes, threads, seed);
+  policy::TurnReading reading;
+  for (const auto& file : files) {
+    try {
+      policy::add_turn_reading(*p, clap::data::read_episode(file), stride, reading);
+    } catch (const std::exception& e) {
+      throw CommandError(file.string() + ": " + e.what());
+    }
+    std::fprintf(stderr, "\r%s: %zu carry frames so far", file.filename().c_str(), reading.frames());
+  }
+  std::fprintf(stderr, "\n");
+  if (reading.frames() == 0) throw CommandError("no carry frames in " + data_dir);
+  constexpr double kDeg = 180.0 / std::numbers::pi;
+  auto errors = reading.abs_errors();
+  std::sort(errors.begin(), errors.end());
+  const auto at = [&](double q) { return kDeg * errors[static_cast<std::size_t>(q * double(errors.size() - 1))]; };
+  std::printf("# %s: the held block's turn to the pad's yaw, read by the object tokens, at %zu carry frames "
+              "(%zu episodes)\n", p->info().name.c_str(), reading.frames(), files.size());
+  std::printf("# true_turn_rms_deg  error_median_deg  error_q75_deg  error_q90_deg  slope\n");
+  std::printf("%19.2f %17.2f %14.2f %14.2f %6.2f\n", kDeg * reading.truth_rms(), at(0.5), at(0.75), at(0.9),
+              reading.slope());
+}
+
 // The options every open-loop check over a folder of episodes takes.
 struct OpenLoopArgs {
   std::string ckpt, data;
@@ -483,6 +512,17 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   timing->callback([ta] {
     run_suction_timing(policy::checkpoint_file(ta->in.ckpt).string(), ta->in.data, ta->in.episodes, ta->max_lead,
                        ta->in.threads, ta->in.seed);
+  });
+
+  auto ra = std::make_shared<TrackingArgs>();
+  auto* turn = pol->add_subcommand(
+      "turn-reading", "How well the object tokens read the turn a held block needs to reach the pad's yaw");
+  add_open_loop_options(*turn, ra->in);
+  turn->add_option("--stride", ra->stride, "Read at every n-th carry frame")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  turn->callback([ra] {
+    run_turn_reading(policy::checkpoint_file(ra->in.ckpt).string(), ra->in.data, ra->in.episodes, ra->stride,
+                     ra->in.threads, ra->in.seed);
   });
 
   auto ca = std::make_shared<TrackingArgs>();

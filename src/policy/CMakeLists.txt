@@ -3,7 +3,7 @@
 # trainer, checkpoints. The only library that includes torch; its public
 # headers (include/clap/policy) do not.
 add_library(clap_policy config.cpp transforms.cpp synthetic.cpp model.cpp trainer.cpp native_policy.cpp
-            suction_timing.cpp chunk_tracking.cpp)
+            suction_timing.cpp chunk_tracking.cpp turn_reading.cpp)
 target_link_libraries(clap_policy
   PUBLIC clap_headers clap_common clap_data nlohmann_json::nlohmann_json
   PRIVATE clap_viz clap_kinematics ${CLAP_TORCH_LIBS} clap_warnings)

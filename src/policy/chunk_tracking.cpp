@@ -28,11 +28,9 @@ double JointTracking::demonstrated_rms(std::size_t joint) const { return rms(dem
 double JointTracking::predicted_rms(std::size_t joint) const { return rms(predicted_sq.at(joint), frames); }
 double JointTracking::error_rms(std::size_t joint) const { return rms(error_sq.at(joint), frames); }
 
-void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPhase phase, int step,
-                        int stride, JointTracking& tracking) {
-  if (step < 0 || step >= policy.info().chunk_size)
-    throw std::invalid_argument("add_joint_tracking: step must be in [0, chunk)");
-  if (stride < 1) throw std::invalid_argument("add_joint_tracking: stride must be >= 1");
+std::vector<std::size_t> phase_frames(const data::Episode& episode, TrackedPhase phase, int step, int stride) {
+  if (step < 0) throw std::invalid_argument("phase_frames: step must be >= 0");
+  if (stride < 1) throw std::invalid_argument("phase_frames: stride must be >= 1");
   constexpr auto kSuck = static_cast<std::uint8_t>(SuctionCode::kSuck);
   const bool carry = phase == TrackedPhase::kCarry;
   const auto k = static_cast<std::size_t>(step);
@@ -41,12 +39,24 @@ void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPha
   std::size_t last_edge = 0;
   for (std::size_t i = 1; i < codes.size(); ++i)
     if (codes[i] == kSuck && codes[i - 1] != kSuck) last_edge = i;
-  for (std::size_t t = 0; t + k < episode.length(); t += static_cast<std::size_t>(stride)) {
+  std::vector<std::size_t> frames;
+  for (std::size_t t = 0; t + k < episode.length() && t + k < codes.size(); t += static_cast<std::size_t>(stride)) {
     if (t >= episode.u.size() || episode.u[t] != (carry ? 0.0f : 1.0f)) continue;  // u_t = 1 - h_t (eq. 2)
     if (!carry && t + k >= last_edge) continue;
     bool in_phase = true;
     for (std::size_t i = t; i <= t + k && in_phase; ++i) in_phase = (codes[i] == kSuck) == carry;
-    if (!in_phase) continue;
+    if (in_phase) frames.push_back(t);
+  }
+  return frames;
+}
+
+void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPhase phase, int step,
+                        int stride, JointTracking& tracking) {
+  if (step < 0 || step >= policy.info().chunk_size)
+    throw std::invalid_argument("add_joint_tracking: step must be in [0, chunk)");
+  if (stride < 1) throw std::invalid_argument("add_joint_tracking: stride must be >= 1");
+  const auto k = static_cast<std::size_t>(step);
+  for (const auto t : phase_frames(episode, phase, step, stride)) {
     const ActionChunk chunk = policy.infer(observation_from_episode(episode, t));
     const auto& q = episode.qpos[t];
     for (std::size_t j = 0; j < q.size(); ++j) {

@@ -155,12 +155,15 @@ Tensor object_turns(const ObjectPeaks& peaks, const Tensor& yaw_under) {
   return torch::cat({turn, torch::zeros({B, 1, kTurnValues}, turn.options()), held}, 1);
 }
 
+Tensor values_under_peaks(const ObjectPeaks& peaks, const Tensor& maps) {
+  const auto B = maps.size(0), P = peaks.index.size(1);
+  return maps.to(torch::kFloat).flatten(2).gather(2, peaks.index.unsqueeze(1).expand({B, maps.size(1), P}))
+      .transpose(1, 2);
+}
+
 Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw, bool turn) {
   const auto B = features.size(0), P = peaks.index.size(1);
-  const auto under = [&](const Tensor& maps) {  // (B, C, M, M) -> (B, P, C) at each peak
-    return maps.to(torch::kFloat).flatten(2).gather(2, peaks.index.unsqueeze(1).expand({B, maps.size(1), P}))
-        .transpose(1, 2);
-  };
+  const auto under = [&](const Tensor& maps) { return values_under_peaks(peaks, maps); };
   const auto kind = torch::one_hot(peaks.kind, 3).to(torch::kFloat).unsqueeze(0).expand({B, P, 3});
   std::vector<Tensor> parts = {peaks.xy, peaks.heat.unsqueeze(2), kind};
   if (yaw.defined()) {

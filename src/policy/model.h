@@ -236,6 +236,8 @@ struct ObjectPeaks {
   torch::Tensor kind;      // (P) int64: 0 block, 1 pad, 2 cup tip
 };
 ObjectPeaks object_peaks(const torch::Tensor& logits, int blocks);
+// The maps' values (B, C, M, M) at each peak: (B, P, C) float.
+torch::Tensor values_under_peaks(const ObjectPeaks& peaks, const torch::Tensor& maps);
 // The yaw head's maps (ModelConfig::object_yaw), in this order: a block's
 // cos 4 psi, sin 4 psi, then the pad's cos 2 psi, sin 2 psi, cos 4 psi,
 // sin 4 psi (psi the world yaw; the harmonics of transforms.h's

@@ -123,16 +123,21 @@ KeypointMaps NativePolicy::keypoint_maps(const robot::Observation& obs) {
   out.heat.assign(heat.data_ptr<float>(), heat.data_ptr<float>() + heat.numel());
   if (mc.object_tokens > 0) {
     const auto peaks = detail::object_peaks(logits.narrow(0, 0, 1), mc.object_tokens);
+    const auto yaw_under = yaw.defined() ? detail::values_under_peaks(peaks, yaw)[0] : torch::Tensor();
     for (std::int64_t i = 0; i < peaks.kind.size(0); ++i) {
       ObjectPeak peak{static_cast<int>(peaks.kind[i].item<std::int64_t>()), peaks.xy[0][i][0].item<float>(),
                       peaks.xy[0][i][1].item<float>(), peaks.heat[0][i].item<float>()};
       if (yaw.defined() && peak.kind < 2) {
-        const auto at = yaw[0].flatten(1).select(1, peaks.index[0][i].item<std::int64_t>());
+        const auto at = yaw_under[i];
         const auto c = peak.kind == 0 ? detail::kBlockYawMap : detail::kPadYawMap;  // cos, sin of n psi
         const double n = peak.kind == 0 ? 4.0 : 2.0;
         peak.yaw = static_cast<float>(std::atan2(at[c + 1].item<double>(), at[c].item<double>()) / n);
       }
       out.peaks.push_back(peak);
+    }
+    if (yaw.defined()) {
+      const auto turns = detail::object_turns(peaks, yaw_under.unsqueeze(0));  // (1, P, kTurnValues)
+      out.held_turn = static_cast<float>(turns[0][peaks.kind.size(0) - 1][2].item<double>() * M_PI / 4);
     }
   }
   return out;

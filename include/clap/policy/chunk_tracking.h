@@ -10,6 +10,7 @@
 #include <array>
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "clap/data/episode.h"
 #include "clap/policy/policy.h"
@@ -37,7 +38,12 @@ struct JointTracking {
   double error_rms(std::size_t joint) const;
 };
 
-// Adds the phase's frames among t = 0, stride, 2 stride, ... of one episode.
+// The phase's frames among t = 0, stride, 2 stride, ... of one episode
+// whose `step` steps ahead stay in it. Throws std::invalid_argument for
+// stride < 1 or step < 0.
+std::vector<std::size_t> phase_frames(const data::Episode& episode, TrackedPhase phase, int step, int stride);
+
+// Adds the phase's frames (phase_frames) of one episode.
 // Throws std::invalid_argument for step outside [0, chunk) or stride < 1; the
 // episode needs both cameras (observation_from_episode).
 void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPhase phase, int step,

@@ -61,11 +61,16 @@ struct ObjectPeak {
   float x = 0, y = 0, heat = 0;
   float yaw = std::numeric_limits<float>::quiet_NaN();
 };
+// With object yaw, also held_turn: the turn the block nearest the cup tip's
+// peak needs to reach the pad's yaw, four-fold (-pi/4..pi/4, radians), as
+// detail::object_turns reads it (the cup tip token's turn under
+// ModelConfig::object_turn); NaN without yaw.
 struct KeypointMaps {
   int maps = 0;
   int size = 0;
   std::vector<float> heat;
   std::vector<ObjectPeak> peaks;
+  float held_turn = std::numeric_limits<float>::quiet_NaN();
 };
 
 // What a checkpoint says about itself (`clap policy info`).

@@ -11,6 +11,7 @@
 #include "clap/common/files.h"
 #include "clap/data/episode_io.h"
 #include "clap/policy/chunk_tracking.h"
+#include "clap/policy/turn_reading.h"
 #include "clap/policy/config.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/suction_timing.h"
@@ -508,6 +509,31 @@ class ScaledReplay final : public Policy {
   double gain_;
 };
 
+TEST(TurnReading, TurnsAreFourFoldAndTheSummariesSayHowCloseTheReadingIs) {
+  EXPECT_NEAR(four_fold_turn(0.2, 0.3), 0.1, 1e-12);
+  EXPECT_NEAR(four_fold_turn(-1.0, 0.3), 1.3 - M_PI / 2, 1e-12);  // a quarter turn is the same slot
+  EXPECT_NEAR(four_fold_turn(0.3, 0.3 + M_PI), 0.0, 1e-12);
+  TurnReading r;
+  r.truth = {0.2, -0.4, 0.0};
+  r.read = {0.1, -0.2, 0.0};  // half of each turn
+  EXPECT_NEAR(r.slope(), 0.5, 1e-12);
+  EXPECT_NEAR(r.truth_rms(), std::sqrt((0.04 + 0.16) / 3), 1e-12);
+  const auto e = r.abs_errors();
+  ASSERT_EQ(e.size(), 3u);
+  EXPECT_NEAR(e[0], 0.1, 1e-12);
+  EXPECT_NEAR(e[1], 0.2, 1e-12);
+  r.read[2] = M_PI / 2 - 0.05;  // wraps: 0.05 rad off, not 1.52
+  EXPECT_NEAR(r.abs_errors()[2], 0.05, 1e-12);
+  EXPECT_TRUE(std::isnan(TurnReading{}.slope()));
+  // A model without object yaw reads no turn, and says so.
+  const auto out = temp_dir("noyaw");
+  auto o = smoke_options(out);
+  train_on_episodes(o, {synthetic_episode(61)});
+  auto plain = NativePolicy::load(out);
+  EXPECT_THROW(add_turn_reading(*plain, synthetic_episode(61), 2, r), std::invalid_argument);
+  fs::remove_all(out);
+}
+
 TEST(ChunkTracking, SlopeSaysWhetherTheChunkMakesTheDemonstratedMoveInEachPhase) {
   const auto ep = synthetic_episode(9, 60, 32);
   const std::size_t edge = last_suck_edge(ep);
@@ -954,6 +980,17 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   EXPECT_EQ(map.heads, 8);
   EXPECT_EQ(map.tokens, 2 * 16 + 4 + 2);  // 4 x 4 cells per camera, then 4 block, pad and cup tip peaks
   EXPECT_EQ(map.grid, 4);
+  // It reads a turn for the held block at every carry frame, against the
+  // truth from the privileged state (one block turned 51 % 3 = 0 rad, the pad 0).
+  const auto ep = synthetic_episode(51);
+  TurnReading reading;
+  add_turn_reading(*policy, ep, 2, reading);
+  ASSERT_EQ(reading.frames(), phase_frames(ep, TrackedPhase::kCarry, 0, 2).size());
+  ASSERT_GT(reading.frames(), 0u);
+  for (std::size_t i = 0; i < reading.frames(); ++i) {
+    EXPECT_EQ(reading.truth[i], 0.0);
+    EXPECT_LE(std::abs(reading.read[i]), M_PI / 4 + 1e-6);
+  }
   // Without privileged labels the mode refuses with a clear message.
   auto plain = synthetic_episode(53);
   plain.privileged_state.clear();
