@@ -422,6 +422,19 @@ Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size
   return idx;
 }
 
+// A resumed run does not pretrain its encoder again (the checkpoint holds
+// the frozen weights), so the encoder's figures in `run` are zeros: the
+// pretraining run's, from the config.json it wrote, replace them. A missing or
+// unreadable file keeps the zeros (nothing to recover them from).
+void keep_encoder_figures(const std::filesystem::path& config_json, nlohmann::json& run) {
+  std::ifstream in(config_json);
+  if (!in) return;
+  const auto before = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!before.is_object()) return;
+  for (const auto& [key, value] : before.items())
+    if (key.rfind("encoder_", 0) == 0 && run.contains(key)) run[key] = value;
+}
+
 // Pretrains the image encoder to regress the privileged simulator labels
 // (transforms.h: privileged_labels) from both cameras, then freezes it and
 // caches its tokens per frame. Fills the report's pretraining fields.
@@ -785,6 +798,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"encoder_object_pad_yaw_deg_p90_held_out_episodes",
                            report.encoder_object_pad_yaw_deg90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
+    if (opt.resume) keep_encoder_figures(opt.out_dir / "config.json", run);
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }
 

@@ -891,8 +891,17 @@ TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
   EXPECT_EQ(detail::read_checkpoint_meta(killed / "checkpoint.pt").at("step"), 10);
   k.config.kill_after_step = 0;
   k.resume = true;
+  // The resumed run does not pretrain again, so it keeps the figures the
+  // first run wrote of its encoder (here one planted as a pretraining run's).
+  auto first = nlohmann::json::parse(read_text(killed / "config.json"));
+  ASSERT_TRUE(first.contains("encoder_pretrain_label_loss"));
+  first["encoder_pretrain_label_loss"] = 0.25;
+  write_text_atomically(killed / "config.json", first.dump());
   const auto r = train_on_episodes(k, eps);
   EXPECT_EQ(r.final_step, 20);
+  const auto resumed = nlohmann::json::parse(read_text(killed / "config.json"));
+  EXPECT_EQ(resumed.at("encoder_pretrain_label_loss"), 0.25);
+  EXPECT_EQ(resumed.at("resumed_from_step"), 10);
   EXPECT_EQ(detail::read_checkpoint_meta(killed / "checkpoint.pt").at("step"), 20);
   auto rows = [](const fs::path& p) {
     std::vector<std::pair<int, double>> v;
