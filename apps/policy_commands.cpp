@@ -81,7 +81,10 @@ void run_train(const TrainArgs& a) {
               static_cast<long long>(r.parameters), static_cast<long long>(r.trainable_parameters));
   std::printf("loss %.4f -> %.4f, %.1f s, %.1f samples/s", r.first_loss, r.last_loss, r.seconds,
               r.samples_per_second);
-  if (r.encoder_pretrain_seconds > 0) {
+  if (a.resume && r.encoder_pretrain_seconds > 0) {
+    std::printf(", token caching %.1f s (the encoder was pretrained by the first run: its figures are in config.json)",
+                r.encoder_pretrain_seconds);
+  } else if (r.encoder_pretrain_seconds > 0) {
     std::printf(", encoder pretraining and caching %.1f s (block x/y RMS error %.1f mm on training frames",
                 r.encoder_pretrain_seconds, r.encoder_block_rmse_mm);
     if (r.encoder_block_rmse_mm_held_out > 0)
