@@ -105,7 +105,11 @@ struct ModelConfig {
   // wrist's remaining turn while carrying. The yaws alone were not enough:
   // measured (docs/results.md, run J) the policy learnt each training scene's
   // turn instead of taking the difference, a product the token's linear
-  // projection cannot form. Off by default; checkpoints from before read back without.
+  // projection cannot form. Off by default: measured (docs/results.md, run K)
+  // the tokens read the held block's turn to 5 deg (median), but the policy
+  // still followed the carry's wrist move on new scenes with slope 0.40
+  // (0.34 without) and did no better closed loop. Checkpoints from before
+  // read back without.
   bool object_turn = false;
   // The state token also gets the cup's pose computed from q_t by forward
   // kinematics (kToolStateDim values; no new information), so that the lip's
