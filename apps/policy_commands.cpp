@@ -310,21 +310,30 @@ OpenLoopInputs open_loop_inputs(const std::string& ckpt, const std::string& data
   return in;
 }
 
+// Runs add(episode) over the files, an error naming its file; after each
+// file, progress() on one line of stderr ("<file>: <progress> so far").
+template <class Add, class Describe>
+void over_episodes(const std::vector<std::filesystem::path>& files, Add add, Describe progress) {
+  for (const auto& file : files) {
+    try {
+      add(clap::data::read_episode(file));
+    } catch (const std::exception& e) {
+      throw CommandError(file.string() + ": " + e.what());
+    }
+    std::fprintf(stderr, "\r%s: %s so far", file.filename().c_str(), progress().c_str());
+  }
+  std::fprintf(stderr, "\n");
+}
+
 // policy::add_suction_timing over a spread of a folder's episodes; prints,
 // per lead L, the quartiles of the first sucking step (K = none in the chunk).
 void run_suction_timing(const std::string& ckpt, const std::string& data_dir, int max_episodes,
                         int max_lead, int threads, std::uint64_t seed) {
   auto [p, files] = open_loop_inputs(ckpt, data_dir, max_episodes, threads, seed);
   policy::SuctionTiming timing;
-  for (const auto& file : files) {
-    try {
-      policy::add_suction_timing(*p, clap::data::read_episode(file), max_lead, timing);
-    } catch (const std::exception& e) {
-      throw CommandError(file.string() + ": " + e.what());
-    }
-    std::fprintf(stderr, "\r%s: %d suck edges so far", file.filename().c_str(), timing.edges);
-  }
-  std::fprintf(stderr, "\n");
+  over_episodes(
+      files, [&](const clap::data::Episode& ep) { policy::add_suction_timing(*p, ep, max_lead, timing); },
+      [&] { return std::to_string(timing.edges) + " suck edges"; });
   std::printf("# %s: first suck step of the inferred chunk, at L frames before %d recorded suck edges "
               "(%zu episodes); demonstrated: L\n", p->info().name.c_str(), timing.edges, files.size());
   std::printf("#  L   q25  median   q75\n");
@@ -349,16 +358,9 @@ void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, co
   }
   auto [p, files] = open_loop_inputs(ckpt, data_dir, max_episodes, threads, seed);
   policy::JointTracking tracking;
-  for (const auto& file : files) {
-    try {
-      policy::add_joint_tracking(*p, clap::data::read_episode(file), phase, step, stride, tracking);
-    } catch (const std::exception& e) {
-      throw CommandError(file.string() + ": " + e.what());
-    }
-    std::fprintf(stderr, "\r%s: %d %s frames so far", file.filename().c_str(), tracking.frames,
-                 policy::to_string(phase));
-  }
-  std::fprintf(stderr, "\n");
+  over_episodes(
+      files, [&](const clap::data::Episode& ep) { policy::add_joint_tracking(*p, ep, phase, step, stride, tracking); },
+      [&] { return std::to_string(tracking.frames) + " " + policy::to_string(phase) + " frames"; });
   if (tracking.frames == 0)
     throw CommandError(std::string("no ") + policy::to_string(phase) + " frames in " + data_dir);
   const auto& norm = p->action_normalizer();
@@ -378,15 +380,9 @@ void run_turn_reading(const std::string& ckpt, const std::string& data_dir, int 
                       int threads, std::uint64_t seed) {
   auto [p, files] = open_loop_inputs(ckpt, data_dir, max_episodes, threads, seed);
   policy::TurnReading reading;
-  for (const auto& file : files) {
-    try {
-      policy::add_turn_reading(*p, clap::data::read_episode(file), stride, reading);
-    } catch (const std::exception& e) {
-      throw CommandError(file.string() + ": " + e.what());
-    }
-    std::fprintf(stderr, "\r%s: %zu carry frames so far", file.filename().c_str(), reading.frames());
-  }
-  std::fprintf(stderr, "\n");
+  over_episodes(
+      files, [&](const clap::data::Episode& ep) { policy::add_turn_reading(*p, ep, stride, reading); },
+      [&] { return std::to_string(reading.frames()) + " carry frames"; });
   if (reading.frames() == 0) throw CommandError("no carry frames in " + data_dir);
   constexpr double kDeg = 180.0 / std::numbers::pi;
   auto errors = reading.abs_errors();
