@@ -413,6 +413,10 @@ struct TimingArgs {
   OpenLoopArgs in;
   int max_lead = 15;
 };
+struct TurnReadingArgs {
+  OpenLoopArgs in;
+  int stride = 3;
+};
 struct TrackingArgs {
   OpenLoopArgs in;
   std::string phase = "carry";
@@ -513,7 +517,7 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                        ta->in.threads, ta->in.seed);
   });
 
-  auto ra = std::make_shared<TrackingArgs>();
+  auto ra = std::make_shared<TurnReadingArgs>();
   auto* turn = pol->add_subcommand(
       "turn-reading", "How well the object tokens read the turn a held block needs to reach the pad's yaw");
   add_open_loop_options(*turn, ra->in);
