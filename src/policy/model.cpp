@@ -163,7 +163,6 @@ Tensor values_under_peaks(const ObjectPeaks& peaks, const Tensor& maps) {
 
 Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw, bool turn) {
   const auto B = features.size(0), P = peaks.index.size(1);
-  const auto under = [&](const Tensor& maps) { return values_under_peaks(peaks, maps); };
   const auto kind = torch::one_hot(peaks.kind, 3).to(torch::kFloat).unsqueeze(0).expand({B, P, 3});
   std::vector<Tensor> parts = {peaks.xy, peaks.heat.unsqueeze(2), kind};
   if (yaw.defined()) {
@@ -172,13 +171,13 @@ Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, con
     auto own = torch::zeros({P, kYawMaps});
     own.index_put_({peaks.kind == 0, torch::indexing::Slice(kBlockYawMap, kBlockYawMap + 2)}, 1.0);
     own.index_put_({peaks.kind == 1, torch::indexing::Slice(kPadYawMap, kPadYawMap + 4)}, 1.0);
-    const auto yaw_under = under(yaw);
+    const auto yaw_under = values_under_peaks(peaks, yaw);
     parts.push_back(yaw_under * own.to(yaw.device()).unsqueeze(0));
     // Detached: the yaw head is taught by its own targets, and atan2 has no
     // gradient where both harmonics vanish.
     if (turn) parts.push_back(object_turns(peaks, yaw_under.detach()));
   }
-  parts.push_back(under(features));
+  parts.push_back(values_under_peaks(peaks, features));
   return torch::cat(parts, 2);
 }
 
