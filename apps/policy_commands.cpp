@@ -28,7 +28,7 @@ using clap::cli::CommandError;
 namespace policy = clap::policy;
 
 struct TrainArgs {
-  std::string data, out, variant = "full", preset = "quick", task, model, encoder;
+  std::string data, validation, out, variant = "full", preset = "quick", task, model, encoder;
   std::int64_t steps = 0, pretrain_steps = -1;
   int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1,
       object_turn = -1;
@@ -64,6 +64,7 @@ void run_train(const TrainArgs& a) {
     throw CommandError(e.what());
   }
   o.data_dir = a.data;
+  o.validation_dir = a.validation;
   o.out_dir = a.out;
   o.resume = a.resume;
   if (a.resume && !std::filesystem::exists(o.out_dir / "checkpoint.pt"))
@@ -108,7 +109,13 @@ void run_train(const TrainArgs& a) {
                   r.encoder_object_pad_yaw_deg_held_out, r.encoder_object_pad_yaw_deg90_held_out);
     std::printf(")");
   }
-  std::printf("\noutput: %s/{checkpoint.pt,config.json,loss.csv,loss.png}\n", a.out.c_str());
+  std::printf("\n");
+  if (!a.validation.empty())
+    std::printf("validation loss %.4f against %.4f on training samples with the same draw (lowest %.4f, at step %lld)\n",
+                r.validation_loss, r.validation_training_loss, r.best_validation_loss,
+                static_cast<long long>(r.best_validation_step));
+  std::printf("output: %s/{checkpoint.pt,config.json,loss.csv,loss.png%s}\n", a.out.c_str(),
+              a.validation.empty() ? "" : ",validation.csv");
 }
 
 void run_info(const std::string& ckpt) {
@@ -431,6 +438,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--data", args->data, "Folder of HDF5 episodes")->required();
   train->add_option("--out", args->out, "Output folder (checkpoint.pt, config.json, loss.csv, loss.png)")
       ->required();
+  train->add_option("--validation", args->validation,
+                    "Folder of held-out HDF5 episodes: every checkpoint probes the loss on them and on "
+                    "training samples alike (OUT/validation.csv, loss.png)");
   train->add_option("--variant", args->variant,
                     "full | no-interrupt | no-fusion | no-feedback | no-patches | no-all");
   train->add_option("--preset", args->preset, "smoke | quick | paper");

@@ -422,6 +422,49 @@ Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size
   return idx;
 }
 
+// The frozen encoder's tokens for every frame, kept in bf16 (half the memory).
+void cache_tokens(PolicyModel& model, TensorData& td) {
+  torch::NoGradGuard no_grad;
+  const auto N = td.pixels.size(0);
+  std::vector<Tensor> chunks;
+  for (std::int64_t i = 0; i < N; i += 64) {
+    const auto px = td.pixels.narrow(0, i, std::min<std::int64_t>(64, N - i));
+    chunks.push_back(model->encoder->forward(px.select(1, 0), px.select(1, 1)).to(torch::kBFloat16));
+  }
+  td.tokens = torch::cat(chunks, 0);
+}
+
+// The flow-matching loss over a fixed set of samples with a fixed draw of
+// noise and flow times, so that two steps' figures differ by the weights
+// alone. Training samples probed this way against held-out ones show how much
+// of the fit is memorised. At most `kProbeSamples`, evenly spaced.
+constexpr std::int64_t kProbeSamples = 1024;
+
+Tensor probe_rows(std::int64_t n) {
+  const auto k = std::min(n, kProbeSamples);
+  return torch::linspace(0, static_cast<double>(n - 1), k, torch::kDouble).round().to(torch::kInt64);
+}
+
+double probe_loss(PolicyModel& model, const TensorData& td, const Tensor& rows, const TrainConfig& cfg) {
+  torch::NoGradGuard no_grad;
+  const bool was_training = model->is_training();
+  model->eval();
+  auto gen = at::make_generator<at::CPUGeneratorImpl>(derive_seed(cfg.seed, "loss-probe"));
+  double sum = 0, weight = 0;
+  for (std::int64_t i = 0; i < rows.size(0); i += cfg.batch) {
+    const auto idx = rows.narrow(0, i, std::min<std::int64_t>(cfg.batch, rows.size(0) - i));
+    AutocastScope autocast(cfg.bf16);
+    const auto mask = td.mask.index_select(0, idx);
+    const auto loss = model->flow_loss(model->encode_prefix(batch_inputs(td, model, idx)),
+                                       td.actions.index_select(0, idx), mask, gen);
+    const double w = mask.sum().item<double>();
+    sum += loss.item<double>() * w;
+    weight += w;
+  }
+  if (was_training) model->train();
+  return weight > 0 ? sum / weight : 0.0;
+}
+
 // A resumed run does not pretrain its encoder again (the checkpoint holds
 // the frozen weights), so the encoder's figures in `run` are zeros: the
 // pretraining run's, from the config.json it wrote, replace them. A missing or
@@ -615,13 +658,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
-  torch::NoGradGuard no_grad;
-  std::vector<Tensor> chunks;
-  for (std::int64_t i = 0; i < N; i += 64) {
-    const auto px = td.pixels.narrow(0, i, std::min<std::int64_t>(64, N - i));
-    chunks.push_back(model->encoder->forward(px.select(1, 0), px.select(1, 1)).to(torch::kBFloat16));
-  }
-  td.tokens = torch::cat(chunks, 0);
+  cache_tokens(model, td);
   report.encoder_pretrain_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
@@ -629,6 +666,35 @@ struct LossRow {
   std::int64_t step;
   double loss, lr, seconds;
 };
+
+// One row of validation.csv: the probe (probe_loss) on training and on held-out samples.
+struct ProbeRow {
+  std::int64_t step;  // steps trained
+  double training, validation;
+};
+
+std::string probe_csv(const std::vector<ProbeRow>& rows) {
+  std::ostringstream os;
+  os.precision(9);
+  os << "step,training,validation\n";
+  for (const auto& r : rows) os << r.step << ',' << r.training << ',' << r.validation << '\n';
+  return os.str();
+}
+
+std::vector<ProbeRow> read_probe_csv(const std::filesystem::path& path, std::int64_t up_to_step) {
+  std::vector<ProbeRow> rows;
+  if (!std::filesystem::exists(path)) return rows;
+  std::istringstream is(read_text(path));
+  std::string line;
+  std::getline(is, line);  // header
+  while (std::getline(is, line)) {
+    ProbeRow r{};
+    char c;
+    std::istringstream ls(line);
+    if (ls >> r.step >> c >> r.training >> c >> r.validation && r.step <= up_to_step) rows.push_back(r);
+  }
+  return rows;
+}
 
 std::string loss_csv(const std::vector<LossRow>& rows) {
   std::ostringstream os;
@@ -655,19 +721,29 @@ std::vector<LossRow> read_loss_csv(const std::filesystem::path& path, std::int64
 }
 
 // The loss against step (log scale) as PNG, with the learning rate's shape.
+// With a validation set, also the probes on training and held-out samples.
 void write_loss_png(const std::filesystem::path& path, const std::vector<LossRow>& rows,
-                    const std::string& title) {
+                    const std::vector<ProbeRow>& probes, const std::string& title) {
   if (rows.size() < 2) return;
   std::vector<double> steps, loss;
   for (const auto& r : rows) steps.push_back(static_cast<double>(r.step + 1)), loss.push_back(r.loss);
   viz::LinePlot plot(800, 400);
   plot.title(title).x_label("step").y_label("flow-matching loss").log_y();
   plot.add_series("train", steps, loss, viz::series_colour(0));
+  if (probes.size() >= 2) {
+    std::vector<double> at, training, validation;
+    for (const auto& p : probes)
+      at.push_back(static_cast<double>(p.step)), training.push_back(p.training), validation.push_back(p.validation);
+    plot.add_series("training samples, fixed draw", at, training, viz::series_colour(1));
+    plot.add_series("validation", at, validation, viz::series_colour(2));
+  }
   plot.save_png(path);
 }
 
 // The dataset is filled by `fill` (one episode in memory at a time when read from files).
-TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDataset&)>& fill) {
+// `fill` adds the training episodes; `fill_validation`, when set, the held-out ones.
+TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDataset&)>& fill,
+                       const std::function<void(ChunkDataset&)>& fill_validation) {
   namespace fs = std::filesystem;
   TrainConfig cfg = opt.config;
   validate(cfg);
@@ -709,6 +785,17 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   const auto action_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("action_norm"))
                                       : QuantileNormalizer::fit(ds.action_rows(), kActionDim);
   TensorData td = to_tensors(ds, state_norm, action_norm, tok, mc);
+  // The validation set is normalised and tokenised as the training set is.
+  const bool validating = static_cast<bool>(fill_validation);
+  ChunkDataset validation_ds(variant, mc, cfg.stride, cfg.task);
+  TensorData vtd;
+  if (validating) {
+    fill_validation(validation_ds);
+    validation_ds.finish();
+    if (validation_ds.size() == 0)
+      throw std::invalid_argument("the validation episodes give no training samples for this variant and task");
+    vtd = to_tensors(validation_ds, state_norm, action_norm, tok, mc);
+  }
 
   nlohmann::json meta = {{"format", detail::kCheckpointFormat},
                          {"variant", variant.name},
@@ -742,6 +829,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (cfg.encoder == EncoderMode::kPretrained) {
     torch::manual_seed(derive_seed(cfg.seed, "encoder-pretrain"));
     pretrain_and_cache_encoder(model, td, cfg, !opt.resume, report, opt.show_progress);
+    if (validating) cache_tokens(model, vtd);
   }
   std::vector<Tensor> params;
   for (auto& p : model->parameters())
@@ -768,6 +856,8 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"model", mc},
                           {"variant", variant.name},
                           {"data", opt.data_dir.string()},
+                          {"validation_data", opt.validation_dir.string()},
+                          {"validation_samples", validation_ds.size()},
                           {"samples", ds.size()},
                           {"episodes", ds.episodes_used()},
                           {"parameters", report.parameters},
@@ -802,11 +892,24 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }
 
+  // The probes, every checkpoint: the weights inference serves (the EMA's when kept).
+  std::vector<ProbeRow> probes;
+  if (opt.resume) probes = read_probe_csv(opt.out_dir / "validation.csv", start);
+  const Tensor training_probe = validating ? probe_rows(td.pixels.size(0)) : Tensor();
+  const Tensor validation_probe = validating ? probe_rows(vtd.pixels.size(0)) : Tensor();
+  auto probe = [&](std::int64_t step) {
+    auto& served = ema.is_empty() ? model : ema;
+    probes.push_back({step, probe_loss(served, td, training_probe, cfg),
+                      probe_loss(served, vtd, validation_probe, cfg)});
+  };
+  if (validating && start == 0) probe(0);
+
   auto save = [&](std::int64_t step, double last_loss) {
     meta["step"] = step;
     meta["last_loss"] = last_loss;
     detail::save_checkpoint(ckpt, meta, model, &optimizer, ema.is_empty() ? nullptr : &ema);
     write_text_atomically(opt.out_dir / "loss.csv", loss_csv(rows));
+    if (validating) write_text_atomically(opt.out_dir / "validation.csv", probe_csv(probes));
   };
 
   std::unique_ptr<Progress> progress;
@@ -861,6 +964,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
       std::ostringstream d;
       d.precision(4);
       d << "loss " << value << " lr " << lr;
+      if (!probes.empty()) d << " validation " << probes.back().validation;
       progress->update(step + 1, d.str());
     }
     if (step + 1 == cfg.kill_after_step) {  // test hook: stop as a kill would, no final save
@@ -872,6 +976,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
         throw TrainingDiverged("training diverged at step " + std::to_string(step + 1) +
                                ": the weights hold NaN or inf; the last good checkpoint (step " +
                                std::to_string(meta["step"].get<std::int64_t>()) + ") is kept");
+      if (validating) probe(step + 1);
       save(step + 1, value);
     }
   }
@@ -898,17 +1003,34 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     report.last_loss = n ? sum / n : last_loss;
     if (!rows.empty()) report.first_loss = rows.front().loss;
   }
-  write_loss_png(opt.out_dir / "loss.png", rows,
+  if (!probes.empty()) {
+    report.validation_loss = probes.back().validation;
+    report.validation_training_loss = probes.back().training;
+    const auto best = std::min_element(probes.begin(), probes.end(),
+                                       [](const ProbeRow& a, const ProbeRow& b) { return a.validation < b.validation; });
+    report.best_validation_loss = best->validation;
+    report.best_validation_step = best->step;
+  }
+  write_loss_png(opt.out_dir / "loss.png", rows, probes,
                  "Training loss: " + variant.name + " (" + cfg.preset + ")");
   return report;
 }
 
 }  // namespace
 
-TrainReport train_on_episodes(const TrainOptions& options, const std::vector<data::Episode>& episodes) {
-  return train_impl(options, [&](ChunkDataset& ds) {
-    for (const auto& ep : episodes) ds.add(ep);
-  });
+TrainReport train_on_episodes(const TrainOptions& options, const std::vector<data::Episode>& episodes,
+                              const std::vector<data::Episode>& validation) {
+  std::function<void(ChunkDataset&)> fill_validation;
+  if (!validation.empty())
+    fill_validation = [&](ChunkDataset& ds) {
+      for (const auto& ep : validation) ds.add(ep);
+    };
+  return train_impl(
+      options,
+      [&](ChunkDataset& ds) {
+        for (const auto& ep : episodes) ds.add(ep);
+      },
+      fill_validation);
 }
 
 TrainReport train(const TrainOptions& options) {
@@ -917,9 +1039,24 @@ TrainReport train(const TrainOptions& options) {
   if (options.resume) task = detail::read_checkpoint_meta(options.out_dir / "checkpoint.pt")
                                  .at("train").at("task").get<std::string>();
   const auto files = episode_files(options.data_dir, task);
-  return train_impl(options, [&](ChunkDataset& ds) {
-    for (const auto& f : files) ds.add(data::read_episode(f));
-  });
+  std::function<void(ChunkDataset&)> fill_validation;
+  if (!options.validation_dir.empty()) {
+    std::vector<std::filesystem::path> held_out;
+    try {
+      held_out = episode_files(options.validation_dir, task);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("validation episodes: ") + e.what());
+    }
+    fill_validation = [held_out](ChunkDataset& ds) {
+      for (const auto& f : held_out) ds.add(data::read_episode(f));
+    };
+  }
+  return train_impl(
+      options,
+      [&](ChunkDataset& ds) {
+        for (const auto& f : files) ds.add(data::read_episode(f));
+      },
+      fill_validation);
 }
 
 }  // namespace clap::policy

@@ -140,6 +140,12 @@ struct TrainOptions {
   TrainConfig config;
   std::filesystem::path data_dir;  // folder of HDF5 episodes
   std::filesystem::path out_dir;   // checkpoint.pt, config.json, loss.csv, loss.png
+  // Held-out episodes (empty: none). With them, every checkpoint also probes
+  // the flow-matching loss on up to 1024 of their samples and as many
+  // training samples, with one fixed draw of noise and flow times, into
+  // out_dir/validation.csv (step, training, validation) and loss.png: the gap
+  // between the two is what the policy memorised rather than learnt.
+  std::filesystem::path validation_dir;
   bool resume = false;             // continue from out_dir/checkpoint.pt
   bool show_progress = true;       // clap::Progress on stderr
 };
@@ -186,6 +192,12 @@ struct TrainReport {
   double encoder_object_block_yaw_deg90_held_out = 0.0;
   double encoder_object_pad_yaw_deg_held_out = 0.0;
   double encoder_object_pad_yaw_deg90_held_out = 0.0;
+  // With validation episodes, the last probes (TrainOptions::validation_dir)
+  // and the lowest validation probe with the step it was taken at.
+  double validation_loss = 0.0;
+  double validation_training_loss = 0.0;
+  double best_validation_loss = 0.0;
+  std::int64_t best_validation_step = 0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;
@@ -196,8 +208,10 @@ struct TrainReport {
 // on NaN / inf, CheckpointError for an unusable --resume checkpoint.
 TrainReport train(const TrainOptions& options);
 
-// The same from episodes already in memory (tests, synthetic data).
+// The same from episodes already in memory (tests, synthetic data);
+// `validation` stands for TrainOptions::validation_dir, which it ignores.
 TrainReport train_on_episodes(const TrainOptions& options,
-                              const std::vector<data::Episode>& episodes);
+                              const std::vector<data::Episode>& episodes,
+                              const std::vector<data::Episode>& validation = {});
 
 }  // namespace clap::policy

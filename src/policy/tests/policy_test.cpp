@@ -877,17 +877,69 @@ TEST(Checkpoint, SaveLoadReproducesOutputsExactly) {
   fs::remove_all(out);
 }
 
+std::vector<std::vector<double>> csv_rows(const fs::path& p) {
+  std::vector<std::vector<double>> rows;
+  std::istringstream is(read_text(p));
+  std::string line;
+  std::getline(is, line);  // header
+  while (std::getline(is, line)) {
+    std::vector<double> row;
+    std::istringstream ls(line);
+    std::string cell;
+    while (std::getline(ls, cell, ',')) row.push_back(std::stod(cell));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+TEST(Training, ValidationProbesOneDrawOnTrainingAndHeldOutSamples) {
+  const auto out = temp_dir("validation");
+  auto o = smoke_options(out);
+  o.config.steps = 20;
+  o.config.checkpoint_every = 10;
+  const std::vector<data::Episode> scene{synthetic_episode(91)};
+  // The training episode as its own validation set: the same samples under
+  // the same draw, so the two probes are one figure.
+  const auto r = train_on_episodes(o, scene, scene);
+  auto rows = csv_rows(out / "validation.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    EXPECT_EQ(rows[i][0], 10.0 * static_cast<double>(i));  // before training, then every checkpoint
+    EXPECT_NEAR(rows[i][1], rows[i][2], 1e-6 * rows[i][1]);
+  }
+  EXPECT_LT(rows[2][1], rows[0][1]);  // training lowers the fit
+  EXPECT_NEAR(r.validation_loss, rows[2][2], 1e-7 * rows[2][2]);  // the CSV keeps nine digits
+  EXPECT_NEAR(r.validation_training_loss, rows[2][1], 1e-7 * rows[2][1]);
+  const auto lowest = std::min({rows[0][2], rows[1][2], rows[2][2]});
+  EXPECT_NEAR(r.best_validation_loss, lowest, 1e-7 * lowest);
+  EXPECT_EQ(static_cast<double>(r.best_validation_step), rows[r.best_validation_step / 10][0]);
+  EXPECT_EQ(rows[r.best_validation_step / 10][2], lowest);
+  EXPECT_EQ(nlohmann::json::parse(read_text(out / "config.json")).at("validation_samples"), 20);
+  // Another scene held out: its figure is its own.
+  (void)train_on_episodes(o, scene, {synthetic_episode(92)});
+  rows = csv_rows(out / "validation.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_NE(rows[2][1], rows[2][2]);
+  // Without validation episodes there is no probe.
+  fs::remove_all(out);
+  const auto plain = train_on_episodes(o, scene);
+  EXPECT_FALSE(fs::exists(out / "validation.csv"));
+  EXPECT_EQ(plain.validation_loss, 0.0);
+  fs::remove_all(out);
+}
+
 TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
   const auto eps = std::vector<data::Episode>{synthetic_episode(31)};
+  const auto held_out = std::vector<data::Episode>{synthetic_episode(32)};
   const auto full = temp_dir("uninterrupted"), killed = temp_dir("killed");
   auto o = smoke_options(full);
   o.config.steps = 20;
   o.config.checkpoint_every = 5;
-  (void)train_on_episodes(o, eps);
+  (void)train_on_episodes(o, eps, held_out);
   auto k = smoke_options(killed);
   k.config = o.config;
   k.config.kill_after_step = 13;  // dies after step 13: the checkpoint on disk is step 10
-  (void)train_on_episodes(k, eps);
+  (void)train_on_episodes(k, eps, held_out);
   EXPECT_EQ(detail::read_checkpoint_meta(killed / "checkpoint.pt").at("step"), 10);
   k.config.kill_after_step = 0;
   k.resume = true;
@@ -897,7 +949,7 @@ TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
   ASSERT_TRUE(first.contains("encoder_pretrain_label_loss"));
   first["encoder_pretrain_label_loss"] = 0.25;
   write_text_atomically(killed / "config.json", first.dump());
-  const auto r = train_on_episodes(k, eps);
+  const auto r = train_on_episodes(k, eps, held_out);
   EXPECT_EQ(r.final_step, 20);
   const auto resumed = nlohmann::json::parse(read_text(killed / "config.json"));
   EXPECT_EQ(resumed.at("encoder_pretrain_label_loss"), 0.25);
@@ -925,6 +977,12 @@ TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
     EXPECT_EQ(b[i].first, static_cast<int>(i));
     EXPECT_NEAR(a[i].second, b[i].second, 1e-6 * std::max(1.0, a[i].second)) << "step " << i;
   }
+  // The validation probes too: those before the kill kept, the rest appended.
+  const auto va = csv_rows(full / "validation.csv"), vb = csv_rows(killed / "validation.csv");
+  ASSERT_EQ(va.size(), 5u);
+  ASSERT_EQ(vb.size(), 5u);
+  for (std::size_t i = 0; i < va.size(); ++i)
+    for (std::size_t c = 0; c < 3; ++c) EXPECT_NEAR(va[i][c], vb[i][c], 1e-6 * std::max(1.0, va[i][c])) << i;
   fs::remove_all(full);
   fs::remove_all(killed);
 }
