@@ -299,21 +299,32 @@ struct OpenLoopInputs {
   std::unique_ptr<policy::NativePolicy> policy;
   std::vector<std::filesystem::path> files;
 };
+// The folder's episode files, `max_episodes` of them spread over it (0: all).
+std::vector<std::filesystem::path> spread_episode_files(const std::string& data_dir, int max_episodes) {
+  std::vector<std::filesystem::path> files;
+  try {
+    files = policy::episode_files(data_dir, "");
+  } catch (const std::exception& e) {
+    throw CommandError(e.what());
+  }
+  if (max_episodes > 0 && files.size() > static_cast<std::size_t>(max_episodes)) {
+    std::vector<std::filesystem::path> every;
+    const double step = double(files.size()) / max_episodes;
+    for (int i = 0; i < max_episodes; ++i) every.push_back(files[static_cast<std::size_t>(i * step)]);
+    files = every;
+  }
+  return files;
+}
+
 OpenLoopInputs open_loop_inputs(const std::string& ckpt, const std::string& data_dir, int max_episodes,
                                 int threads, std::uint64_t seed) {
   OpenLoopInputs in;
   try {
     in.policy = policy::NativePolicy::load(ckpt, {.threads = threads, .seed = seed});
-    in.files = policy::episode_files(data_dir, "");
   } catch (const std::exception& e) {
     throw CommandError(e.what());
   }
-  if (max_episodes > 0 && in.files.size() > static_cast<std::size_t>(max_episodes)) {
-    std::vector<std::filesystem::path> every;
-    const double step = double(in.files.size()) / max_episodes;
-    for (int i = 0; i < max_episodes; ++i) every.push_back(in.files[static_cast<std::size_t>(i * step)]);
-    in.files = every;
-  }
+  in.files = spread_episode_files(data_dir, max_episodes);
   return in;
 }
 
@@ -402,19 +413,34 @@ void run_turn_reading(const std::string& ckpt, const std::string& data_dir, int 
               reading.slope());
 }
 
+// The flow-matching loss probe of validation.csv, of any checkpoint on any folder.
+void run_loss_probe(const std::string& ckpt, const std::string& data_dir, int max_episodes, int threads) {
+  const auto files = spread_episode_files(data_dir, max_episodes);
+  policy::LossProbe probe;
+  try {
+    probe = policy::probe_checkpoint_loss(ckpt, files, threads);
+  } catch (const std::exception& e) {
+    throw CommandError(e.what());
+  }
+  std::printf("# %s: flow-matching loss on %zu of the %zu samples of %zu episodes, one fixed draw of noise "
+              "and flow times (validation.csv's probe)\n", ckpt.c_str(), probe.probed, probe.samples,
+              files.size());
+  std::printf("%.4f\n", probe.loss);
+}
+
 // The options every open-loop check over a folder of episodes takes.
 struct OpenLoopArgs {
   std::string ckpt, data;
   int episodes = 40, threads = 1;
   std::uint64_t seed = 0;
 };
-void add_open_loop_options(CLI::App& sub, OpenLoopArgs& a) {
+void add_open_loop_options(CLI::App& sub, OpenLoopArgs& a, bool flow_noise = true) {
   sub.add_option("checkpoint", a.ckpt, "Checkpoint file or training output folder")->required();
   sub.add_option("--data", a.data, "Folder of HDF5 episodes")->required();
   sub.add_option("--episodes", a.episodes, "Spread this many episodes over the folder (0: all)")
       ->capture_default_str();
   sub.add_option("--threads", a.threads, "Torch threads");
-  sub.add_option("--seed", a.seed, "Flow-noise seed");
+  if (flow_noise) sub.add_option("--seed", a.seed, "Flow-noise seed");
 }
 struct TimingArgs {
   OpenLoopArgs in;
@@ -536,6 +562,14 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   turn->callback([ra] {
     run_turn_reading(policy::checkpoint_file(ra->in.ckpt).string(), ra->in.data, ra->in.episodes, ra->stride,
                      ra->in.threads, ra->in.seed);
+  });
+
+  auto la = std::make_shared<OpenLoopArgs>();
+  auto* loss = pol->add_subcommand(
+      "loss", "The flow-matching loss on a folder's episodes, as train --validation probes it every checkpoint");
+  add_open_loop_options(*loss, *la, /*flow_noise=*/false);  // the probe's draw is fixed
+  loss->callback([la] {
+    run_loss_probe(policy::checkpoint_file(la->ckpt).string(), la->data, la->episodes, la->threads);
   });
 
   auto ca = std::make_shared<TrackingArgs>();

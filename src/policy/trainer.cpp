@@ -1018,6 +1018,28 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
 
 }  // namespace
 
+LossProbe probe_checkpoint_loss(const std::filesystem::path& checkpoint,
+                                const std::vector<std::filesystem::path>& files, int threads) {
+  at::set_num_threads(threads);
+  auto loaded = detail::load_checkpoint(checkpoint_file(checkpoint));
+  const auto& meta = loaded.meta;
+  const auto cfg = meta.at("train").get<TrainConfig>();
+  const auto mc = meta.at("model").get<ModelConfig>();
+  ChunkDataset ds(variant_by_name(meta.at("variant").get<std::string>()), mc, cfg.stride, cfg.task);
+  for (const auto& f : files) ds.add(data::read_episode(f));
+  ds.finish();
+  if (ds.size() == 0)
+    throw std::invalid_argument("the episodes give no samples for this checkpoint's variant and task");
+  TensorData td = to_tensors(ds, QuantileNormalizer::from_json(meta.at("state_norm")),
+                             QuantileNormalizer::from_json(meta.at("action_norm")),
+                             WordTokenizer::from_json(meta.at("tokenizer")), mc);
+  auto& served = loaded.ema.is_empty() ? loaded.model : loaded.ema;
+  // Tokens from the frozen encoder, cached as training caches them.
+  if (cfg.encoder == EncoderMode::kPretrained) cache_tokens(loaded.model, td);
+  const auto rows = probe_rows(td.pixels.size(0));
+  return {probe_loss(served, td, rows, cfg), ds.size(), static_cast<std::size_t>(rows.size(0))};
+}
+
 TrainReport train_on_episodes(const TrainOptions& options, const std::vector<data::Episode>& episodes,
                               const std::vector<data::Episode>& validation) {
   std::function<void(ChunkDataset&)> fill_validation;

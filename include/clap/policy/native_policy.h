@@ -214,4 +214,18 @@ TrainReport train_on_episodes(const TrainOptions& options,
                               const std::vector<data::Episode>& episodes,
                               const std::vector<data::Episode>& validation = {});
 
+// The probe validation.csv holds (TrainOptions::validation_dir), of a
+// trained checkpoint on episode files: the samples picked and the draw of
+// noise and flow times the same, the weights inference serves. It scores runs
+// trained without validation, and several checkpoints on one scene set.
+// Throws CheckpointError for an unusable checkpoint, std::invalid_argument
+// when the episodes give no samples, data::EpisodeFormatError for a bad file.
+struct LossProbe {
+  double loss = 0.0;         // flow-matching loss, masked mean
+  std::size_t samples = 0;   // samples the episodes give
+  std::size_t probed = 0;    // of them, evenly spaced (at most 1024)
+};
+LossProbe probe_checkpoint_loss(const std::filesystem::path& checkpoint,
+                                const std::vector<std::filesystem::path>& files, int threads = 1);
+
 }  // namespace clap::policy

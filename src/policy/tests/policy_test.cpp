@@ -915,11 +915,19 @@ TEST(Training, ValidationProbesOneDrawOnTrainingAndHeldOutSamples) {
   EXPECT_EQ(static_cast<double>(r.best_validation_step), rows[r.best_validation_step / 10][0]);
   EXPECT_EQ(rows[r.best_validation_step / 10][2], lowest);
   EXPECT_EQ(nlohmann::json::parse(read_text(out / "config.json")).at("validation_samples"), 20);
-  // Another scene held out: its figure is its own.
+  // Another scene held out: its figure is its own, and the checkpoint
+  // probed afterwards on that scene's file gives it again.
   (void)train_on_episodes(o, scene, {synthetic_episode(92)});
   rows = csv_rows(out / "validation.csv");
   ASSERT_EQ(rows.size(), 3u);
   EXPECT_NE(rows[2][1], rows[2][2]);
+  const auto held_out_file = temp_dir("validation-data") / "episode_92.h5";
+  data::write_episode(held_out_file, synthetic_episode(92));
+  const auto probe = probe_checkpoint_loss(out, {held_out_file});
+  EXPECT_NEAR(probe.loss, rows[2][2], 1e-7 * rows[2][2]);
+  EXPECT_EQ(probe.samples, 20u);
+  EXPECT_EQ(probe.probed, 20u);
+  fs::remove_all(held_out_file.parent_path());
   // Without validation episodes there is no probe.
   fs::remove_all(out);
   const auto plain = train_on_episodes(o, scene);
