@@ -423,14 +423,19 @@ Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size
 }
 
 // The frozen encoder's tokens for every frame, kept in bf16 (half the memory).
-void cache_tokens(PolicyModel& model, TensorData& td) {
+// A large corpus takes minutes: `progress_label` non-empty shows them.
+void cache_tokens(PolicyModel& model, TensorData& td, const std::string& progress_label = "") {
   torch::NoGradGuard no_grad;
   const auto N = td.pixels.size(0);
+  std::unique_ptr<Progress> progress;
+  if (!progress_label.empty()) progress = std::make_unique<Progress>(progress_label, N);
   std::vector<Tensor> chunks;
   for (std::int64_t i = 0; i < N; i += 64) {
     const auto px = td.pixels.narrow(0, i, std::min<std::int64_t>(64, N - i));
     chunks.push_back(model->encoder->forward(px.select(1, 0), px.select(1, 1)).to(torch::kBFloat16));
+    if (progress) progress->update(i + px.size(0));
   }
+  if (progress) progress->finish();
   td.tokens = torch::cat(chunks, 0);
 }
 
@@ -658,7 +663,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
-  cache_tokens(model, td);
+  cache_tokens(model, td, show_progress ? "cache tokens" : "");
   report.encoder_pretrain_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
@@ -829,7 +834,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (cfg.encoder == EncoderMode::kPretrained) {
     torch::manual_seed(derive_seed(cfg.seed, "encoder-pretrain"));
     pretrain_and_cache_encoder(model, td, cfg, !opt.resume, report, opt.show_progress);
-    if (validating) cache_tokens(model, vtd);
+    if (validating) cache_tokens(model, vtd, opt.show_progress ? "cache validation tokens" : "");
   }
   std::vector<Tensor> params;
   for (auto& p : model->parameters())
@@ -1061,6 +1066,17 @@ TrainReport train(const TrainOptions& options) {
   if (options.resume) task = detail::read_checkpoint_meta(options.out_dir / "checkpoint.pt")
                                  .at("train").at("task").get<std::string>();
   const auto files = episode_files(options.data_dir, task);
+  // Reading a corpus of a thousand episodes takes minutes.
+  auto read_all = [show = options.show_progress](const std::vector<std::filesystem::path>& paths,
+                                                 const std::string& label, ChunkDataset& ds) {
+    std::unique_ptr<Progress> progress;
+    if (show) progress = std::make_unique<Progress>(label, static_cast<std::int64_t>(paths.size()));
+    for (std::size_t i = 0; i < paths.size(); ++i) {
+      ds.add(data::read_episode(paths[i]));
+      if (progress) progress->update(static_cast<std::int64_t>(i + 1));
+    }
+    if (progress) progress->finish();
+  };
   std::function<void(ChunkDataset&)> fill_validation;
   if (!options.validation_dir.empty()) {
     std::vector<std::filesystem::path> held_out;
@@ -1069,16 +1085,11 @@ TrainReport train(const TrainOptions& options) {
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(std::string("validation episodes: ") + e.what());
     }
-    fill_validation = [held_out](ChunkDataset& ds) {
-      for (const auto& f : held_out) ds.add(data::read_episode(f));
-    };
+    fill_validation = [held_out, read_all](ChunkDataset& ds) { read_all(held_out, "read validation episodes", ds); };
   }
   return train_impl(
       options,
-      [&](ChunkDataset& ds) {
-        for (const auto& f : files) ds.add(data::read_episode(f));
-      },
-      fill_validation);
+      [&](ChunkDataset& ds) { read_all(files, "read episodes", ds); }, fill_validation);
 }
 
 }  // namespace clap::policy
