@@ -19,15 +19,17 @@ std::string format_duration(double s) {
 }
 }  // namespace
 
-Progress::Progress(std::string label, std::int64_t total)
+Progress::Progress(std::string label, std::int64_t total, std::int64_t start)
     : label_(std::move(label)),
       total_(total),
+      start_count_(start),
+      done_(start),
       tty_(::isatty(STDERR_FILENO) != 0),
       start_(std::chrono::steady_clock::now()),
       last_draw_(start_ - std::chrono::seconds(10)) {}
 
 Progress::~Progress() {
-  if (!finished_ && done_ > 0) finish();
+  if (!finished_ && done_ > start_count_) finish();
 }
 
 void Progress::update(std::int64_t done, const std::string& detail) {
@@ -49,7 +51,7 @@ void Progress::draw(const std::string& detail, bool force) {
   if (!force && now - last_draw_ < min_gap) return;
   last_draw_ = now;
   const double elapsed = std::chrono::duration<double>(now - start_).count();
-  const double rate = elapsed > 0 ? done_ / elapsed : 0.0;
+  const double rate = elapsed > 0 ? double(done_ - start_count_) / elapsed : 0.0;
   const double eta = rate > 0 ? (total_ - done_) / rate : -1;
   const double frac = total_ > 0 ? double(done_) / total_ : 0.0;
   char bar[21];

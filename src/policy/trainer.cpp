@@ -918,7 +918,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   };
 
   std::unique_ptr<Progress> progress;
-  if (opt.show_progress) progress = std::make_unique<Progress>("train " + variant.name, cfg.steps);
+  if (opt.show_progress) progress = std::make_unique<Progress>("train " + variant.name, cfg.steps, start);
   const auto t0 = std::chrono::steady_clock::now();
   double elapsed_before = rows.empty() ? 0.0 : rows.back().seconds;
   double last_loss = 0.0;

@@ -11,7 +11,9 @@ namespace clap {
 
 class Progress {
  public:
-  Progress(std::string label, std::int64_t total);
+  // `start`: items already done before this run (a resumed job), so that
+  // the rate and the time left count only what this run does.
+  Progress(std::string label, std::int64_t total, std::int64_t start = 0);
   ~Progress();
   Progress(const Progress&) = delete;
   Progress& operator=(const Progress&) = delete;
@@ -23,7 +25,8 @@ class Progress {
  private:
   std::string label_;
   std::int64_t total_;
-  std::int64_t done_ = 0;
+  std::int64_t start_count_;
+  std::int64_t done_;
   bool tty_;
   bool finished_ = false;
   std::chrono::steady_clock::time_point start_;
