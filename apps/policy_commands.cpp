@@ -33,7 +33,7 @@ struct TrainArgs {
   int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1,
       object_turn = -1;
   std::uint64_t seed = 0;
-  double ema = -1, lr = 0;
+  double ema = -1, lr = 0, head_grid_dropout = -1;
   bool resume = false, fp32 = false, wrist_keypoints = false;
 };
 
@@ -56,6 +56,7 @@ void run_train(const TrainArgs& a) {
     if (a.threads > 0) o.config.threads = a.threads;
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
     if (a.ema >= 0) o.config.ema_decay = a.ema;
+    if (a.head_grid_dropout >= 0) o.config.head_grid_dropout = a.head_grid_dropout;
     if (a.fp32) o.config.bf16 = false;
     o.config.seed = a.seed;
     o.config.task = a.task;
@@ -497,6 +498,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                   "Also teach the wrist camera's keypoint maps in encoder pretraining");
   train->add_option("--lr", args->lr, "Override the peak learning rate (end = peak / 10)");
   train->add_option("--ema", args->ema, "EMA decay (0 = off, the paper's setting)");
+  train->add_option("--head-grid-dropout", args->head_grid_dropout,
+                    "Chance per training sample that the head camera's grid tokens are hidden, so the sample "
+                    "is learnt from the object tokens and the wrist camera (0 = off, the default)");
   train->add_option("--threads", args->threads, "Torch threads");
   train->add_option("--seed", args->seed, "Root seed");
   train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");

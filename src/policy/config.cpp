@@ -180,6 +180,7 @@ void validate(const TrainConfig& c) {
   need(c.peak_lr > 0 && c.end_lr >= 0 && c.end_lr <= c.peak_lr, "need 0 <= end_lr <= peak_lr");
   need(c.grad_clip > 0, "grad_clip must be > 0");
   need(c.ema_decay >= 0 && c.ema_decay < 1, "ema_decay must be in [0, 1)");
+  need(c.head_grid_dropout >= 0 && c.head_grid_dropout < 1, "head_grid_dropout must be in [0, 1)");
   need(c.stride >= 1 && c.threads >= 1, "stride and threads must be >= 1");
   need(c.checkpoint_every >= 1, "checkpoint_every must be >= 1");
   need(c.task.empty() || c.task == "P1" || c.task == "P2" || c.task == "P4",
@@ -254,6 +255,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"object_tokens", c.object_tokens}, {"tool_state", c.tool_state},
        {"object_yaw", c.object_yaw},       {"object_turn", c.object_turn},
        {"wrist_keypoints", c.wrist_keypoints},
+       {"head_grid_dropout", c.head_grid_dropout},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -286,6 +288,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.object_yaw = j.value("object_yaw", -1);
   c.object_turn = j.value("object_turn", -1);
   c.wrist_keypoints = j.value("wrist_keypoints", false);
+  c.head_grid_dropout = j.value("head_grid_dropout", 0.0);  // runs before it had none
   c.checkpoint_every = j.at("checkpoint_every");
 }
 

@@ -288,15 +288,18 @@ PressureQueryFusionImpl::PressureQueryFusionImpl(int width, int heads_) : heads(
   alpha = register_parameter("alpha", torch::zeros({1}));  // alpha_0 = 0 (eq. 6)
 }
 
-PressureQueryFusionImpl::Output PressureQueryFusionImpl::forward(const Tensor& u,
-                                                                 const Tensor& visual) {
+PressureQueryFusionImpl::Output PressureQueryFusionImpl::forward(const Tensor& u, const Tensor& visual,
+                                                                 const Tensor& visual_keep) {
   const auto p = proj->forward(u.to(visual.scalar_type()).unsqueeze(1));  // eq. (3): (B, 1, D)
   const auto q = split_heads(wq->forward(p), heads);                     // (B, H, 1, d_k)
   const auto k = split_heads(wk->forward(visual), heads);                // (B, H, L, d_k)
   const auto v = split_heads(wv->forward(visual), heads);
   const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
   // eq. (4): one distribution over the L patches per head; softmax in fp32.
-  const auto a = torch::softmax((torch::matmul(q, k.transpose(-2, -1)) * scale).to(torch::kFloat), -1);
+  auto logits = (torch::matmul(q, k.transpose(-2, -1)) * scale).to(torch::kFloat);  // (B, H, 1, L)
+  if (visual_keep.defined())
+    logits = logits.masked_fill(visual_keep.logical_not().view({visual.size(0), 1, 1, visual.size(1)}), -1e9);
+  const auto a = torch::softmax(logits, -1);
   const auto g = wo->forward(merge_heads(torch::matmul(a.to(v.scalar_type()), v)));  // eq. (5): (B, 1, D)
   return {visual + alpha * g, a.squeeze(2)};  // eq. (6): broadcast over the L rows
 }
@@ -334,7 +337,7 @@ PrefixCache PolicyModelImpl::encode_prefix(const PolicyInputs& in, bool bypass_f
   PrefixCache cache;
   auto visual = in.visual;
   if (!bypass_fusion && (fusion_mode == FusionMode::kPressureQuery)) {
-    auto out = fusion->forward(in.u, visual);
+    auto out = fusion->forward(in.u, visual, in.visual_keep);
     visual = out.fused;
     cache.attention = out.attention;
   }
@@ -344,9 +347,11 @@ PrefixCache PolicyModelImpl::encode_prefix(const PolicyInputs& in, bool bypass_f
   if (fusion_mode == FusionMode::kConcatToken)
     parts.push_back(u_token->forward(in.u.to(in.state.scalar_type())).unsqueeze(1));
   auto x = torch::cat(parts, 1);
-  // Padding text tokens are not attended to; visual, state and u tokens always are.
+  // Padding text tokens are not attended to, nor hidden visual tokens;
+  // state and u tokens always are.
   auto valid = torch::ones({B, x.size(1)}, torch::kBool);
   valid.narrow(1, visual.size(1), in.text_mask.size(1)).copy_(in.text_mask);
+  if (in.visual_keep.defined()) valid.narrow(1, 0, visual.size(1)).copy_(in.visual_keep);
   cache.key_bias = torch::zeros({B, 1, 1, x.size(1)}).masked_fill(
       valid.logical_not().view({B, 1, 1, x.size(1)}), -1e9);
   for (const auto& layer : *backbone) x = layer->as<BackboneLayer>()->forward(x, cache.key_bias);

@@ -109,8 +109,9 @@ struct PressureQueryFusionImpl : torch::nn::Module {
     torch::Tensor fused;      // V~_t (B, L, D)
     torch::Tensor attention;  // A_t (B, H, L), rows sum to 1
   };
-  // u: (B, 1) raw u_t in {0, 1}; visual: V_t (B, L, D).
-  Output forward(const torch::Tensor& u, const torch::Tensor& visual);
+  // u: (B, 1) raw u_t in {0, 1}; visual: V_t (B, L, D); visual_keep, when
+  // defined, (B, L) bool: false takes a patch out of eq. (4)'s distribution.
+  Output forward(const torch::Tensor& u, const torch::Tensor& visual, const torch::Tensor& visual_keep = {});
   int heads;
   torch::nn::Linear proj{nullptr};  // W_p, b_p (eq. 3)
   torch::nn::Linear wq{nullptr}, wk{nullptr}, wv{nullptr}, wo{nullptr};
@@ -132,6 +133,9 @@ struct PolicyInputs {
   torch::Tensor text_mask;  // (B, T) bool, true = real token
   torch::Tensor state;      // (B, 7) normalised s_t
   torch::Tensor u;          // (B, 1) raw u_t (the fusion branch's input, eq. 3)
+  // Optional (B, L) bool: false hides a visual token from every attention,
+  // the fusion's and the backbone's (training's head-grid dropout).
+  torch::Tensor visual_keep;
 };
 
 struct PolicyModelImpl : torch::nn::Module {

@@ -414,6 +414,18 @@ detail::PolicyInputs batch_inputs(const TensorData& td, PolicyModel& model, cons
   return in;
 }
 
+// Which visual tokens a training batch attends to (TrainConfig::head_grid_dropout):
+// all but, on a drawn share of the samples, the head camera's grid (the first
+// tokens_per_camera; the wrist camera's grid and the object tokens follow).
+Tensor head_grid_keep(const TrainConfig& cfg, const ModelConfig& mc, std::int64_t step, std::int64_t batch) {
+  auto gen = at::make_generator<at::CPUGeneratorImpl>(
+      derive_seed(cfg.seed + static_cast<std::uint64_t>(step), "head-grid-dropout"));
+  const auto hidden = torch::rand({batch}, gen) < cfg.head_grid_dropout;
+  auto keep = torch::ones({batch, mc.visual_tokens()}, torch::kBool);
+  keep.narrow(1, 0, mc.tokens_per_camera()).masked_fill_(hidden.unsqueeze(1), false);
+  return keep;
+}
+
 Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size_t n) {
   auto rng = make_rng(seed + static_cast<std::uint64_t>(step), "train-batch");
   std::uniform_int_distribution<std::int64_t> pick(0, static_cast<std::int64_t>(n) - 1);
@@ -935,7 +947,8 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     Tensor loss;
     {
       AutocastScope autocast(cfg.bf16);
-      const auto in = batch_inputs(td, model, idx);
+      auto in = batch_inputs(td, model, idx);
+      if (cfg.head_grid_dropout > 0) in.visual_keep = head_grid_keep(cfg, mc, step, in.visual.size(0));
       const auto prefix = model->encode_prefix(in);
       loss = model->flow_loss(prefix, td.actions.index_select(0, idx), td.mask.index_select(0, idx), gen);
     }

@@ -178,6 +178,12 @@ struct TrainConfig {
   double beta1 = 0.9, beta2 = 0.95, eps = 1e-8, weight_decay = 1e-10;  // AdamW (openpi)
   double grad_clip = 1.0;        // global L2 norm
   double ema_decay = 0.0;        // 0 = EMA off (the paper); e.g. 0.999 to enable
+  // The chance, per training sample, that the head camera's grid tokens are
+  // hidden from attention, so that the sample is learnt from the object
+  // tokens and the wrist camera. The grid shows the whole scene, which lets
+  // the policy recognise a training scene and recall its moves rather than
+  // read them (docs/results.md, run M). 0 = off (the paper has no such thing).
+  double head_grid_dropout = 0.0;
   std::uint64_t seed = 0;        // root seed: batches, flow noise, init
   int stride = 3;                // observation subsampling (frames between samples)
   int threads = 1;               // at::set_num_threads (1: the machine is shared, see bench)

@@ -394,6 +394,35 @@ TEST(ObjectTokens, FollowTheCameraTokensAndNeedTheTrainedMaps) {
   EXPECT_THROW(validate(c), std::invalid_argument);
 }
 
+TEST(HeadGridDropout, HiddenTokensReachNoAttentionAndTheRateIsValidated) {
+  torch::manual_seed(6);
+  const auto c = model_preset("tiny");
+  detail::PolicyModel model(c, FusionMode::kPressureQuery, 5);
+  model->fusion->alpha.data().fill_(0.5);  // the fusion branch open: it attends over the tokens too
+  torch::NoGradGuard ng;
+  auto in = random_inputs(c, 2, torch::tensor({{1.f}, {1.f}}));
+  const int grid = c.tokens_per_camera();
+  in.visual_keep = torch::ones({2, c.visual_tokens()}, torch::kBool);
+  in.visual_keep[0].narrow(0, 0, grid).fill_(false);  // sample 0 without its head camera's grid
+  auto changed = in;
+  changed.visual = in.visual.clone();
+  changed.visual.narrow(1, 0, grid).add_(torch::randn({2, grid, c.width}));  // both samples' grids
+  const auto x = torch::randn({2, c.chunk, kActionDim});
+  const auto tau = torch::full({2}, 0.6);
+  const auto before = model->velocity(model->encode_prefix(in), x, tau);
+  const auto after = model->velocity(model->encode_prefix(changed), x, tau);
+  EXPECT_LT((after[0] - before[0]).abs().max().item<double>(), 1e-5);  // hidden: no effect
+  EXPECT_GT((after[1] - before[1]).abs().max().item<double>(), 1e-4);  // seen: an effect
+  auto cfg = train_preset("smoke");
+  cfg.head_grid_dropout = 0.5;
+  nlohmann::json j = cfg;
+  EXPECT_EQ(j.get<TrainConfig>().head_grid_dropout, 0.5);
+  j.erase("head_grid_dropout");
+  EXPECT_EQ(j.get<TrainConfig>().head_grid_dropout, 0.0);  // runs from before had none
+  cfg.head_grid_dropout = 1.0;  // nothing would ever see the scene
+  EXPECT_THROW(validate(cfg), std::invalid_argument);
+}
+
 TEST(ToolState, IsTheCupPoseByForwardKinematicsScaledToCentimetres) {
   const JointVector q = {0.3, 1.2, -1.0, -0.4, 0.1, 0.2};
   const kinematics::Transform t = kinematics::forward_kinematics(q, kinematics::Frame::kTool);
@@ -1039,6 +1068,7 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   auto o = smoke_options(out);
   o.config.encoder = EncoderMode::kPretrained;
   o.config.steps = 30;
+  o.config.head_grid_dropout = 0.3;  // three samples in ten learn without the head camera's grid
   o.config.object_yaw = 1;   // the yaw head is pretrained and read into the object tokens too
   o.config.object_turn = 1;  // and the turns taken from it
   const auto r = train_on_episodes(o, {synthetic_episode(51), synthetic_episode(52)});
