@@ -698,19 +698,29 @@ std::string probe_csv(const std::vector<ProbeRow>& rows) {
   return os.str();
 }
 
-std::vector<ProbeRow> read_probe_csv(const std::filesystem::path& path, std::int64_t up_to_step) {
-  std::vector<ProbeRow> rows;
+// The rows of a CSV the trainer wrote, header skipped, up to `up_to_step`
+// (a resumed run drops those after its checkpoint); `parse` reads one row
+// and says whether it could. None when the file is missing.
+template <class Row, class Parse>
+std::vector<Row> read_rows_up_to(const std::filesystem::path& path, std::int64_t up_to_step, Parse parse) {
+  std::vector<Row> rows;
   if (!std::filesystem::exists(path)) return rows;
   std::istringstream is(read_text(path));
   std::string line;
   std::getline(is, line);  // header
   while (std::getline(is, line)) {
-    ProbeRow r{};
-    char c;
+    Row r{};
     std::istringstream ls(line);
-    if (ls >> r.step >> c >> r.training >> c >> r.validation && r.step <= up_to_step) rows.push_back(r);
+    if (parse(ls, r) && r.step <= up_to_step) rows.push_back(r);
   }
   return rows;
+}
+
+std::vector<ProbeRow> read_probe_csv(const std::filesystem::path& path, std::int64_t up_to_step) {
+  return read_rows_up_to<ProbeRow>(path, up_to_step, [](std::istream& ls, ProbeRow& r) {
+    char c;
+    return static_cast<bool>(ls >> r.step >> c >> r.training >> c >> r.validation);
+  });
 }
 
 std::string loss_csv(const std::vector<LossRow>& rows) {
@@ -722,19 +732,10 @@ std::string loss_csv(const std::vector<LossRow>& rows) {
 }
 
 std::vector<LossRow> read_loss_csv(const std::filesystem::path& path, std::int64_t up_to_step) {
-  std::vector<LossRow> rows;
-  if (!std::filesystem::exists(path)) return rows;
-  std::istringstream is(read_text(path));
-  std::string line;
-  std::getline(is, line);  // header
-  while (std::getline(is, line)) {
-    LossRow r{};
+  return read_rows_up_to<LossRow>(path, up_to_step, [](std::istream& ls, LossRow& r) {
     char c;
-    std::istringstream ls(line);
-    if (ls >> r.step >> c >> r.loss >> c >> r.lr >> c >> r.seconds && r.step <= up_to_step)
-      rows.push_back(r);
-  }
-  return rows;
+    return static_cast<bool>(ls >> r.step >> c >> r.loss >> c >> r.lr >> c >> r.seconds);
+  });
 }
 
 // The loss against step (log scale) as PNG, with the learning rate's shape.
