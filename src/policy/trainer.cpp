@@ -758,8 +758,8 @@ void write_loss_png(const std::filesystem::path& path, const std::vector<LossRow
   plot.save_png(path);
 }
 
-// The dataset is filled by `fill` (one episode in memory at a time when read from files).
-// `fill` adds the training episodes; `fill_validation`, when set, the held-out ones.
+// `fill` adds the training episodes (one in memory at a time when read from
+// files); `fill_validation`, when set, the held-out ones.
 TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDataset&)>& fill,
                        const std::function<void(ChunkDataset&)>& fill_validation) {
   namespace fs = std::filesystem;
