@@ -6,6 +6,7 @@
 #include <mujoco/mujoco.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <map>
 #include <stdexcept>
@@ -63,8 +64,24 @@ struct Renderer::Impl {
     return id;
   }
 
-  void render(const mjData* data, const std::string& camera_name, unsigned char* rgb,
-              float* depth) {
+  // An off-centre frustum through the window of the near plane: the image
+  // spans frustum_bottom..frustum_top vertically and as much horizontally
+  // (square images) about frustum_center; image y grows downwards, the
+  // frustum's upwards.
+  void narrow_frustum(const sim::ImageWindow& w) {
+    for (auto& cam : scene.camera) {
+      const float half = 0.5f * (cam.frustum_top - cam.frustum_bottom);
+      const float middle = 0.5f * (cam.frustum_top + cam.frustum_bottom);
+      const auto h = static_cast<float>(w.half_size);
+      cam.frustum_center += static_cast<float>(w.centre[0]) * half;
+      const float y = middle - static_cast<float>(w.centre[1]) * half;
+      cam.frustum_bottom = y - h * half;
+      cam.frustum_top = y + h * half;
+    }
+  }
+
+  void render(const mjData* data, const std::string& camera_name, unsigned char* rgb, float* depth,
+              const sim::ImageWindow* window = nullptr) {
     if (data == nullptr) throw std::invalid_argument("renderer: null mjData");
     camera.type = mjCAMERA_FIXED;
     camera.fixedcamid = camera_id(camera_name);
@@ -72,6 +89,7 @@ struct Renderer::Impl {
     // mjv_updateScene only reads mjData (it is declared non-const in 2.2.2).
     mjv_updateScene(model, const_cast<mjData*>(data), &vis_option, nullptr, &camera, mjCAT_ALL,
                     &scene);
+    if (window) narrow_frustum(*window);
     const mjrRect viewport{0, 0, options.width, options.height};
     mjr_render(viewport, &scene, &context);
     mjr_readPixels(rgb, depth, viewport, &context);
@@ -136,6 +154,23 @@ Renderer::~Renderer() {
 
 robot::Image Renderer::rgb(const mjData_* data, const std::string& camera) {
   return rgbd(data, camera, nullptr);
+}
+
+robot::Image Renderer::rgb_window(const mjData_* data, const std::string& camera,
+                                  const sim::ImageWindow& window) {
+  if (!(window.half_size > 0.0 && window.half_size <= 1.0) || !std::isfinite(window.centre[0]) ||
+      !std::isfinite(window.centre[1]))
+    throw std::invalid_argument("renderer: a window needs a finite centre and a half size in (0, 1], got " +
+                                std::to_string(window.half_size));
+  Impl& s = *impl_;
+  const int w = s.options.width, h = s.options.height;
+  robot::Image image;
+  image.width = w;
+  image.height = h;
+  image.rgb.resize(static_cast<std::size_t>(w) * h * 3);
+  s.render(data, camera, image.rgb.data(), nullptr, &window);
+  flip_rows(image.rgb.data(), w, h, 3);
+  return image;
 }
 
 robot::Image Renderer::rgbd(const mjData_* data, const std::string& camera, DepthImage* depth) {

@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "clap/robot/robot.h"
+#include "clap/sim/camera_geometry.h"
 
 struct mjModel_;
 struct mjData_;
@@ -76,6 +77,13 @@ class Renderer final {
   // with the model's clip planes znear/zfar (times stat.extent). Pixels that
   // see nothing read zfar.
   robot::Image rgbd(const mjData_* data, const std::string& camera, DepthImage* depth);
+  // RGB of a window of the named camera's image (sim/camera_geometry.h's
+  // coordinates), drawn at the full options' size: what a crop of a frame
+  // rendered at (1 / half_size) times the size would show, at the cost of a
+  // small one. The window may reach past the image's edges (a virtual
+  // camera has pixels there). Throws std::invalid_argument on a half_size
+  // outside (0, 1] or a non-finite centre.
+  robot::Image rgb_window(const mjData_* data, const std::string& camera, const sim::ImageWindow& window);
   // Which backend made the context: "egl" or "osmesa".
   std::string backend() const;
   GlInfo gl_info() const;

@@ -5,6 +5,7 @@
 // to supervise image positions, so the two cannot disagree.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <numbers>
@@ -114,6 +115,33 @@ inline std::optional<std::array<double, 3>> unproject_to_height(const CameraFram
   const double s = (z - camera.position[2]) / ray[2];
   if (s <= 0) return std::nullopt;
   return std::array<double, 3>{camera.position[0] + s * ray[0], camera.position[1] + s * ray[1], z};
+}
+
+// A square window of a camera's image, in the image coordinates project()
+// returns: its centre and its half-side (1 = the whole image). Rendering the
+// window at n pixels shows it at (1 / half_size) times the camera's pixel
+// density at n pixels: a digital zoom, as a crop of a full-resolution frame.
+struct ImageWindow {
+  std::array<double, 2> centre{0.0, 0.0};
+  double half_size = 1.0;
+};
+
+// Image point uv of the camera in the window's coordinates ([-1, 1] inside).
+inline std::array<double, 2> to_window(const ImageWindow& window, const std::array<double, 2>& uv) {
+  return {(uv[0] - window.centre[0]) / window.half_size, (uv[1] - window.centre[1]) / window.half_size};
+}
+
+// The window of 1 / zoom of the image's side around where world point p
+// lands, moved inside the image where it would cross an edge (a real camera
+// has no pixels beyond its frame). The image centre when p does not project.
+inline ImageWindow window_around(const CameraFrame& camera, const std::array<double, 3>& p, double zoom) {
+  ImageWindow w;
+  w.half_size = 1.0 / zoom;
+  const auto uv = project(camera, p);
+  if (!uv) return w;
+  const double limit = 1.0 - w.half_size;
+  for (int i = 0; i < 2; ++i) w.centre[i] = std::clamp((*uv)[i], -limit, limit);
+  return w;
 }
 
 }  // namespace clap::sim

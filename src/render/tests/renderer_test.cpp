@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <mujoco/mujoco.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
@@ -175,6 +176,55 @@ TEST_F(RendererTest, ShadowsAndMultisamplingStillSeeTheBox) {
   const Rgb centre = pixel(im, 48, 48);
   EXPECT_GT(centre.r, 2 * centre.g + 10);
   EXPECT_NEAR(depth.metres[48 * 96 + 48], 1.0, 0.003);
+}
+
+// A window rendered small is the crop of the full image rendered large:
+// the window x in [0, 0.5], y in [-0.75, -0.25] of a 128 px image is its
+// columns 64..95 and rows 16..47, which a 32 px window render must show.
+TEST_F(RendererTest, AWindowIsTheCropOfALargerRender) {
+  Renderer large(model_.get(), {.width = 128, .height = 128});
+  Renderer small(model_.get(), {.width = 32, .height = 32});
+  const robot::Image full = large.rgb(data_.get(), "overhead");
+  const robot::Image window = small.rgb_window(data_.get(), "overhead", {{0.25, -0.5}, 0.25});
+  ASSERT_EQ(window.width, 32);
+  ASSERT_EQ(window.height, 32);
+  double difference = 0;
+  int coloured = 0;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) {
+      const Rgb a = pixel(window, x, y), b = pixel(full, 64 + x, 16 + y);
+      difference += std::abs(a.r - b.r) + std::abs(a.g - b.g) + std::abs(a.b - b.b);
+      coloured += b.g > 2 * b.r + 10;  // the green marker's corner is in this crop
+    }
+  EXPECT_GT(coloured, 20);
+  EXPECT_LT(difference / (32 * 32 * 3), 2.0);
+  // The whole image as a window is the image.
+  const robot::Image whole = small.rgb_window(data_.get(), "overhead", {{0.0, 0.0}, 1.0});
+  EXPECT_EQ(whole.rgb, small.rgb(data_.get(), "overhead").rgb);
+}
+
+// Centred on the marker (world (0, 0.3), 1.18 m below the camera:
+// v = -0.3 / (1.18 tan 22.5 deg) = -0.614), a quarter-size window shows it
+// at its centre and four times as large as the full image does.
+TEST_F(RendererTest, AWindowMagnifiesWhatItIsCentredOn) {
+  Renderer r(model_.get(), {.width = 64, .height = 64});
+  const auto green = [](const robot::Image& im) {
+    int n = 0;
+    for (int y = 0; y < im.height; ++y)
+      for (int x = 0; x < im.width; ++x) {
+        const Rgb p = pixel(im, x, y);
+        n += p.g > 100 && p.g > 2 * p.r + 10;
+      }
+    return n;
+  };
+  const robot::Image full = r.rgb(data_.get(), "overhead");
+  const robot::Image window = r.rgb_window(data_.get(), "overhead", {{0.0, -0.614}, 0.25});
+  const Rgb centre = pixel(window, 32, 32);
+  EXPECT_GT(centre.g, 2 * centre.r + 10);
+  const double ratio = static_cast<double>(green(window)) / green(full);
+  EXPECT_NEAR(ratio, 16.0, 3.0);  // area: four times the side
+  EXPECT_THROW(r.rgb_window(data_.get(), "overhead", {{0.0, 0.0}, 0.0}), std::invalid_argument);
+  EXPECT_THROW(r.rgb_window(data_.get(), "overhead", {{NAN, 0.0}, 0.5}), std::invalid_argument);
 }
 
 TEST_F(RendererTest, UnknownCameraNamesTheCamerasThereAre) {
