@@ -28,6 +28,7 @@ struct CollectArgs {
   int episodes = 1;
   int picks = 16, placements = 48, recoveries = 0;
   int image_px = 96;
+  double fovea_zoom = 0.0;
   double max_seconds = 0.0;
   std::uint64_t seed = 0;
   fs::path out;
@@ -37,6 +38,7 @@ struct CollectArgs {
 // counts; the single-recording options do not apply to it and are left out.
 nlohmann::json to_json(const CollectArgs& a) {
   nlohmann::json j{{"seed", a.seed}, {"max_seconds", a.max_seconds}, {"software_version", CLAP_VERSION}};
+  if (a.fovea_zoom > 0) j["fovea_zoom"] = a.fovea_zoom;
   if (!a.preset.empty()) {
     const CorpusPreset p = corpus_preset(a.preset);
     std::vector<std::string> tasks;
@@ -188,10 +190,14 @@ void add_collect(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
   cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--fovea-zoom", a.fovea_zoom,
+                  "also record the head camera's window around the cup (\"fovea\") at this zoom, 1-16; 0 = none")
+      ->check(CLI::Range(0.0, 16.0));
   cmd->add_option("--max-seconds", a.max_seconds, "time budget of one demonstration (0 = by block count)");
   cmd->callback([] {
     RecordOptions base;
     base.image_px = a.image_px;
+    base.fovea_zoom = a.fovea_zoom;
     base.max_seconds = a.max_seconds;
     // Validate names before anything touches the disk.
     if (!a.preset.empty()) {

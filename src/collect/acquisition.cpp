@@ -86,6 +86,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
 
   sim::SimConfig simcfg = o.sim;
   simcfg.image_width = simcfg.image_height = o.image_px;
+  simcfg.fovea_zoom = o.image_px > 0 ? o.fovea_zoom : 0.0;
   simcfg.seed = derive_seed(o.seed, "sim");
   sim::SimRobot robot(start_scene, simcfg);
   const bool recovery = o.kind == Recording::kRecoveryPatch;
@@ -128,6 +129,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   e.meta.sim = true;
   e.meta.reversed = false;
   e.meta.software_version = CLAP_VERSION;
+  e.meta.fovea_zoom = simcfg.fovea_zoom;
 
   const double max_s = o.max_seconds > 0 ? o.max_seconds : 40.0 * double(scene.blocks.size()) + 20.0;
   const long max_ticks = std::lround(max_s / kDt);
@@ -153,6 +155,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
     e.action_suction.push_back(std::uint8_t(f.applied.suction));
     append_image(e.images["third_person"], f.obs.third_person);
     append_image(e.images["wrist"], f.obs.wrist);
+    if (!f.obs.fovea.empty()) append_image(e.images["fovea"], f.obs.fovea);
     e.privileged_state.push_back(f.privileged);
   };
   // One action per inference: the expert's phase is then that of the very next

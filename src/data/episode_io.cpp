@@ -227,6 +227,8 @@ void write_file(const fs::path& tmp, const Episode& e) {
   w.attr_scalar("sim", H5T_NATIVE_UINT8, std::uint8_t(m.sim ? 1 : 0));
   w.attr_scalar("reversed", H5T_NATIVE_UINT8, std::uint8_t(m.reversed ? 1 : 0));
   w.attr_string("software_version", m.software_version);
+  // Written only for recordings with a fovea, so older readers see no change.
+  if (m.fovea_zoom > 0) w.attr_scalar("fovea_zoom", H5T_NATIVE_DOUBLE, m.fovea_zoom);
   w.close();
 }
 
@@ -376,6 +378,17 @@ class Reader {
     return s;
   }
 
+  bool has_attr(const char* name) const { return H5Aexists(file_.get(), name) > 0; }
+
+  double attr_double(const char* name) const {
+    Handle a = attr(name);
+    Handle type(H5Aget_type(a.get()), H5Tclose);
+    if (H5Tget_class(type.get()) != H5T_FLOAT) fail(std::string("attribute ") + name + " is not a float");
+    double v = 0;
+    if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) fail(std::string("cannot read attribute ") + name);
+    return v;
+  }
+
   template <typename T>
   T attr_int(const char* name, hid_t mem_type) const {
     Handle a = attr(name);
@@ -420,6 +433,11 @@ EpisodeMeta read_meta(const Reader& r) {
   m.sim = r.attr_int<std::uint8_t>("sim", H5T_NATIVE_UINT8) != 0;
   m.reversed = r.attr_int<std::uint8_t>("reversed", H5T_NATIVE_UINT8) != 0;
   m.software_version = r.attr_string("software_version");
+  if (r.has_attr("fovea_zoom")) {
+    m.fovea_zoom = r.attr_double("fovea_zoom");
+    if (!(m.fovea_zoom >= 1.0 && m.fovea_zoom <= 16.0))
+      r.fail("attribute fovea_zoom is " + std::to_string(m.fovea_zoom) + ", expected 1..16");
+  }
   return m;
 }
 

@@ -6,7 +6,7 @@ target_link_libraries(clap_robot PUBLIC clap_headers clap_common Threads::Thread
                       PRIVATE clap_kinematics clap_pressure clap_warnings)
 
 clap_add_test(clap_robot_tests TIMEOUT 60
-  SOURCES tests/z1_protocol_test.cpp tests/z1_robot_test.cpp
+  SOURCES tests/z1_protocol_test.cpp tests/z1_robot_test.cpp tests/crop_window_test.cpp
   LIBS clap_robot clap_pressure util)
 
 clap_add_bench(z1_bench SOURCES bench/z1_bench.cpp LIBS clap_robot)

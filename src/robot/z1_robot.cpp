@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "clap/sim/fovea.h"
 #include "udp_socket.h"
 
 namespace clap::robot {
@@ -34,6 +35,9 @@ void Z1Config::validate() const {
   if (!(io_hz >= 50.0 && io_hz <= 2000.0)) bad("io_hz must be in [50, 2000], got " + std::to_string(io_hz));
   if (!(control_hz > 0.0 && control_hz < io_hz)) bad("control_hz must be in (0, io_hz)");
   if (!(state_timeout_s > 1.0 / io_hz)) bad("state_timeout_s must exceed one I/O period");
+  if (!(fovea_zoom == 0.0 || (fovea_zoom >= 1.0 && fovea_zoom <= 16.0)))
+    bad("fovea_zoom must be 0 (no fovea) or in [1, 16], got " + std::to_string(fovea_zoom));
+  if (fovea_px < 1) bad("fovea_px must be >= 1");
   if (!(max_first_offset_rad > 0.0)) bad("max_first_offset_rad must be > 0");
   if (!(max_joint_speed > 0.0)) bad("max_joint_speed must be > 0");
   if (mode != z1::ArmFsmState::kLowCmd && mode != z1::ArmFsmState::kJointCtrl)
@@ -229,6 +233,8 @@ Observation Z1Robot::observe() {
     if (have_state_) o.q = q_at(o.time_s);
     o.suction_command = last_applied_.suction;
   }
+  if (cfg_.fovea_zoom > 0 && !o.third_person.empty())
+    o.fovea = crop_window(o.third_person, sim::fovea_window(o.q, cfg_.fovea_zoom), cfg_.fovea_px);
   if (cfg_.contact) o.contact = cfg_.contact(o.time_s);  // default-constructed: kUnknown
   o.instruction = cfg_.instruction;
   return o;

@@ -26,6 +26,8 @@ void SimConfig::validate() const {
           "pressure_hz must be positive and at most the physics rate");
   require(image_width >= 0 && image_height >= 0 && (image_width == 0) == (image_height == 0),
           "image_width and image_height must both be 0 (no images) or both positive");
+  require(fovea_zoom == 0.0 || (fovea_zoom >= 1.0 && fovea_zoom <= 16.0 && image_width > 0),
+          "fovea_zoom must be 0 (no fovea) or in [1, 16] with images on");
   require(block_mass_kg > 0, "block_mass_kg must be positive");
   require(block_friction > 0, "block_friction must be positive");
   require(tool.flange_offset_m >= 0 && tool.cup_length_m > 0, "tool offsets must be positive");

@@ -38,6 +38,7 @@
 
 #include "clap/pressure/regime.h"
 #include "clap/pressure/sensor_model.h"
+#include "clap/sim/fovea.h"
 
 #ifdef CLAP_SIM_WITH_RENDER
 #include "clap/render/renderer.h"
@@ -301,6 +302,9 @@ robot::Observation SimRobot::observe() {
   if (render_) {
     o.third_person = render_->renderer->rgb(data_.get(), kHeadCamera);
     o.wrist = render_->renderer->rgb(data_.get(), kWristCamera);
+    // Where the fovea looks comes from the measured joints, as on the real arm.
+    if (config_.fovea_zoom > 0)
+      o.fovea = render_->renderer->rgb_window(data_.get(), kHeadCamera, fovea_window(o.q, config_.fovea_zoom));
   }
 #endif
   return o;

@@ -62,6 +62,7 @@ struct RecordOptions {
   // would redo, so the default stops 6 mm short of the edge. 0 = the limit.
   double off_centre_m = 0.018;
   int image_px = 96;                 // both cameras; 0 = none
+  double fovea_zoom = 0.0;           // > 0: also the "fovea" camera (sim/fovea.h) at image_px
   double max_seconds = 0.0;          // 0: 40 s a block + 20 s (forward hunting is slow)
   bool keep_raw = true;              // reverse kinds: also return the disassembly as recorded
   OperatorConfig op;                 // hunting is switched on for kForwardFull only

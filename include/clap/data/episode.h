@@ -31,6 +31,9 @@ struct EpisodeMeta {
   bool sim = true;
   bool reversed = false;      // true once eq. (8) has been applied offline
   std::string software_version;
+  // The "fovea" camera's zoom (sim/fovea.h) when the episode has one, else 0:
+  // the window it shows is a function of the frame's joints and this.
+  double fovea_zoom = 0.0;
 };
 
 // A sequence of same-sized RGB frames: frames.size() == T * height * width * 3.

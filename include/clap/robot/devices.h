@@ -8,6 +8,7 @@
 #include <string>
 
 #include "clap/robot/robot.h"
+#include "clap/sim/camera_geometry.h"
 
 namespace clap::robot {
 
@@ -53,5 +54,13 @@ class ImageSource {
   virtual std::optional<StampedImage> latest() = 0;
   virtual std::string describe() const = 0;
 };
+
+// The window of a frame (sim/camera_geometry.h's coordinates: y spans the
+// height from -1 at the top to +1 at the bottom, x the same scale about the
+// centre column) resampled bilinearly to px x px: the real arm's fovea, cut
+// from the head camera's full-resolution frame. Pixels past the frame's
+// edges repeat the edge. Throws std::invalid_argument on an empty image, px
+// < 1 or a half_size outside (0, 1].
+Image crop_window(const Image& image, const sim::ImageWindow& window, int px);
 
 }  // namespace clap::robot

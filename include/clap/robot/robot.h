@@ -40,6 +40,7 @@ struct Observation {
   ContactReading contact;               // decoded pressure, synchronised to time_s
   Image third_person;                   // head camera (D435, third-person)
   Image wrist;                          // wrist camera (D435)
+  Image fovea;                          // head camera's window around the cup (sim/fovea.h), when configured
   std::string instruction;              // task text; never names a colour
 };
 

@@ -82,6 +82,12 @@ struct Z1Config {
   std::shared_ptr<SuctionDriver> suction;      // may be null (codes only logged)
   std::shared_ptr<ImageSource> third_person;   // may be null => empty images
   std::shared_ptr<ImageSource> wrist;
+  // > 0: each observation also carries the fovea (sim/fovea.h), cut from the
+  // third-person frame around where forward kinematics puts the cup, at
+  // fovea_px. It assumes the head camera stands where sim::kHeadCameraPose
+  // says, as the policy trained in simulation does.
+  double fovea_zoom = 0.0;
+  int fovea_px = 96;
   std::string instruction;                     // copied into every observation
   // Throws std::invalid_argument naming the first bad field.
   void validate() const;

@@ -61,6 +61,10 @@ struct SimConfig {
   double pressure_hz = 300.0;        // board sample rate (Sec. III-A: up to 300 Hz)
   int image_width = 96;              // 0 = no images (observe() leaves them empty)
   int image_height = 96;
+  // 0 = no fovea; else observe() also renders the head camera's window
+  // around the cup (sim/fovea.h) at image_width px, this many times the
+  // head image's pixel density.
+  double fovea_zoom = 0.0;
   double block_mass_kg = 0.25;       // an 80 mm pine cube
   double block_friction = 0.8;
   std::uint64_t seed = 0;            // mixed with SceneSpec::seed for seal failures and noise

@@ -12,6 +12,7 @@
 #include "clap/common/rng.h"
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/camera_geometry.h"
+#include "clap/sim/fovea.h"
 #include "clap/sim/scene_mjcf.h"
 #include "clap/sim/sim_robot.h"
 #include "sim_harness.h"
@@ -268,6 +269,47 @@ TEST(SimRobot, ObservationCarriesBothCameraImages) {
 }
 
 // Whether the pixel at image coordinates (u, v) in [-1, 1] is the red block.
+bool red_at(const robot::Image& image, double u, double v);
+
+// The fovea is the head camera's window around the cup, placed from the
+// measured joints: with the cup just above a block, the block's centre
+// lands where the window's coordinates say, at four times the pixels.
+TEST(SimRobot, TheFoveaFollowsTheCupAtItsZoom) {
+  SimConfig cfg = quiet_config();
+  cfg.image_width = cfg.image_height = 64;
+  std::unique_ptr<SimRobot> plain;
+  try {
+    plain = std::make_unique<SimRobot>(one_block_scene(0.35, 0.0), cfg);
+  } catch (const std::runtime_error& e) {
+    GTEST_SKIP() << "no headless GL here: " << e.what();
+  }
+  EXPECT_TRUE(plain->observe().fovea.empty());  // no fovea unless asked for
+  cfg.fovea_zoom = 4.0;
+  SimRobot robot(one_block_scene(0.35, 0.0), cfg);
+  testing::move_lip(robot, 0.35, 0.0, 0.15, 0.0, SuctionCode::kRelease, 30, 10);
+  const auto obs = robot.observe();
+  ASSERT_EQ(obs.fovea.width, 64);
+  ASSERT_EQ(obs.fovea.rgb.size(), 64u * 64u * 3u);
+  const ImageWindow window = fovea_window(obs.q, 4.0);
+  EXPECT_DOUBLE_EQ(window.half_size, 0.25);
+  const auto at = project(kHeadCameraPose, {0.35, 0.0, kBlockEdgeM / 2});
+  ASSERT_TRUE(at.has_value());
+  const auto in_window = to_window(window, *at);
+  EXPECT_LT(std::abs(in_window[0]), 0.5);
+  EXPECT_LT(std::abs(in_window[1]), 0.5);
+  EXPECT_TRUE(red_at(obs.fovea, in_window[0], in_window[1]));
+  // Magnified four times, the block fills about sixteen times the share of the image.
+  const auto red_share = [](const robot::Image& im) {
+    int n = 0;
+    for (std::size_t i = 0; i + 2 < im.rgb.size(); i += 3)
+      n += im.rgb[i] > 100 && im.rgb[i] > 2 * im.rgb[i + 1] && im.rgb[i] > 2 * im.rgb[i + 2];
+    return static_cast<double>(n) / (im.width * im.height);
+  };
+  EXPECT_GT(red_share(obs.fovea), 6.0 * red_share(obs.third_person));
+  cfg.image_width = cfg.image_height = 0;
+  EXPECT_THROW(cfg.validate(), std::invalid_argument);  // a fovea needs images
+}
+
 bool red_at(const robot::Image& image, double u, double v) {
   const int col = std::clamp(static_cast<int>((u + 1) / 2 * image.width), 0, image.width - 1);
   const int row = std::clamp(static_cast<int>((v + 1) / 2 * image.height), 0, image.height - 1);
