@@ -33,7 +33,7 @@ struct TrainArgs {
   int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1,
       object_turn = -1;
   std::uint64_t seed = 0;
-  double ema = -1, lr = 0, head_grid_dropout = -1;
+  double ema = -1, lr = 0, head_grid_dropout = -1, fovea_zoom = 0;
   bool resume = false, fp32 = false, wrist_keypoints = false;
 };
 
@@ -57,6 +57,7 @@ void run_train(const TrainArgs& a) {
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
     if (a.ema >= 0) o.config.ema_decay = a.ema;
     if (a.head_grid_dropout >= 0) o.config.head_grid_dropout = a.head_grid_dropout;
+    o.config.fovea_zoom = a.fovea_zoom;
     if (a.fp32) o.config.bf16 = false;
     o.config.seed = a.seed;
     o.config.task = a.task;
@@ -104,6 +105,13 @@ void run_train(const TrainArgs& a) {
       std::printf("; pad peak %.2f px (%.2f), cup-tip peak %.2f px (%.2f)", r.encoder_object_pad_px_held_out,
                   r.encoder_object_pad_px90_held_out, r.encoder_object_tip_px_held_out,
                   r.encoder_object_tip_px90_held_out);
+    if (r.encoder_fovea_pad_px_held_out > 0)
+      std::printf("; fovea: nearest block peak %.2f px (%.2f), pad peak %.2f px (%.2f) over %lld frames, "
+                  "cup-tip peak %.2f px (%.2f)",
+                  r.encoder_fovea_block_px_held_out, r.encoder_fovea_block_px90_held_out,
+                  r.encoder_fovea_pad_px_held_out, r.encoder_fovea_pad_px90_held_out,
+                  static_cast<long long>(r.encoder_fovea_frames_held_out), r.encoder_fovea_tip_px_held_out,
+                  r.encoder_fovea_tip_px90_held_out);
     if (r.encoder_object_block_yaw_deg_held_out > 0)
       std::printf("; yaw at the block peaks %.1f deg off (%.1f), at the pad's %.1f deg (%.1f)",
                   r.encoder_object_block_yaw_deg_held_out, r.encoder_object_block_yaw_deg90_held_out,
@@ -501,6 +509,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--head-grid-dropout", args->head_grid_dropout,
                     "Chance per training sample that the head camera's grid tokens are hidden, so the sample "
                     "is learnt from the object tokens and the wrist camera (0 = off, the default)");
+  train->add_option("--fovea-zoom", args->fovea_zoom,
+                    "Also read the fovea, the head camera's window around the cup, at this zoom; the episodes "
+                    "must be recorded with clap collect --fovea-zoom and the same zoom (0 = off, the default)");
   train->add_option("--threads", args->threads, "Torch threads");
   train->add_option("--seed", args->seed, "Root seed");
   train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");

@@ -252,6 +252,8 @@ class PolicyFactory {
   }
 
   const std::string& variant() const { return variant_; }
+  // The fovea zoom the checkpoint reads (0: none): the simulator renders it.
+  double fovea_zoom() const { return native_ ? native_->summary().model.fovea_zoom : 0.0; }
   std::string method() const { return source_.expert ? "expert" : variant_; }
 
   policy::Policy& for_robot(const sim::SimRobot& robot) {
@@ -296,6 +298,7 @@ SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& se
     options.executor.target_smoothing_s = setting.target_smoothing_s;
     options.max_seconds = trial_budget_s(setting.task) * setting.budget_scale;
     options.sim.image_width = options.sim.image_height = setting.image_size;
+    options.sim.fovea_zoom = factory.fovea_zoom();
     options.sim_seed = derive_seed(setting.seed, "trial-" + std::to_string(i));
 
     const std::string stem = factory.method() + "_" + sim::to_string(setting.task) + "_" +

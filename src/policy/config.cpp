@@ -107,6 +107,9 @@ void validate(const ModelConfig& c) {
        "object_tokens need keypoints >= 3 (the trained block, pad and cup tip maps)");
   need(!c.object_yaw || c.object_tokens > 0, "object_yaw needs object_tokens > 0 (it is read at their peaks)");
   need(!c.object_turn || c.object_yaw, "object_turn needs object_yaw (the turn is the pad's yaw less a block's)");
+  need(c.fovea_zoom == 0.0 || (c.fovea_zoom >= 1.0 && c.fovea_zoom <= 16.0),
+       "fovea_zoom must be 0 (no fovea) or in [1, 16]");
+  need(c.fovea_zoom == 0.0 || c.encoder == "convnet", "the fovea needs the convnet encoder");
   need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
   need(c.backbone_layers >= 1 && c.expert_layers >= 1, "need at least one layer of each");
   need(c.mlp_ratio >= 1 && c.max_text_tokens >= 1, "mlp_ratio and max_text_tokens must be >= 1");
@@ -181,6 +184,8 @@ void validate(const TrainConfig& c) {
   need(c.grad_clip > 0, "grad_clip must be > 0");
   need(c.ema_decay >= 0 && c.ema_decay < 1, "ema_decay must be in [0, 1)");
   need(c.head_grid_dropout >= 0 && c.head_grid_dropout < 1, "head_grid_dropout must be in [0, 1)");
+  need(c.fovea_zoom == 0.0 || (c.fovea_zoom >= 1.0 && c.fovea_zoom <= 16.0),
+       "fovea_zoom must be 0 (no fovea) or in [1, 16]");
   need(c.stride >= 1 && c.threads >= 1, "stride and threads must be >= 1");
   need(c.checkpoint_every >= 1, "checkpoint_every must be >= 1");
   need(c.task.empty() || c.task == "P1" || c.task == "P2" || c.task == "P4",
@@ -206,6 +211,7 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
        {"action_group", c.action_group}, {"keypoints", c.keypoints},
        {"object_tokens", c.object_tokens}, {"object_yaw", c.object_yaw},
        {"object_turn", c.object_turn},     {"tool_state", c.tool_state},       {"euler_steps", c.euler_steps}};
+  if (c.fovea_zoom > 0) j["fovea_zoom"] = c.fovea_zoom;  // absent: older readers see no change
 }
 
 void from_json(const nlohmann::json& j, ModelConfig& c) {
@@ -227,6 +233,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.tool_state = j.value("tool_state", false);    // nor the tool pose in the state
   c.object_yaw = j.value("object_yaw", false);    // nor yaw in the object tokens
   c.object_turn = j.value("object_turn", false);  // nor the turn each block needs
+  c.fovea_zoom = j.value("fovea_zoom", 0.0);       // nor a fovea
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -256,6 +263,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"object_yaw", c.object_yaw},       {"object_turn", c.object_turn},
        {"wrist_keypoints", c.wrist_keypoints},
        {"head_grid_dropout", c.head_grid_dropout},
+       {"fovea_zoom", c.fovea_zoom},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -289,6 +297,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.object_turn = j.value("object_turn", -1);
   c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.head_grid_dropout = j.value("head_grid_dropout", 0.0);  // runs before it had none
+  c.fovea_zoom = j.value("fovea_zoom", 0.0);
   c.checkpoint_every = j.at("checkpoint_every");
 }
 

@@ -2,6 +2,7 @@
 #include "model.h"
 
 #include <cmath>
+#include <stdexcept>
 
 #include "clap/common/files.h"
 #include "clap/policy/native_policy.h"
@@ -217,17 +218,34 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
         "conv2", nn::Conv2d(nn::Conv2dOptions(mid, c.width, c.patch / 4).stride(c.patch / 4)));
   }
   cells = c.image_size / c.patch;
+  cameras = c.cameras();
   position = register_parameter("position",
-                                torch::randn({2, c.tokens_per_camera(), c.width}) * 0.02);
+                                torch::randn({cameras, c.tokens_per_camera(), c.width}) * 0.02);
+  if (cameras == 3 && object_proj)
+    fovea_object_tag = register_parameter("fovea_object_tag", torch::randn({c.width}) * 0.02);
   ln = register_module("ln", nn::LayerNorm(nn::LayerNormOptions({c.width})));
 }
 
-Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor* keypoint_logits,
+Tensor ImageEncoderImpl::forward_stacked(const Tensor& images, Tensor* keypoint_logits, Tensor* yaw_out) {
+  return forward(images.select(1, 0), images.select(1, 1), cameras == 3 ? images.select(1, 2) : Tensor(),
+                 keypoint_logits, yaw_out);
+}
+
+Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, const Tensor& fovea, Tensor* keypoint_logits,
                                  Tensor* yaw_out) {
   const auto B = head.size(0);
-  Tensor objects;  // (B, object_tokens + 2, D) when object_tokens > 0
-  // Both cameras through the shared convs in one batch; pixels to [-1, 1].
-  auto x = torch::cat({head, wrist}, 0).permute({0, 3, 1, 2}).to(torch::kFloat) / 127.5 - 1.0;
+  if (fovea.defined() != (cameras == 3))
+    throw std::invalid_argument(cameras == 3 ? "this encoder reads a fovea and none was given"
+                                             : "this encoder reads no fovea and one was given");
+  std::vector<Tensor> images = {head, wrist};
+  if (fovea.defined()) images.push_back(fovea);
+  // The cameras whose maps pretraining teaches, and so whose peaks become
+  // object tokens: the head camera's (row block 0) and the fovea's (2).
+  std::vector<std::int64_t> object_cameras = {0};
+  if (fovea.defined()) object_cameras.push_back(2);
+  Tensor objects;  // (B, (object_tokens + 2) per object camera, D) when object_tokens > 0
+  // Every camera through the shared convs in one batch; pixels to [-1, 1].
+  auto x = torch::cat(images, 0).permute({0, 3, 1, 2}).to(torch::kFloat) / 127.5 - 1.0;
   if (stages) {
     // Coordinate planes let the convolutions say WHERE a block is, not only
     // that it is there: translation-equivariant filters cannot regress
@@ -237,7 +255,7 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor
     const auto ys = torch::linspace(-1.0, 1.0, h).view({1, 1, h, 1}).expand({n, 1, h, w});
     const auto xs = torch::linspace(-1.0, 1.0, w).view({1, 1, 1, w}).expand({n, 1, h, w});
     x = torch::cat({x, xs, ys}, 1);
-    Tensor keypoints;  // (2B, g*g, 3K)
+    Tensor keypoints;  // (C B, g*g, 3K)
     for (std::size_t i = 0; i < stages->size(); ++i) {
       x = stages[i]->as<nn::Conv2d>()->forward(x);
       if (i + 1 < stages->size()) x = gelu_tanh(x);
@@ -245,25 +263,34 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, Tensor
         const auto logits = keypoint_maps->forward(x).to(torch::kFloat);
         keypoints = cell_keypoints(logits, cells);
         if (keypoint_logits) *keypoint_logits = logits;
-        if (object_proj) {  // the head camera's rows only: its maps are the trained ones
-          const auto head_logits = logits.narrow(0, 0, B);
-          const auto head_features = x.narrow(0, 0, B);
-          Tensor yaw;
-          if (yaw_maps) yaw = yaw_maps->forward(gelu_tanh(yaw_hidden->forward(head_features))).to(torch::kFloat);
-          if (yaw_out) *yaw_out = yaw;
-          objects = object_proj->forward(
-              object_token_inputs(object_peaks(head_logits, object_tokens), head_features, yaw, object_turn));
+        if (object_proj) {  // the trained cameras' rows only
+          std::vector<Tensor> yaws, groups;
+          for (const auto cam : object_cameras) {
+            const auto cam_logits = logits.narrow(0, cam * B, B);
+            const auto cam_features = x.narrow(0, cam * B, B);
+            Tensor yaw;
+            if (yaw_maps) yaw = yaw_maps->forward(gelu_tanh(yaw_hidden->forward(cam_features))).to(torch::kFloat);
+            if (yaw.defined()) yaws.push_back(yaw);
+            auto group = object_proj->forward(
+                object_token_inputs(object_peaks(cam_logits, object_tokens), cam_features, yaw, object_turn));
+            if (cam == 2) group = group + fovea_object_tag;
+            groups.push_back(group);
+          }
+          if (yaw_out && !yaws.empty()) *yaw_out = torch::cat(yaws, 0);
+          objects = torch::cat(groups, 1);
         }
       }
     }
-    x = x.flatten(2).transpose(1, 2);  // (2B, g*g, D)
+    x = x.flatten(2).transpose(1, 2);  // (C B, g*g, D)
     if (keypoints.defined()) x = x + keypoint_proj->forward(keypoints);
   } else {
     x = conv2->forward(gelu_tanh(conv1->forward(x)));
     x = x.flatten(2).transpose(1, 2);
   }
-  const auto per_camera = x.reshape({2, B, x.size(1), x.size(2)}) + position.unsqueeze(1);
-  std::vector<Tensor> rows = {per_camera[0], per_camera[1]};
+  const auto C = static_cast<std::int64_t>(images.size());
+  const auto per_camera = x.reshape({C, B, x.size(1), x.size(2)}) + position.unsqueeze(1);
+  std::vector<Tensor> rows;
+  for (std::int64_t c = 0; c < C; ++c) rows.push_back(per_camera[c]);
   if (objects.defined()) rows.push_back(objects.to(per_camera.scalar_type()));
   return ln->forward(torch::cat(rows, 1));  // (B, L, D)
 }

@@ -78,14 +78,18 @@ TORCH_MODULE(ExpertLayer);
 // picks a stride-2 conv stack or the two-conv patchifier.
 struct ImageEncoderImpl : torch::nn::Module {
   explicit ImageEncoderImpl(const ModelConfig& config);
-  // head, wrist: (B, S, S, 3) uint8. Returns V_t (B, L, D).
-  // keypoint_logits, when given and keypoints > 0: both cameras' keypoint
-  // maps before the softmax, (2B, keypoints, S/4, S/4) float, the head
-  // camera's B rows first (pretraining's dense targets).
-  // yaw_maps, when given and object_yaw: the head camera's yaw maps
-  // (B, kYawMaps, S/4, S/4) float, pretraining's yaw targets.
-  torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist,
+  // head, wrist and, when config.fovea_zoom > 0, fovea: (B, S, S, 3) uint8.
+  // Returns V_t (B, L, D).
+  // keypoint_logits, when given and keypoints > 0: every camera's keypoint
+  // maps before the softmax, (C B, keypoints, S/4, S/4) float, in the order
+  // head, wrist, fovea (pretraining's dense targets).
+  // yaw_maps, when given and object_yaw: the head camera's yaw maps, then
+  // the fovea's, (B or 2B, kYawMaps, S/4, S/4) float, pretraining's yaw targets.
+  torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist, const torch::Tensor& fovea = {},
                         torch::Tensor* keypoint_logits = nullptr, torch::Tensor* yaw_maps = nullptr);
+  // The same on a (B, cameras, S, S, 3) stack of images in that order.
+  torch::Tensor forward_stacked(const torch::Tensor& images, torch::Tensor* keypoint_logits = nullptr,
+                                torch::Tensor* yaw_maps = nullptr);
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};  // "patchify"
   torch::nn::ModuleList stages{nullptr};              // "convnet"
   torch::nn::Conv2d keypoint_maps{nullptr};           // keypoints > 0
@@ -95,8 +99,10 @@ struct ImageEncoderImpl : torch::nn::Module {
   static constexpr int kYawHidden = 32;
   int object_tokens = 0;
   bool object_turn = false;
+  int cameras = 2;
   int cells = 0;  // tokens per camera edge (image_size / patch)
-  torch::Tensor position;  // (2, tokens_per_camera, D)
+  torch::Tensor position;  // (cameras, tokens_per_camera, D)
+  torch::Tensor fovea_object_tag;  // (D): marks the fovea's object tokens (fovea and object tokens on)
   torch::nn::LayerNorm ln{nullptr};
 };
 TORCH_MODULE(ImageEncoder);
@@ -291,6 +297,10 @@ torch::Tensor head_camera_points(const torch::Tensor& labels);
 // kinematics of the flange, sim::wrist_camera_frame); joints (N, 6) rad. The
 // cup tip's row is NaN: it sits at one image point whatever the scene.
 torch::Tensor wrist_camera_points(const torch::Tensor& labels, const torch::Tensor& joints);
+// The head camera's points in the fovea's window at `zoom`, which the joints
+// place (sim::fovea_window); joints (N, 6) rad. Points beyond the window
+// have coordinates beyond [-1, 1] and count as out of view.
+torch::Tensor fovea_camera_points(const torch::Tensor& head_points, const torch::Tensor& joints, double zoom);
 // One camera's keypoint maps 0 (blocks), 1 (pad) and 2 (cup tip):
 // weighted binary cross entropy against Gaussians of one map pixel around
 // those points, plus the squared distance (in cell widths) from each visible

@@ -62,8 +62,17 @@ struct NativePolicy::Impl {
     const int S = summary.model.image_size;
     const auto head = resize_rgb(obs.third_person.rgb.data(), obs.third_person.width, obs.third_person.height, S);
     const auto wrist = resize_rgb(obs.wrist.rgb.data(), obs.wrist.width, obs.wrist.height, S);
-    return model->encoder->forward(detail::pixels_tensor(head.data(), 1, S),
-                                   detail::pixels_tensor(wrist.data(), 1, S), keypoint_logits, yaw_maps);
+    std::vector<std::uint8_t> fovea;
+    if (summary.model.fovea_zoom > 0) {
+      if (obs.fovea.empty())
+        throw std::invalid_argument(std::string(who) + ": this checkpoint reads the fovea (zoom " +
+                                    std::to_string(summary.model.fovea_zoom) +
+                                    ") and the observation has none: run the robot with fovea_zoom set");
+      fovea = resize_rgb(obs.fovea.rgb.data(), obs.fovea.width, obs.fovea.height, S);
+    }
+    return model->encoder->forward(detail::pixels_tensor(head.data(), 1, S), detail::pixels_tensor(wrist.data(), 1, S),
+                                   fovea.empty() ? torch::Tensor() : detail::pixels_tensor(fovea.data(), 1, S),
+                                   keypoint_logits, yaw_maps);
   }
 };
 

@@ -24,6 +24,7 @@
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
 #include "clap/sim/camera_geometry.h"
+#include "clap/sim/fovea.h"
 #include "clap/sim/scene_spec.h"
 #include "clap/viz/plot.h"
 #include "model.h"
@@ -123,6 +124,23 @@ torch::Tensor wrist_camera_points(const torch::Tensor& labels, const torch::Tens
     const sim::CameraFrame camera =
         sim::wrist_camera_frame({flange.position.x, flange.position.y, flange.position.z}, flange.rotation);
     put_points(o, l, i, camera, /*with_cup=*/false);
+  }
+  return out;
+}
+
+torch::Tensor fovea_camera_points(const torch::Tensor& head_points, const torch::Tensor& joints, double zoom) {
+  auto out = head_points.clone();
+  auto o = out.accessor<float, 3>();
+  const auto q = joints.accessor<float, 2>();
+  for (std::int64_t i = 0; i < out.size(0); ++i) {
+    JointVector joint_angles{};
+    for (int j = 0; j < kNumArmJoints; ++j) joint_angles[static_cast<std::size_t>(j)] = q[i][j];
+    const sim::ImageWindow window = sim::fovea_window(joint_angles, zoom);
+    for (std::int64_t p = 0; p < out.size(1); ++p) {
+      const auto uv = sim::to_window(window, {o[i][p][0], o[i][p][1]});  // NaN stays NaN
+      o[i][p][0] = static_cast<float>(uv[0]);
+      o[i][p][1] = static_cast<float>(uv[1]);
+    }
   }
   return out;
 }
@@ -354,7 +372,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   const auto N = static_cast<std::int64_t>(ds.size());
   const int K = ds.chunk(), S = ds.image_size(), T = mc.max_text_tokens;
   TensorData td;
-  td.pixels = torch::from_blob(const_cast<std::uint8_t*>(ds.head(0)), {N, 2, S, S, 3}, torch::kUInt8);
+  td.pixels = torch::from_blob(const_cast<std::uint8_t*>(ds.head(0)), {N, ds.cameras(), S, S, 3}, torch::kUInt8);
   td.state = torch::empty({N, mc.state_width()});
   td.joints = torch::empty({N, kNumArmJoints});
   td.u = torch::empty({N, 1});
@@ -405,7 +423,7 @@ detail::PolicyInputs batch_inputs(const TensorData& td, PolicyModel& model, cons
     in.visual = td.tokens.index_select(0, idx).to(torch::kFloat);
   } else {
     const auto px = td.pixels.index_select(0, idx);
-    in.visual = model->encoder->forward(px.select(1, 0), px.select(1, 1));
+    in.visual = model->encoder->forward_stacked(px);
   }
   in.text = td.text.index_select(0, idx);
   in.text_mask = td.text_mask.index_select(0, idx);
@@ -444,7 +462,7 @@ void cache_tokens(PolicyModel& model, TensorData& td, const std::string& progres
   std::vector<Tensor> chunks;
   for (std::int64_t i = 0; i < N; i += 64) {
     const auto px = td.pixels.narrow(0, i, std::min<std::int64_t>(64, N - i));
-    chunks.push_back(model->encoder->forward(px.select(1, 0), px.select(1, 1)).to(torch::kBFloat16));
+    chunks.push_back(model->encoder->forward_stacked(px).to(torch::kBFloat16));
     if (progress) progress->update(i + px.size(0));
   }
   if (progress) progress->finish();
@@ -553,25 +571,36 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     const std::int64_t cells = mc.image_size / mc.patch;
     const auto points = dense ? detail::head_camera_points(td.privileged) : Tensor();
     const auto wrist_points = wrist ? detail::wrist_camera_points(td.privileged, td.joints) : Tensor();
+    // The fovea's maps are taught as the head camera's, in its window.
+    const bool fovea = dense && mc.fovea_zoom > 0;
+    const auto fovea_points = fovea ? detail::fovea_camera_points(points, td.joints, mc.fovea_zoom) : Tensor();
     const bool yaw = mc.object_yaw;
     const auto yaw_targets = yaw ? detail::yaw_targets(td.privileged) : Tensor();
     // dense_loss: the per-pixel targets' loss (keypoint heatmaps, and yaw
-    // with object_yaw); logits_out: both cameras' maps, head rows first
-    // (ImageEncoder::forward); yaw_out: the head camera's yaw maps.
+    // with object_yaw); logits_out: every camera's maps, head, wrist, fovea
+    // (ImageEncoder::forward); yaw_out: the head camera's yaw maps, then the fovea's.
     auto predict = [&](const Tensor& idx, Tensor* dense_loss = nullptr, Tensor* logits_out = nullptr,
                        Tensor* yaw_out = nullptr) {
       const auto px = td.pixels.index_select(0, idx);
       const auto B = idx.size(0);
       Tensor logits, yaw_maps;
-      const auto v = model->encoder->forward(px.select(1, 0), px.select(1, 1), dense ? &logits : nullptr,
-                                             yaw ? &yaw_maps : nullptr);
+      const auto v = model->encoder->forward_stacked(px, dense ? &logits : nullptr, yaw ? &yaw_maps : nullptr);
       if (dense_loss && dense) {
         const auto head_points = points.index_select(0, idx);
         *dense_loss = detail::keypoint_heat_loss(logits.narrow(0, 0, B), head_points, cells);
         if (wrist)
           *dense_loss = *dense_loss + detail::keypoint_heat_loss(logits.narrow(0, B, B),
                                                                wrist_points.index_select(0, idx), cells);
-        if (yaw) *dense_loss = *dense_loss + detail::object_yaw_loss(yaw_maps, head_points, yaw_targets.index_select(0, idx));
+        if (fovea)
+          *dense_loss = *dense_loss + detail::keypoint_heat_loss(logits.narrow(0, 2 * B, B),
+                                                               fovea_points.index_select(0, idx), cells);
+        if (yaw) {
+          const auto targets = yaw_targets.index_select(0, idx);
+          *dense_loss = *dense_loss + detail::object_yaw_loss(yaw_maps.narrow(0, 0, B), head_points, targets);
+          if (fovea)
+            *dense_loss = *dense_loss + detail::object_yaw_loss(yaw_maps.narrow(0, B, B),
+                                                                fovea_points.index_select(0, idx), targets);
+        }
       }
       if (logits_out) *logits_out = logits;
       if (yaw_out) *yaw_out = yaw_maps;
@@ -616,6 +645,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       const auto rows = torch::nonzero(held_out).flatten();
       double sq = 0, n = 0;
       std::vector<double> px, wrist_px, object_px, pad_px, tip_px, block_yaw_deg, pad_yaw_deg;
+      std::vector<double> fovea_block_px, fovea_pad_px, fovea_tip_px;
       for (std::int64_t i = 0; i < rows.size(0); i += 64) {
         const auto idx = rows.narrow(0, i, std::min<std::int64_t>(64, rows.size(0) - i));
         const auto B = idx.size(0);
@@ -639,8 +669,18 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
           object_px.insert(object_px.end(), e.begin(), e.end());
           pad_px.insert(pad_px.end(), pad.begin(), pad.end());
           tip_px.insert(tip_px.end(), tip.begin(), tip.end());
+          if (fovea) {
+            const auto fovea_logits = logits.narrow(0, 2 * B, B);
+            const auto in_window = fovea_points.index_select(0, idx);
+            const auto fe = detail::object_block_errors(fovea_logits, in_window, blocks, mc.image_size);
+            const auto fpad = detail::object_landmark_errors(fovea_logits, in_window, blocks, 1, mc.image_size);
+            const auto ftip = detail::object_landmark_errors(fovea_logits, in_window, blocks, 2, mc.image_size);
+            fovea_block_px.insert(fovea_block_px.end(), fe.begin(), fe.end());
+            fovea_pad_px.insert(fovea_pad_px.end(), fpad.begin(), fpad.end());
+            fovea_tip_px.insert(fovea_tip_px.end(), ftip.begin(), ftip.end());
+          }
           if (yaw) {
-            const auto y = detail::object_yaw_errors(head_logits, yaw_maps, head_points,
+            const auto y = detail::object_yaw_errors(head_logits, yaw_maps.narrow(0, 0, B), head_points,
                                                      yaw_targets.index_select(0, idx), blocks);
             block_yaw_deg.insert(block_yaw_deg.end(), y.block_deg.begin(), y.block_deg.end());
             pad_yaw_deg.insert(pad_yaw_deg.end(), y.pad_deg.begin(), y.pad_deg.end());
@@ -672,6 +712,10 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
                      report.encoder_object_block_yaw_deg90_held_out);
       median_and_p90(pad_yaw_deg, report.encoder_object_pad_yaw_deg_held_out,
                      report.encoder_object_pad_yaw_deg90_held_out);
+      median_and_p90(fovea_block_px, report.encoder_fovea_block_px_held_out, report.encoder_fovea_block_px90_held_out);
+      median_and_p90(fovea_pad_px, report.encoder_fovea_pad_px_held_out, report.encoder_fovea_pad_px90_held_out);
+      median_and_p90(fovea_tip_px, report.encoder_fovea_tip_px_held_out, report.encoder_fovea_tip_px90_held_out);
+      report.encoder_fovea_frames_held_out = static_cast<std::int64_t>(fovea_pad_px.size());
     }
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
@@ -791,6 +835,8 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (!opt.resume && !mc.object_yaw) mc.object_turn = false;  // the turn is a difference of yaws
   if (!opt.resume && cfg.object_turn >= 0) mc.object_turn = cfg.object_turn != 0;
   if (!opt.resume && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
+  if (!opt.resume) mc.fovea_zoom = cfg.fovea_zoom;
+  validate(mc);
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);
   ds.finish();
@@ -906,6 +952,15 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"encoder_object_pad_yaw_deg_p90_held_out_episodes",
                            report.encoder_object_pad_yaw_deg90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
+    if (mc.fovea_zoom > 0) {
+      run["encoder_fovea_block_px_median_held_out_episodes"] = report.encoder_fovea_block_px_held_out;
+      run["encoder_fovea_block_px_p90_held_out_episodes"] = report.encoder_fovea_block_px90_held_out;
+      run["encoder_fovea_pad_px_median_held_out_episodes"] = report.encoder_fovea_pad_px_held_out;
+      run["encoder_fovea_pad_px_p90_held_out_episodes"] = report.encoder_fovea_pad_px90_held_out;
+      run["encoder_fovea_tip_px_median_held_out_episodes"] = report.encoder_fovea_tip_px_held_out;
+      run["encoder_fovea_tip_px_p90_held_out_episodes"] = report.encoder_fovea_tip_px90_held_out;
+      run["encoder_fovea_pad_frames_held_out_episodes"] = report.encoder_fovea_frames_held_out;
+    }
     if (opt.resume) keep_encoder_figures(opt.out_dir / "config.json", run);
     write_text_atomically(opt.out_dir / "config.json", run.dump(2) + "\n");
   }

@@ -226,7 +226,7 @@ std::vector<float> privileged_labels(const std::vector<float>& row) {
 ChunkDataset::ChunkDataset(const VariantSpec& variant, const ModelConfig& config, int stride,
                            const std::string& task)
     : variant_(&variant), stride_(stride), task_(task), image_size_(config.image_size),
-      chunk_(config.chunk) {
+      chunk_(config.chunk), cameras_(config.fovea_zoom > 0 ? 3 : 2), fovea_zoom_(config.fovea_zoom) {
   if (stride < 1) throw std::invalid_argument("ChunkDataset: stride must be >= 1");
 }
 
@@ -253,6 +253,20 @@ void ChunkDataset::add(const data::Episode& ep) {
   const auto& wrist = find_camera(ep, wrist_camera_keys(), "wrist");
   if (head.size() != T || wrist.size() != T)
     throw bad("camera frame count differs from qpos length " + std::to_string(T));
+  std::vector<const data::ImageSequence*> cameras = {&head, &wrist};
+  if (fovea_zoom_ > 0) {
+    // The window the fovea shows is computed from the joints and the zoom,
+    // so frames recorded at another zoom would be read at the wrong place.
+    const auto it_fovea = ep.images.find(kFoveaCamera);
+    if (it_fovea == ep.images.end() || ep.meta.fovea_zoom <= 0)
+      throw bad("the model reads a fovea (zoom " + std::to_string(fovea_zoom_) +
+                ") and this episode has none: record with clap collect --fovea-zoom");
+    if (std::abs(ep.meta.fovea_zoom - fovea_zoom_) > 1e-9)
+      throw bad("fovea recorded at zoom " + std::to_string(ep.meta.fovea_zoom) + ", the model reads zoom " +
+                std::to_string(fovea_zoom_));
+    if (it_fovea->second.size() != T) throw bad("fovea frame count differs from qpos length " + std::to_string(T));
+    cameras.push_back(&it_fovea->second);
+  }
   const bool have_priv = ep.privileged_state.size() == T;
   const auto it = std::find(instructions_.begin(), instructions_.end(), ep.meta.instruction);
   const auto instruction = static_cast<std::size_t>(it - instructions_.begin());
@@ -283,7 +297,7 @@ void ChunkDataset::add(const data::Episode& ep) {
     if (have_priv) {
       s.privileged = privileged_labels(ep.privileged_state[t]);
     }
-    for (const auto* cam : {&head, &wrist}) {
+    for (const auto* cam : cameras) {
       const auto px = resize_rgb(cam->frames.data() + t * cam->width * cam->height * 3,
                                  cam->width, cam->height, image_size_);
       pixels_.insert(pixels_.end(), px.begin(), px.end());
@@ -300,10 +314,14 @@ void ChunkDataset::finish() {
 }
 
 const std::uint8_t* ChunkDataset::head(std::size_t i) const {
-  return pixels_.data() + samples_[i].frame * 2 * image_size_ * image_size_ * 3;
+  return pixels_.data() + samples_[i].frame * static_cast<std::size_t>(cameras_) * image_size_ * image_size_ * 3;
 }
 const std::uint8_t* ChunkDataset::wrist(std::size_t i) const {
   return head(i) + static_cast<std::size_t>(image_size_) * image_size_ * 3;
+}
+const std::uint8_t* ChunkDataset::fovea(std::size_t i) const {
+  if (cameras_ < 3) throw std::logic_error("ChunkDataset::fovea: the dataset keeps no fovea");
+  return head(i) + 2 * static_cast<std::size_t>(image_size_) * image_size_ * 3;
 }
 
 std::vector<float> ChunkDataset::state_rows() const {
@@ -349,6 +367,7 @@ robot::Observation observation_from_episode(const data::Episode& ep, std::size_t
   };
   copy(obs.third_person, head_camera_keys(), "head");
   copy(obs.wrist, wrist_camera_keys(), "wrist");
+  if (ep.images.count(kFoveaCamera)) copy(obs.fovea, {kFoveaCamera}, "fovea");
   return obs;
 }
 

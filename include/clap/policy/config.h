@@ -117,6 +117,14 @@ struct ModelConfig {
   // default: measured (docs/results.md, run G) it did not bring the presses
   // down to the face; they stopped higher than without it.
   bool tool_state = false;
+  // The fovea (0 = off): a third image, the head camera's window around the
+  // cup at this zoom (sim/fovea.h), through the same encoder with its own
+  // position embedding and, with object tokens, its own object tokens read
+  // from its maps (pretraining teaches them the blocks, pad and cup tip in
+  // the window). At 96 px the head image spans 12-17 mm a pixel on the
+  // table, about the set-down misses measured (docs/results.md, run L); the
+  // fovea at zoom 4 spans 3-4 mm. Checkpoints from before read back without.
+  double fovea_zoom = 0.0;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
@@ -139,8 +147,13 @@ struct ModelConfig {
   // Width of the state token's input: eq. (2)'s s_t, then the tool pose.
   int state_width() const { return kStateDim + (tool_state ? kToolStateDim : 0); }
   int tokens_per_camera() const { return (image_size / patch) * (image_size / patch); }
-  // L: head and wrist cells, then the object tokens.
-  int visual_tokens() const { return 2 * tokens_per_camera() + (object_tokens > 0 ? object_tokens + 2 : 0); }
+  // Images the encoder reads: head, wrist, and the fovea when on.
+  int cameras() const { return fovea_zoom > 0 ? 3 : 2; }
+  // L: the cameras' cells (head, wrist, fovea), then the object tokens (the
+  // head camera's, then the fovea's).
+  int visual_tokens() const {
+    return cameras() * tokens_per_camera() + (object_tokens > 0 ? (object_tokens + 2) * (fovea_zoom > 0 ? 2 : 1) : 0);
+  }
 };
 
 // "tiny" (tests: D 32, 32 px), "small" (default, ~1.2 M params, 96 px),
@@ -163,6 +176,7 @@ struct TrainConfig {
   int tool_state = -1;           // 0 / 1 overrides the preset's ModelConfig::tool_state
   int object_yaw = -1;           // 0 / 1 overrides the preset's ModelConfig::object_yaw
   int object_turn = -1;          // 0 / 1 overrides the preset's ModelConfig::object_turn
+  double fovea_zoom = 0.0;       // > 0: the model reads the fovea at this zoom (ModelConfig::fovea_zoom)
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

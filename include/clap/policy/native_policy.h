@@ -192,6 +192,17 @@ struct TrainReport {
   double encoder_object_block_yaw_deg90_held_out = 0.0;
   double encoder_object_pad_yaw_deg_held_out = 0.0;
   double encoder_object_pad_yaw_deg90_held_out = 0.0;
+  // With the fovea (ModelConfig::fovea_zoom) and object tokens: the same
+  // three for the fovea's peaks, in fovea pixels (a head-image pixel is zoom
+  // of them), frames where each point is in the window; and how many
+  // held-out frames had the pad in the window.
+  double encoder_fovea_block_px_held_out = 0.0;
+  double encoder_fovea_block_px90_held_out = 0.0;
+  double encoder_fovea_pad_px_held_out = 0.0;
+  double encoder_fovea_pad_px90_held_out = 0.0;
+  double encoder_fovea_tip_px_held_out = 0.0;
+  double encoder_fovea_tip_px90_held_out = 0.0;
+  std::int64_t encoder_fovea_frames_held_out = 0;
   // With validation episodes, the last probes (TrainOptions::validation_dir)
   // and the lowest validation probe with the step it was taken at.
   double validation_loss = 0.0;

@@ -80,6 +80,8 @@ std::vector<float> state_token_input(const std::array<float, kStateDim>& normali
 // wrist cameras, first match wins.
 const std::vector<std::string>& head_camera_keys();
 const std::vector<std::string>& wrist_camera_keys();
+// The fovea (sim/fovea.h): "fovea", recorded with EpisodeMeta::fovea_zoom.
+inline constexpr const char* kFoveaCamera = "fovea";
 
 // Pretraining targets for the image encoder from one privileged_state row
 // (data/episode.h: cup xyz, pad x y yaw, per block x y z yaw): cup xyz; pad
@@ -113,11 +115,14 @@ class ChunkDataset {
 
   std::size_t size() const { return samples_.size(); }
   int image_size() const { return image_size_; }
+  // Images a sample has: head and wrist, and the fovea when config.fovea_zoom > 0.
+  int cameras() const { return cameras_; }
   int chunk() const { return chunk_; }
   // Per sample: head and wrist pixels (image_size^2 * 3 each), raw state,
   // raw chunk (K x 7), mask (K), instruction, privileged labels (may be empty).
   const std::uint8_t* head(std::size_t i) const;
   const std::uint8_t* wrist(std::size_t i) const;
+  const std::uint8_t* fovea(std::size_t i) const;  // cameras() == 3 only
   const std::array<float, kStateDim>& state(std::size_t i) const { return samples_[i].state; }
   const float* actions(std::size_t i) const { return samples_[i].actions.data(); }
   const float* mask(std::size_t i) const { return samples_[i].mask.data(); }
@@ -135,7 +140,7 @@ class ChunkDataset {
 
  private:
   struct Sample {
-    std::size_t frame;  // index into pixels_ (two cameras per frame)
+    std::size_t frame;  // index into pixels_ (cameras() images per frame)
     std::array<float, kStateDim> state;
     std::vector<float> actions;  // K x 7
     std::vector<float> mask;     // K
@@ -149,7 +154,9 @@ class ChunkDataset {
   std::set<std::string> task_set_;
   int image_size_ = 0;
   int chunk_ = 0;
-  std::vector<std::uint8_t> pixels_;  // frames x 2 x size x size x 3
+  int cameras_ = 2;
+  double fovea_zoom_ = 0.0;
+  std::vector<std::uint8_t> pixels_;  // frames x cameras x size x size x 3
   std::vector<Sample> samples_;
   std::vector<std::string> instructions_;
   std::vector<std::string> tasks_;

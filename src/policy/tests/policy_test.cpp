@@ -18,6 +18,7 @@
 #include "clap/policy/transforms.h"
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/camera_geometry.h"
+#include "clap/sim/fovea.h"
 #include "model.h"
 #include "clap/policy/synthetic.h"
 
@@ -1100,6 +1101,105 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   auto plain = synthetic_episode(53);
   plain.privileged_state.clear();
   EXPECT_THROW(train_on_episodes(o, {plain}), std::invalid_argument);
+  fs::remove_all(out);
+}
+
+// An episode with a fovea recorded at `zoom`: the head frames turned
+// upside down, so that the fovea's pixels differ from the head camera's.
+data::Episode with_fovea(data::Episode ep, double zoom) {
+  auto fovea = ep.images.at("third_person");
+  const std::size_t row = static_cast<std::size_t>(fovea.width) * 3, frame = row * fovea.height;
+  for (std::size_t t = 0; t < fovea.size(); ++t)
+    for (int y = 0; y < fovea.height / 2; ++y)
+      std::swap_ranges(fovea.frames.begin() + static_cast<std::ptrdiff_t>(t * frame + y * row),
+                       fovea.frames.begin() + static_cast<std::ptrdiff_t>(t * frame + (y + 1) * row),
+                       fovea.frames.begin() + static_cast<std::ptrdiff_t>(t * frame + (fovea.height - 1 - y) * row));
+  ep.images[kFoveaCamera] = std::move(fovea);
+  ep.meta.fovea_zoom = zoom;
+  return ep;
+}
+
+TEST(Fovea, IsAThirdImageWithItsOwnGridAndObjectTokens) {
+  torch::manual_seed(5);
+  auto c = model_preset("small");
+  const int without = c.visual_tokens();
+  c.fovea_zoom = 4.0;
+  EXPECT_EQ(c.cameras(), 3);
+  EXPECT_EQ(c.visual_tokens(), without + c.tokens_per_camera() + c.object_tokens + 2);
+  detail::PolicyModel model(c, FusionMode::kPressureQuery, 5);
+  torch::NoGradGuard ng;
+  const auto px = torch::randint(0, 255, {2, c.image_size, c.image_size, 3}).to(torch::kUInt8);
+  const auto other = torch::randint(0, 255, px.sizes()).to(torch::kUInt8);
+  const auto visual = model->encoder->forward(px, px, px);
+  ASSERT_EQ(visual.sizes(), (std::vector<std::int64_t>{2, c.visual_tokens(), c.width}));
+  // A new fovea image moves the fovea's grid and object tokens, not the head camera's.
+  const auto moved = (model->encoder->forward(px, px, other) - visual).abs().amax({0, 2});
+  const int g = c.tokens_per_camera(), n = c.object_tokens + 2;
+  EXPECT_LT(moved.narrow(0, 0, 2 * g).max().item<double>(), 1e-5);          // head and wrist grids
+  EXPECT_GT(moved.narrow(0, 2 * g, g).min().item<double>(), 1e-4);          // the fovea's grid
+  EXPECT_LT(moved.narrow(0, 3 * g, n).max().item<double>(), 1e-5);          // the head's object tokens
+  EXPECT_GT(moved.narrow(0, 3 * g + n, n).max().item<double>(), 1e-3);      // the fovea's
+  // The stacked form is the same call; a missing fovea is refused.
+  EXPECT_LT((model->encoder->forward_stacked(torch::stack({px, px, px}, 1)) - visual).abs().max().item<double>(), 1e-6);
+  EXPECT_THROW(model->encoder->forward(px, px), std::invalid_argument);
+  nlohmann::json j = c;
+  EXPECT_EQ(j.get<ModelConfig>().fovea_zoom, 4.0);
+  j.erase("fovea_zoom");
+  EXPECT_EQ(j.get<ModelConfig>().fovea_zoom, 0.0);  // checkpoints from before read back without
+  c.fovea_zoom = 0.5;
+  EXPECT_THROW(validate(c), std::invalid_argument);
+}
+
+TEST(Fovea, TargetsAreTheHeadPointsInTheWindowTheJointsPlace) {
+  std::vector<float> row = {0.30f, -0.05f, 0.10f, 0.32f, 0.02f, 0.3f, 0.31f, 0.0f, 0.04f, 0.0f};
+  const auto labels = torch::tensor(privileged_labels(row)).unsqueeze(0).repeat({2, 1});
+  const JointVector a{0.0, 1.0, -1.2, 0.2, 0.0, 0.0}, b{0.3, 1.1, -1.0, 0.1, 0.0, 0.0};
+  auto joints = torch::empty({2, kNumArmJoints});
+  for (int j = 0; j < kNumArmJoints; ++j) {
+    joints[0][j] = a[static_cast<std::size_t>(j)];
+    joints[1][j] = b[static_cast<std::size_t>(j)];
+  }
+  const auto head = detail::head_camera_points(labels);
+  const auto fovea = detail::fovea_camera_points(head, joints, 4.0);
+  for (int i = 0; i < 2; ++i) {
+    const auto window = sim::fovea_window(i == 0 ? a : b, 4.0);
+    const auto block = sim::to_window(window, *sim::project(sim::kHeadCameraPose, {0.31, 0.0, 0.04}));
+    EXPECT_NEAR(fovea[i][2][0].item<double>(), block[0], 1e-5);
+    EXPECT_NEAR(fovea[i][2][1].item<double>(), block[1], 1e-5);
+    EXPECT_TRUE(std::isnan(fovea[i][3][0].item<double>()));  // absent stays absent
+  }
+  // Four times the head image's scale: two points' gap grows four-fold.
+  const auto gap = [](const torch::Tensor& p) { return (p[0][1] - p[0][2]).norm().item<double>(); };
+  EXPECT_NEAR(gap(fovea), 4.0 * gap(head), 1e-4);
+}
+
+TEST(Fovea, TrainsAndServesOnEpisodesRecordedAtItsZoomOnly) {
+  const auto out = temp_dir("fovea");
+  auto o = smoke_options(out);
+  o.config.encoder = EncoderMode::kPretrained;
+  o.config.steps = 20;
+  o.config.fovea_zoom = 4.0;
+  const auto r = train_on_episodes(o, {with_fovea(synthetic_episode(61), 4.0), with_fovea(synthetic_episode(62), 4.0)});
+  EXPECT_LT(r.last_loss, r.first_loss);
+  auto policy = NativePolicy::load(out);
+  EXPECT_EQ(policy->summary().model.fovea_zoom, 4.0);
+  AttentionMap map;
+  const auto ep = with_fovea(synthetic_episode(61), 4.0);
+  const auto chunk = policy->infer(observation_at(ep, 3), &map);
+  EXPECT_EQ(chunk.actions.size(), 50u);
+  EXPECT_EQ(map.tokens, 3 * 16 + 2 * (4 + 2));
+  // An observation without the fovea, or episodes without it or at another zoom, are refused.
+  EXPECT_THROW(policy->infer(observation_at(synthetic_episode(61), 3)), std::invalid_argument);
+  const auto refused = [&](const data::Episode& e, const std::string& says) {
+    try {
+      train_on_episodes(o, {e});
+      ADD_FAILURE() << "trained on an episode it cannot read";
+    } catch (const std::invalid_argument& err) {
+      EXPECT_NE(std::string(err.what()).find(says), std::string::npos) << err.what();
+    }
+  };
+  refused(synthetic_episode(63), "has none");
+  refused(with_fovea(synthetic_episode(63), 2.0), "zoom 2");
   fs::remove_all(out);
 }
 
