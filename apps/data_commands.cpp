@@ -18,6 +18,7 @@
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/scene_spec.h"
 #include "clap/tasks/task_layout.h"
+#include "clap/viz/image_io.h"
 #include "command_registry.h"
 
 namespace clap::cli {
@@ -316,6 +317,56 @@ void add_stats(CLI::App& data) {
   });
 }
 
+// A contact sheet: `rows` frames spread over the episode, one row each, every
+// camera side by side (head, wrist, then the rest by name), each shown at
+// `scale` times its pixels so a 96 px frame can be read by eye.
+void add_frames(CLI::App& data) {
+  auto* cmd = data.add_subcommand("frames", "Write a PNG contact sheet of an episode's camera frames");
+  static fs::path episode, out;
+  static int rows = 6, scale = 2;
+  cmd->add_option("EPISODE", episode, "episode file (.hdf5)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--out", out, "PNG to write")->required();
+  cmd->add_option("--rows", rows, "frames shown, evenly spaced")->check(CLI::Range(1, 64))->capture_default_str();
+  cmd->add_option("--scale", scale, "pixel replication")->check(CLI::Range(1, 8))->capture_default_str();
+  cmd->callback([] {
+    const Episode e = read_episode(episode);
+    std::vector<std::string> cameras;
+    for (const char* first : {"third_person", "wrist"})
+      if (e.images.count(first)) cameras.emplace_back(first);
+    for (const auto& [name, seq] : e.images)
+      if (std::find(cameras.begin(), cameras.end(), name) == cameras.end()) cameras.push_back(name);
+    if (cameras.empty() || e.length() == 0) throw CommandError(episode.string() + " has no camera frames");
+    int cell = 0;
+    for (const auto& c : cameras) cell = std::max({cell, e.images.at(c).width, e.images.at(c).height});
+    cell *= scale;
+    const int gap = 4;
+    robot::Image sheet;
+    sheet.width = static_cast<int>(cameras.size()) * (cell + gap) - gap;
+    sheet.height = rows * (cell + gap) - gap;
+    sheet.rgb.assign(static_cast<std::size_t>(sheet.width) * sheet.height * 3, 255);
+    const std::size_t T = e.length();
+    for (int r = 0; r < rows; ++r) {
+      const std::size_t t = rows == 1 ? 0 : static_cast<std::size_t>(r) * (T - 1) / static_cast<std::size_t>(rows - 1);
+      for (std::size_t c = 0; c < cameras.size(); ++c) {
+        const ImageSequence& seq = e.images.at(cameras[c]);
+        if (t >= seq.size()) continue;
+        const std::uint8_t* frame = seq.frames.data() + t * static_cast<std::size_t>(seq.width) * seq.height * 3;
+        for (int y = 0; y < seq.height * scale; ++y)
+          for (int x = 0; x < seq.width * scale; ++x) {
+            const std::uint8_t* src = frame + (static_cast<std::size_t>(y / scale) * seq.width + x / scale) * 3;
+            std::uint8_t* dst = &sheet.rgb[(static_cast<std::size_t>(r * (cell + gap) + y) * sheet.width +
+                                            static_cast<int>(c) * (cell + gap) + x) * 3];
+            std::copy_n(src, 3, dst);
+          }
+      }
+    }
+    viz::write_png(out, sheet);
+    std::string names;
+    for (const auto& c : cameras) names += (names.empty() ? "" : ", ") + c;
+    std::printf("%s: %d frames of %zu, cameras %s\n", out.c_str(), rows, T, names.c_str());
+  });
+}
+
 }  // namespace
 }  // namespace clap::cli
 
@@ -328,4 +379,5 @@ CLAP_REGISTER_COMMANDS(data, [](CLI::App& app) {
   clap::cli::add_verify(*data);
   clap::cli::add_dwell(*data);
   clap::cli::add_stats(*data);
+  clap::cli::add_frames(*data);
 });
