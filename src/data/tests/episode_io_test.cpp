@@ -84,6 +84,25 @@ TEST(EpisodeIo, RoundTripKeepsEveryField) {
   fs::remove_all(dir);
 }
 
+// A fovea's zoom travels with the episode; an episode without one reads 0,
+// and a zoom no fovea can have is refused by name.
+TEST(EpisodeIo, TheFoveasZoomRoundTripsAndIsChecked) {
+  const fs::path dir = temp_dir("fovea");
+  Episode e = testing::make_episode(6, 8, 6);
+  write_episode(dir / "plain.hdf5", e);
+  EXPECT_EQ(read_episode_meta(dir / "plain.hdf5").fovea_zoom, 0.0);
+  e.meta.fovea_zoom = 4.0;
+  e.images["fovea"] = e.images.begin()->second;
+  write_episode(dir / "fovea.hdf5", e);
+  const Episode back = read_episode(dir / "fovea.hdf5");
+  EXPECT_EQ(back.meta.fovea_zoom, 4.0);
+  EXPECT_EQ(back.images.at("fovea").frames, e.images.at("fovea").frames);
+  e.meta.fovea_zoom = 0.5;
+  write_episode(dir / "bad.hdf5", e);
+  expect_refused([&] { read_episode(dir / "bad.hdf5"); }, {"fovea_zoom", "0.5"});
+  fs::remove_all(dir);
+}
+
 TEST(EpisodeIo, AlohaLayoutIsWhereReadersLookForIt) {
   const fs::path dir = temp_dir("layout");
   write_episode(dir / "e.hdf5", testing::make_episode(6, 8, 6));
