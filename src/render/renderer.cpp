@@ -94,6 +94,18 @@ struct Renderer::Impl {
     mjr_render(viewport, &scene, &context);
     mjr_readPixels(rgb, depth, viewport, &context);
   }
+
+  // One RGB image, top row first; `depth` (w x h, bottom row first) when given.
+  robot::Image image(const mjData* data, const std::string& camera_name, float* depth,
+                     const sim::ImageWindow* window) {
+    robot::Image out;
+    out.width = options.width;
+    out.height = options.height;
+    out.rgb.resize(static_cast<std::size_t>(out.width) * out.height * 3);
+    render(data, camera_name, out.rgb.data(), depth, window);
+    flip_rows(out.rgb.data(), out.width, out.height, 3);
+    return out;
+  }
 };
 
 Renderer::Renderer(const mjModel_* model, RenderOptions options) : impl_(std::make_unique<Impl>()) {
@@ -162,28 +174,15 @@ robot::Image Renderer::rgb_window(const mjData_* data, const std::string& camera
       !std::isfinite(window.centre[1]))
     throw std::invalid_argument("renderer: a window needs a finite centre and a half size in (0, 1], got " +
                                 std::to_string(window.half_size));
-  Impl& s = *impl_;
-  const int w = s.options.width, h = s.options.height;
-  robot::Image image;
-  image.width = w;
-  image.height = h;
-  image.rgb.resize(static_cast<std::size_t>(w) * h * 3);
-  s.render(data, camera, image.rgb.data(), nullptr, &window);
-  flip_rows(image.rgb.data(), w, h, 3);
-  return image;
+  return impl_->image(data, camera, nullptr, &window);
 }
 
 robot::Image Renderer::rgbd(const mjData_* data, const std::string& camera, DepthImage* depth) {
   Impl& s = *impl_;
   const int w = s.options.width, h = s.options.height;
-  robot::Image image;
-  image.width = w;
-  image.height = h;
-  image.rgb.resize(static_cast<std::size_t>(w) * h * 3);
   std::vector<float> raw;
   if (depth) raw.resize(static_cast<std::size_t>(w) * h);
-  s.render(data, camera, image.rgb.data(), depth ? raw.data() : nullptr);
-  flip_rows(image.rgb.data(), w, h, 3);
+  robot::Image image = s.image(data, camera, depth ? raw.data() : nullptr, nullptr);
   if (depth) {
     flip_rows(raw.data(), w, h, 1);
     // The depth buffer holds d = (1/n - 1/z) / (1/n - 1/f) for the clip planes
