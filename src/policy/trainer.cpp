@@ -663,22 +663,20 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
           const auto head_logits = logits.narrow(0, 0, B);
           const auto head_points = points.index_select(0, idx);
           const int blocks = mc.object_tokens;
-          const auto e = detail::object_block_errors(head_logits, head_points, blocks, mc.image_size);
-          const auto pad = detail::object_landmark_errors(head_logits, head_points, blocks, 1, mc.image_size);
-          const auto tip = detail::object_landmark_errors(head_logits, head_points, blocks, 2, mc.image_size);
-          object_px.insert(object_px.end(), e.begin(), e.end());
-          pad_px.insert(pad_px.end(), pad.begin(), pad.end());
-          tip_px.insert(tip_px.end(), tip.begin(), tip.end());
-          if (fovea) {
-            const auto fovea_logits = logits.narrow(0, 2 * B, B);
-            const auto in_window = fovea_points.index_select(0, idx);
-            const auto fe = detail::object_block_errors(fovea_logits, in_window, blocks, mc.image_size);
-            const auto fpad = detail::object_landmark_errors(fovea_logits, in_window, blocks, 1, mc.image_size);
-            const auto ftip = detail::object_landmark_errors(fovea_logits, in_window, blocks, 2, mc.image_size);
-            fovea_block_px.insert(fovea_block_px.end(), fe.begin(), fe.end());
-            fovea_pad_px.insert(fovea_pad_px.end(), fpad.begin(), fpad.end());
-            fovea_tip_px.insert(fovea_tip_px.end(), ftip.begin(), ftip.end());
-          }
+          // One camera's peaks against its points: blocks, pad, cup tip.
+          const auto peak_errors = [&](const Tensor& cam_logits, const Tensor& cam_points, std::vector<double>& block,
+                                       std::vector<double>& pad, std::vector<double>& tip) {
+            const auto append = [](std::vector<double>& to, const std::vector<double>& from) {
+              to.insert(to.end(), from.begin(), from.end());
+            };
+            append(block, detail::object_block_errors(cam_logits, cam_points, blocks, mc.image_size));
+            append(pad, detail::object_landmark_errors(cam_logits, cam_points, blocks, 1, mc.image_size));
+            append(tip, detail::object_landmark_errors(cam_logits, cam_points, blocks, 2, mc.image_size));
+          };
+          peak_errors(head_logits, head_points, object_px, pad_px, tip_px);
+          if (fovea)
+            peak_errors(logits.narrow(0, 2 * B, B), fovea_points.index_select(0, idx), fovea_block_px, fovea_pad_px,
+                        fovea_tip_px);
           if (yaw) {
             const auto y = detail::object_yaw_errors(head_logits, yaw_maps.narrow(0, 0, B), head_points,
                                                      yaw_targets.index_select(0, idx), blocks);
