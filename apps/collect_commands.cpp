@@ -12,6 +12,7 @@
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
 #include "clap/data/manifest.h"
+#include "clap/sim/camera_geometry.h"
 #include "command_registry.h"
 
 namespace clap::cli {
@@ -192,7 +193,7 @@ void add_collect(CLI::App& app) {
   cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);
   cmd->add_option("--fovea-zoom", a.fovea_zoom,
                   "also record the head camera's window around the cup (\"fovea\") at this zoom, 1-16; 0 = none")
-      ->check(CLI::Range(0.0, 16.0));
+      ->check(CLI::Range(0.0, clap::sim::kMaxFoveaZoom));
   cmd->add_option("--max-seconds", a.max_seconds, "time budget of one demonstration (0 = by block count)");
   cmd->callback([] {
     RecordOptions base;

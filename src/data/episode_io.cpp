@@ -5,6 +5,7 @@
 // byte is read, and any HDF5 failure becomes an EpisodeFormatError naming the
 // file and the object.
 #include "clap/data/episode_io.h"
+#include "clap/sim/camera_geometry.h"
 
 #include <hdf5.h>
 
@@ -435,7 +436,7 @@ EpisodeMeta read_meta(const Reader& r) {
   m.software_version = r.attr_string("software_version");
   if (r.has_attr("fovea_zoom")) {
     m.fovea_zoom = r.attr_double("fovea_zoom");
-    if (!(m.fovea_zoom >= 1.0 && m.fovea_zoom <= 16.0))
+    if (m.fovea_zoom == 0.0 || !sim::is_valid_fovea_zoom(m.fovea_zoom))
       r.fail("attribute fovea_zoom is " + std::to_string(m.fovea_zoom) + ", expected 1..16");
   }
   return m;

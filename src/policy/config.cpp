@@ -2,6 +2,7 @@
 #include "clap/policy/config.h"
 
 #include "clap/common/names.h"
+#include "clap/sim/camera_geometry.h"
 
 #include <algorithm>
 #include <cmath>
@@ -107,7 +108,7 @@ void validate(const ModelConfig& c) {
        "object_tokens need keypoints >= 3 (the trained block, pad and cup tip maps)");
   need(!c.object_yaw || c.object_tokens > 0, "object_yaw needs object_tokens > 0 (it is read at their peaks)");
   need(!c.object_turn || c.object_yaw, "object_turn needs object_yaw (the turn is the pad's yaw less a block's)");
-  need(c.fovea_zoom == 0.0 || (c.fovea_zoom >= 1.0 && c.fovea_zoom <= 16.0),
+  need(sim::is_valid_fovea_zoom(c.fovea_zoom),
        "fovea_zoom must be 0 (no fovea) or in [1, 16]");
   need(c.fovea_zoom == 0.0 || c.encoder == "convnet", "the fovea needs the convnet encoder");
   need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
@@ -184,7 +185,7 @@ void validate(const TrainConfig& c) {
   need(c.grad_clip > 0, "grad_clip must be > 0");
   need(c.ema_decay >= 0 && c.ema_decay < 1, "ema_decay must be in [0, 1)");
   need(c.head_grid_dropout >= 0 && c.head_grid_dropout < 1, "head_grid_dropout must be in [0, 1)");
-  need(c.fovea_zoom == 0.0 || (c.fovea_zoom >= 1.0 && c.fovea_zoom <= 16.0),
+  need(sim::is_valid_fovea_zoom(c.fovea_zoom),
        "fovea_zoom must be 0 (no fovea) or in [1, 16]");
   need(c.stride >= 1 && c.threads >= 1, "stride and threads must be >= 1");
   need(c.checkpoint_every >= 1, "checkpoint_every must be >= 1");

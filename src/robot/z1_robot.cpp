@@ -35,7 +35,7 @@ void Z1Config::validate() const {
   if (!(io_hz >= 50.0 && io_hz <= 2000.0)) bad("io_hz must be in [50, 2000], got " + std::to_string(io_hz));
   if (!(control_hz > 0.0 && control_hz < io_hz)) bad("control_hz must be in (0, io_hz)");
   if (!(state_timeout_s > 1.0 / io_hz)) bad("state_timeout_s must exceed one I/O period");
-  if (!(fovea_zoom == 0.0 || (fovea_zoom >= 1.0 && fovea_zoom <= 16.0)))
+  if (!sim::is_valid_fovea_zoom(fovea_zoom))
     bad("fovea_zoom must be 0 (no fovea) or in [1, 16], got " + std::to_string(fovea_zoom));
   if (fovea_px < 1) bad("fovea_px must be >= 1");
   if (!(max_first_offset_rad > 0.0)) bad("max_first_offset_rad must be > 0");

@@ -1,5 +1,7 @@
 #include "clap/sim/sim_config.h"
 
+#include "clap/sim/camera_geometry.h"
+
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -26,7 +28,7 @@ void SimConfig::validate() const {
           "pressure_hz must be positive and at most the physics rate");
   require(image_width >= 0 && image_height >= 0 && (image_width == 0) == (image_height == 0),
           "image_width and image_height must both be 0 (no images) or both positive");
-  require(fovea_zoom == 0.0 || (fovea_zoom >= 1.0 && fovea_zoom <= 16.0 && image_width > 0),
+  require(is_valid_fovea_zoom(fovea_zoom) && (fovea_zoom == 0.0 || image_width > 0),
           "fovea_zoom must be 0 (no fovea) or in [1, 16] with images on");
   require(block_mass_kg > 0, "block_mass_kg must be positive");
   require(block_friction > 0, "block_friction must be positive");

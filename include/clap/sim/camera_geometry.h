@@ -126,6 +126,11 @@ struct ImageWindow {
   double half_size = 1.0;
 };
 
+// The fovea's zoom (sim/fovea.h): 0 means none; otherwise from 1 (the whole
+// image) to kMaxFoveaZoom. One rule for every configuration that takes one.
+inline constexpr double kMaxFoveaZoom = 16.0;
+inline bool is_valid_fovea_zoom(double zoom) { return zoom == 0.0 || (zoom >= 1.0 && zoom <= kMaxFoveaZoom); }
+
 // Image point uv of the camera in the window's coordinates ([-1, 1] inside).
 inline std::array<double, 2> to_window(const ImageWindow& window, const std::array<double, 2>& uv) {
   return {(uv[0] - window.centre[0]) / window.half_size, (uv[1] - window.centre[1]) / window.half_size};
