@@ -34,7 +34,7 @@ struct TrainArgs {
       object_turn = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0, head_grid_dropout = -1, fovea_zoom = 0;
-  bool resume = false, fp32 = false, wrist_keypoints = false;
+  bool resume = false, fp32 = false, wrist_keypoints = false, true_object_positions = false;
 };
 
 void run_train(const TrainArgs& a) {
@@ -58,6 +58,7 @@ void run_train(const TrainArgs& a) {
     if (a.ema >= 0) o.config.ema_decay = a.ema;
     if (a.head_grid_dropout >= 0) o.config.head_grid_dropout = a.head_grid_dropout;
     o.config.fovea_zoom = a.fovea_zoom;
+    o.config.true_object_positions = a.true_object_positions;
     if (a.fp32) o.config.bf16 = false;
     o.config.seed = a.seed;
     o.config.task = a.task;
@@ -512,6 +513,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--fovea-zoom", args->fovea_zoom,
                     "Also read the fovea, the head camera's window around the cup, at this zoom; the episodes "
                     "must be recorded with clap collect --fovea-zoom and the same zoom (0 = off, the default)");
+  train->add_flag("--true-object-positions", args->true_object_positions,
+                  "Diagnostic, simulation only: place the head camera's object tokens at the simulator's true "
+                  "objects (and yaw) instead of the encoder's peaks, an upper bound for perfect perception");
   train->add_option("--threads", args->threads, "Torch threads");
   train->add_option("--seed", args->seed, "Root seed");
   train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");

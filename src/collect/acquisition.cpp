@@ -40,18 +40,6 @@ constexpr double kDt = 1.0 / kControlHz;
 
 bool is_reverse(Recording r) { return r == Recording::kReverseFull || r == Recording::kPlacePatch; }
 
-// Privileged row (episode.h): cup tip xyz, pad x, y, yaw, then per block x, y, z, yaw.
-std::vector<float> privileged_row(const sim::SimRobot& robot) {
-  std::vector<float> row;
-  const Pose tool = robot.tool_pose();
-  const Pose pad = robot.pad_pose();
-  row.insert(row.end(), {float(tool.position.x), float(tool.position.y), float(tool.position.z)});
-  row.insert(row.end(), {float(pad.position.x), float(pad.position.y), float(tasks::yaw_of(pad))});
-  for (const Pose& b : robot.block_poses())
-    row.insert(row.end(), {float(b.position.x), float(b.position.y), float(b.position.z), float(tasks::yaw_of(b))});
-  return row;
-}
-
 void append_image(data::ImageSequence& seq, const robot::Image& img) {
   if (img.empty()) return;
   seq.width = img.width;
@@ -141,7 +129,6 @@ RecordResult record_demonstration(const RecordOptions& o) {
   struct Frame {
     robot::Observation obs;
     robot::Action applied;
-    std::vector<float> privileged;
   };
   std::deque<Frame> held_back;
   bool recording = !recovery;
@@ -156,7 +143,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
     append_image(e.images["third_person"], f.obs.third_person);
     append_image(e.images["wrist"], f.obs.wrist);
     if (!f.obs.fovea.empty()) append_image(e.images["fovea"], f.obs.fovea);
-    e.privileged_state.push_back(f.privileged);
+    e.privileged_state.push_back(f.obs.ground_truth);
   };
   // One action per inference: the expert's phase is then that of the very next
   // action, which is what the patch boundaries are cut on.
@@ -184,14 +171,13 @@ RecordResult record_demonstration(const RecordOptions& o) {
       result.why = "the expert returned an empty chunk";
       break;
     }
-    std::vector<float> privileged = privileged_row(robot);  // ground truth at the observation
     const robot::StepResult step = robot.step(chunk.actions.front());
     if (step.status == robot::StepStatus::kFault) {
       result.why = "the simulation faulted";
       break;
     }
     // Frame t: the observation, and the action actually applied after it.
-    Frame frame{obs, step.applied, std::move(privileged)};
+    Frame frame{obs, step.applied};
     if (!recording) {
       if (robot.held_block() >= 0) {
         result.why = "the missed press sealed";

@@ -347,6 +347,13 @@ Transform from_pose(const Pose& p) {
   return t;
 }
 
+double yaw_of(const Pose& pose) {
+  const Mat3 r = from_pose(pose).rotation;
+  // For a tilted cube the body axis closest to horizontal is the better
+  // heading; x projected on the table is exact for the upright case.
+  return std::atan2(r[1][0], r[0][0]);
+}
+
 Transform forward_kinematics(const JointVector& q, Frame frame, const ToolGeometry& tool) {
   return frame_transform(chain(q), frame, tool);
 }

@@ -111,6 +111,10 @@ void validate(const ModelConfig& c) {
   need(sim::is_valid_fovea_zoom(c.fovea_zoom),
        "fovea_zoom must be 0 (no fovea) or in [1, 16]");
   need(c.fovea_zoom == 0.0 || c.encoder == "convnet", "the fovea needs the convnet encoder");
+  need(!c.true_object_positions || c.object_tokens > 0,
+       "true_object_positions needs object_tokens > 0 (it places them)");
+  need(!c.true_object_positions || c.fovea_zoom == 0.0,
+       "true_object_positions places the head camera's object tokens only: it takes no fovea");
   need(c.heads >= 1 && c.width % c.heads == 0, "width must be divisible by heads (d_k = D/H)");
   need(c.backbone_layers >= 1 && c.expert_layers >= 1, "need at least one layer of each");
   need(c.mlp_ratio >= 1 && c.max_text_tokens >= 1, "mlp_ratio and max_text_tokens must be >= 1");
@@ -213,6 +217,7 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
        {"object_tokens", c.object_tokens}, {"object_yaw", c.object_yaw},
        {"object_turn", c.object_turn},     {"tool_state", c.tool_state},       {"euler_steps", c.euler_steps}};
   if (c.fovea_zoom > 0) j["fovea_zoom"] = c.fovea_zoom;  // absent: older readers see no change
+  if (c.true_object_positions) j["true_object_positions"] = true;
 }
 
 void from_json(const nlohmann::json& j, ModelConfig& c) {
@@ -235,6 +240,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.object_yaw = j.value("object_yaw", false);    // nor yaw in the object tokens
   c.object_turn = j.value("object_turn", false);  // nor the turn each block needs
   c.fovea_zoom = j.value("fovea_zoom", 0.0);       // nor a fovea
+  c.true_object_positions = j.value("true_object_positions", false);
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -265,6 +271,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"wrist_keypoints", c.wrist_keypoints},
        {"head_grid_dropout", c.head_grid_dropout},
        {"fovea_zoom", c.fovea_zoom},
+       {"true_object_positions", c.true_object_positions},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -299,6 +306,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.head_grid_dropout = j.value("head_grid_dropout", 0.0);  // runs before it had none
   c.fovea_zoom = j.value("fovea_zoom", 0.0);
+  c.true_object_positions = j.value("true_object_positions", false);
   c.checkpoint_every = j.at("checkpoint_every");
 }
 

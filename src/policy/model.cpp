@@ -162,24 +162,45 @@ Tensor values_under_peaks(const ObjectPeaks& peaks, const Tensor& maps) {
       .transpose(1, 2);
 }
 
-Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw, bool turn) {
+namespace {
+// One row per peak from its position, heat and kind, the yaw values under
+// it (B, P, kYawMaps) when defined, the turns from them when `turn` (with
+// `turn_peaks` placing the blocks for the cup tip's), and the features under it.
+Tensor object_rows(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw_under, bool turn,
+                   const ObjectPeaks& turn_peaks) {
   const auto B = features.size(0), P = peaks.index.size(1);
   const auto kind = torch::one_hot(peaks.kind, 3).to(torch::kFloat).unsqueeze(0).expand({B, P, 3});
   std::vector<Tensor> parts = {peaks.xy, peaks.heat.unsqueeze(2), kind};
-  if (yaw.defined()) {
+  if (yaw_under.defined()) {
     // A block's peak keeps the block maps, the pad's the pad maps: the other
     // kind's values there were never taught and would only be noise.
     auto own = torch::zeros({P, kYawMaps});
     own.index_put_({peaks.kind == 0, torch::indexing::Slice(kBlockYawMap, kBlockYawMap + 2)}, 1.0);
     own.index_put_({peaks.kind == 1, torch::indexing::Slice(kPadYawMap, kPadYawMap + 4)}, 1.0);
-    const auto yaw_under = values_under_peaks(peaks, yaw);
-    parts.push_back(yaw_under * own.to(yaw.device()).unsqueeze(0));
+    parts.push_back(yaw_under * own.to(yaw_under.device()).unsqueeze(0));
     // Detached: the yaw head is taught by its own targets, and atan2 has no
     // gradient where both harmonics vanish.
-    if (turn) parts.push_back(object_turns(peaks, yaw_under.detach()));
+    if (turn) parts.push_back(object_turns(turn_peaks, yaw_under.detach()));
   }
   parts.push_back(values_under_peaks(peaks, features));
   return torch::cat(parts, 2);
+}
+}  // namespace
+
+Tensor object_token_inputs(const ObjectPeaks& peaks, const Tensor& features, const Tensor& yaw, bool turn) {
+  return object_rows(peaks, features, yaw.defined() ? values_under_peaks(peaks, yaw) : Tensor(), turn, peaks);
+}
+
+Tensor true_object_token_inputs(const TrueObjects& objects, const Tensor& features, bool yaw, bool turn) {
+  const auto device = features.device();
+  ObjectPeaks peaks = objects.peaks;
+  peaks.index = peaks.index.to(device);
+  peaks.xy = peaks.xy.to(device);
+  peaks.heat = peaks.heat.to(device);
+  // Absent blocks far off, so that the cup tip's turn is the held block's.
+  ObjectPeaks turn_peaks = peaks;
+  turn_peaks.xy = torch::where(objects.in_view.to(device).unsqueeze(2), peaks.xy, torch::full_like(peaks.xy, 10.0));
+  return object_rows(peaks, features, yaw ? objects.yaw_under.to(device) : Tensor(), turn, turn_peaks);
 }
 
 ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
@@ -198,6 +219,7 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
         if (c.object_tokens > 0) {
           object_tokens = c.object_tokens;
           object_turn = c.object_turn;
+          true_objects = c.true_object_positions;
           const int yaw_values = (c.object_yaw ? kYawMaps : 0) + (c.object_turn ? kTurnValues : 0);
           object_proj = register_module("object_proj", nn::Linear(6 + yaw_values + out, c.width));
           if (c.object_yaw) {
@@ -226,14 +248,19 @@ ImageEncoderImpl::ImageEncoderImpl(const ModelConfig& c) {
   ln = register_module("ln", nn::LayerNorm(nn::LayerNormOptions({c.width})));
 }
 
-Tensor ImageEncoderImpl::forward_stacked(const Tensor& images, Tensor* keypoint_logits, Tensor* yaw_out) {
+Tensor ImageEncoderImpl::forward_stacked(const Tensor& images, Tensor* keypoint_logits, Tensor* yaw_out,
+                                         const Tensor& true_labels) {
   return forward(images.select(1, 0), images.select(1, 1), cameras == 3 ? images.select(1, 2) : Tensor(),
-                 keypoint_logits, yaw_out);
+                 keypoint_logits, yaw_out, true_labels);
 }
 
 Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, const Tensor& fovea, Tensor* keypoint_logits,
-                                 Tensor* yaw_out) {
+                                 Tensor* yaw_out, const Tensor& true_labels) {
   const auto B = head.size(0);
+  if (true_objects && (!true_labels.defined() || true_labels.size(0) != B))
+    throw std::invalid_argument(
+        "this encoder places its object tokens at the simulator's true objects (true_object_positions) "
+        "and needs their labels, one row per image: a real arm has none");
   if (fovea.defined() != (cameras == 3))
     throw std::invalid_argument(cameras == 3 ? "this encoder reads a fovea and none was given"
                                              : "this encoder reads no fovea and one was given");
@@ -271,8 +298,12 @@ Tensor ImageEncoderImpl::forward(const Tensor& head, const Tensor& wrist, const 
             Tensor yaw;
             if (yaw_maps) yaw = yaw_maps->forward(gelu_tanh(yaw_hidden->forward(cam_features))).to(torch::kFloat);
             if (yaw.defined()) yaws.push_back(yaw);
-            auto group = object_proj->forward(
-                object_token_inputs(object_peaks(cam_logits, object_tokens), cam_features, yaw, object_turn));
+            const auto rows =
+                true_objects && cam == 0
+                    ? true_object_token_inputs(true_objects_of(true_labels, object_tokens, cam_logits.size(2)),
+                                               cam_features, yaw.defined(), object_turn)
+                    : object_token_inputs(object_peaks(cam_logits, object_tokens), cam_features, yaw, object_turn);
+            auto group = object_proj->forward(rows);
             if (cam == 2) group = group + fovea_object_tag;
             groups.push_back(group);
           }

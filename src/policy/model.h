@@ -85,11 +85,15 @@ struct ImageEncoderImpl : torch::nn::Module {
   // head, wrist, fovea (pretraining's dense targets).
   // yaw_maps, when given and object_yaw: the head camera's yaw maps, then
   // the fovea's, (B or 2B, kYawMaps, S/4, S/4) float, pretraining's yaw targets.
+  // true_labels: with ModelConfig::true_object_positions, the scene's
+  // privileged labels (B, kPrivilegedLabelDim) that place the head camera's
+  // object tokens (true_objects_of); otherwise ignored.
   torch::Tensor forward(const torch::Tensor& head, const torch::Tensor& wrist, const torch::Tensor& fovea = {},
-                        torch::Tensor* keypoint_logits = nullptr, torch::Tensor* yaw_maps = nullptr);
+                        torch::Tensor* keypoint_logits = nullptr, torch::Tensor* yaw_maps = nullptr,
+                        const torch::Tensor& true_labels = {});
   // The same on a (B, cameras, S, S, 3) stack of images in that order.
   torch::Tensor forward_stacked(const torch::Tensor& images, torch::Tensor* keypoint_logits = nullptr,
-                                torch::Tensor* yaw_maps = nullptr);
+                                torch::Tensor* yaw_maps = nullptr, const torch::Tensor& true_labels = {});
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr};  // "patchify"
   torch::nn::ModuleList stages{nullptr};              // "convnet"
   torch::nn::Conv2d keypoint_maps{nullptr};           // keypoints > 0
@@ -99,6 +103,7 @@ struct ImageEncoderImpl : torch::nn::Module {
   static constexpr int kYawHidden = 32;
   int object_tokens = 0;
   bool object_turn = false;
+  bool true_objects = false;  // ModelConfig::true_object_positions
   int cameras = 2;
   int cells = 0;  // tokens per camera edge (image_size / patch)
   torch::Tensor position;  // (cameras, tokens_per_camera, D)
@@ -248,6 +253,19 @@ struct ObjectPeaks {
 ObjectPeaks object_peaks(const torch::Tensor& logits, int blocks);
 // The maps' values (B, C, M, M) at each peak: (B, P, C) float.
 torch::Tensor values_under_peaks(const ObjectPeaks& peaks, const torch::Tensor& maps);
+// ModelConfig::true_object_positions: peaks at the simulator's objects,
+// from privileged labels (N, kPrivilegedLabelDim) projected through the head
+// camera (head_camera_points): the first `blocks` blocks in the labels'
+// order, the pad, the cup tip. An object in the image has heat 1 and the
+// M x M map pixel under it as its index; one out of view or absent has heat 0
+// and sits at the image centre. yaw_under: the true yaw harmonics in the yaw
+// maps' layout (yaw_targets; zeros where untaught), (N, P, kYawMaps).
+struct TrueObjects {
+  ObjectPeaks peaks;
+  torch::Tensor yaw_under;
+  torch::Tensor in_view;  // (N, P) bool
+};
+TrueObjects true_objects_of(const torch::Tensor& labels, int blocks, std::int64_t map_size);
 // The yaw head's maps (ModelConfig::object_yaw), in this order: a block's
 // cos 4 psi, sin 4 psi, then the pad's cos 2 psi, sin 2 psi, cos 4 psi,
 // sin 4 psi (psi the world yaw; the harmonics of transforms.h's
@@ -262,6 +280,11 @@ inline constexpr std::int64_t kPadYawMap = 2;    // to 5
 // (B, C, M, M) under the peak: (B, P, 6 [+ 6 [+ 3]] + C).
 torch::Tensor object_token_inputs(const ObjectPeaks& peaks, const torch::Tensor& features,
                                   const torch::Tensor& yaw = {}, bool turn = false);
+// The same at the simulator's true objects (ModelConfig::true_object_positions),
+// with their true yaw when `yaw` (the yaw head is not read). An absent
+// block takes no part in the cup tip's turn.
+torch::Tensor true_object_token_inputs(const TrueObjects& objects, const torch::Tensor& features, bool yaw,
+                                       bool turn);
 // The turn each block needs to reach its slot (ModelConfig::object_turn),
 // from the yaw maps under the peaks (B, P, kYawMaps): per block peak the
 // pad's four-fold yaw less the block's, as cos 4d, sin 4d and d / 45 deg

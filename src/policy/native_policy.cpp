@@ -70,9 +70,19 @@ struct NativePolicy::Impl {
                                     ") and the observation has none: run the robot with fovea_zoom set");
       fovea = resize_rgb(obs.fovea.rgb.data(), obs.fovea.width, obs.fovea.height, S);
     }
+    torch::Tensor true_labels;
+    if (summary.model.true_object_positions) {
+      if (obs.ground_truth.empty())
+        throw std::invalid_argument(std::string(who) +
+                                    ": this checkpoint places its object tokens at the simulator's true objects "
+                                    "(true_object_positions, a diagnostic) and the observation has no ground truth: "
+                                    "it runs in simulation only");
+      auto labels = privileged_labels(obs.ground_truth);
+      true_labels = torch::from_blob(labels.data(), {1, static_cast<std::int64_t>(labels.size())}, torch::kFloat).clone();
+    }
     return model->encoder->forward(detail::pixels_tensor(head.data(), 1, S), detail::pixels_tensor(wrist.data(), 1, S),
                                    fovea.empty() ? torch::Tensor() : detail::pixels_tensor(fovea.data(), 1, S),
-                                   keypoint_logits, yaw_maps);
+                                   keypoint_logits, yaw_maps, true_labels);
   }
 };
 

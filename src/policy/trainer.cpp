@@ -245,6 +245,38 @@ torch::Tensor yaw_targets(const torch::Tensor& labels) {
   return out;
 }
 
+TrueObjects true_objects_of(const torch::Tensor& labels, int blocks, std::int64_t map_size) {
+  const auto B = labels.size(0), P = static_cast<std::int64_t>(blocks) + 2;
+  const auto labels_cpu = labels.to(torch::kCPU, torch::kFloat).contiguous();
+  const auto points = head_camera_points(labels_cpu);  // rows: cup tip, pad, four blocks
+  const auto yaw = torch::nan_to_num(yaw_targets(labels_cpu), 0.0);
+  // Peak p's row of those points: the blocks in label order, then the pad and the tip.
+  std::vector<std::int64_t> rows, kinds;
+  for (std::int64_t b = 0; b < blocks; ++b) {
+    rows.push_back(b < kHeatPoints - 2 ? 2 + b : -1);
+    kinds.push_back(0);
+  }
+  rows.insert(rows.end(), {1, 0});
+  kinds.insert(kinds.end(), {1, 2});
+  TrueObjects out;
+  out.peaks.kind = torch::tensor(kinds, torch::kInt64);
+  out.peaks.xy = torch::zeros({B, P, 2});
+  out.yaw_under = torch::zeros({B, P, kYawMaps});
+  for (std::int64_t p = 0; p < P; ++p) {
+    if (rows[p] < 0) continue;
+    out.peaks.xy.select(1, p).copy_(points.select(1, rows[p]));
+    out.yaw_under.select(1, p).copy_(yaw.select(1, rows[p]));
+  }
+  out.in_view = (out.peaks.xy.abs() < 1.0).all(-1);  // NaN compares false
+  out.peaks.xy = torch::where(out.in_view.unsqueeze(2), out.peaks.xy, torch::zeros_like(out.peaks.xy));
+  out.peaks.heat = out.in_view.to(torch::kFloat);
+  // The map pixel under each point (pixel centres at k + 0.5, as object_peaks).
+  const auto pixel = ((out.peaks.xy + 1.0) / 2.0 * static_cast<double>(map_size)).floor().to(torch::kInt64)
+                         .clamp(0, map_size - 1);
+  out.peaks.index = pixel.select(2, 1) * map_size + pixel.select(2, 0);
+  return out;
+}
+
 namespace {
 // Each point's 3 x 3 map pixels around the one holding it: flat positions
 // (B, points, 9), whether each is on the map and the point in view, and a
@@ -417,13 +449,23 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   return td;
 }
 
+// The labels that place the object tokens at the true objects
+// (ModelConfig::true_object_positions) for rows idx, or none.
+Tensor true_labels(const TensorData& td, const PolicyModel& model, const Tensor& idx) {
+  if (!model->encoder->true_objects) return {};
+  if (td.privileged.size(1) != static_cast<std::int64_t>(kPrivilegedLabelDim))
+    throw std::invalid_argument(
+        "true_object_positions needs episodes with privileged_state (simulator labels); these have none");
+  return td.privileged.index_select(0, idx);
+}
+
 detail::PolicyInputs batch_inputs(const TensorData& td, PolicyModel& model, const Tensor& idx) {
   detail::PolicyInputs in;
   if (td.tokens.defined()) {
     in.visual = td.tokens.index_select(0, idx).to(torch::kFloat);
   } else {
     const auto px = td.pixels.index_select(0, idx);
-    in.visual = model->encoder->forward_stacked(px);
+    in.visual = model->encoder->forward_stacked(px, nullptr, nullptr, true_labels(td, model, idx));
   }
   in.text = td.text.index_select(0, idx);
   in.text_mask = td.text_mask.index_select(0, idx);
@@ -461,8 +503,10 @@ void cache_tokens(PolicyModel& model, TensorData& td, const std::string& progres
   if (!progress_label.empty()) progress = std::make_unique<Progress>(progress_label, N);
   std::vector<Tensor> chunks;
   for (std::int64_t i = 0; i < N; i += 64) {
-    const auto px = td.pixels.narrow(0, i, std::min<std::int64_t>(64, N - i));
-    chunks.push_back(model->encoder->forward_stacked(px).to(torch::kBFloat16));
+    const auto n = std::min<std::int64_t>(64, N - i);
+    const auto px = td.pixels.narrow(0, i, n);
+    const auto labels = true_labels(td, model, torch::arange(i, i + n, torch::kInt64));
+    chunks.push_back(model->encoder->forward_stacked(px, nullptr, nullptr, labels).to(torch::kBFloat16));
     if (progress) progress->update(i + px.size(0));
   }
   if (progress) progress->finish();
@@ -584,7 +628,8 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
       const auto px = td.pixels.index_select(0, idx);
       const auto B = idx.size(0);
       Tensor logits, yaw_maps;
-      const auto v = model->encoder->forward_stacked(px, dense ? &logits : nullptr, yaw ? &yaw_maps : nullptr);
+      const auto v = model->encoder->forward_stacked(px, dense ? &logits : nullptr, yaw ? &yaw_maps : nullptr,
+                                                     true_labels(td, model, idx));
       if (dense_loss && dense) {
         const auto head_points = points.index_select(0, idx);
         *dense_loss = detail::keypoint_heat_loss(logits.narrow(0, 0, B), head_points, cells);
@@ -834,6 +879,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (!opt.resume && cfg.object_turn >= 0) mc.object_turn = cfg.object_turn != 0;
   if (!opt.resume && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
   if (!opt.resume) mc.fovea_zoom = cfg.fovea_zoom;
+  if (!opt.resume) mc.true_object_positions = cfg.true_object_positions;
   validate(mc);
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);

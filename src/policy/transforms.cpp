@@ -355,6 +355,7 @@ robot::Observation observation_from_episode(const data::Episode& ep, std::size_t
     obs.contact.age_s = 0.0;  // recorded synchronised to the frame
   }
   obs.instruction = ep.meta.instruction;
+  if (t < ep.privileged_state.size()) obs.ground_truth = ep.privileged_state[t];
   const auto copy = [&](robot::Image& img, const std::vector<std::string>& keys, const char* role) {
     const auto& seq = find_camera(ep, keys, role);
     const std::size_t n = static_cast<std::size_t>(seq.width) * seq.height * 3;

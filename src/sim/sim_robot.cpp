@@ -291,6 +291,17 @@ robot::ContactReading SimRobot::contact_reading() const {
   return r;
 }
 
+std::vector<float> SimRobot::ground_truth() const {
+  std::vector<float> row;
+  const Pose tool = tool_pose();
+  const Pose pad = pad_pose();
+  row.insert(row.end(), {float(tool.position.x), float(tool.position.y), float(tool.position.z)});
+  row.insert(row.end(), {float(pad.position.x), float(pad.position.y), float(kinematics::yaw_of(pad))});
+  for (const Pose& b : block_poses())
+    row.insert(row.end(), {float(b.position.x), float(b.position.y), float(b.position.z), float(kinematics::yaw_of(b))});
+  return row;
+}
+
 robot::Observation SimRobot::observe() {
   robot::Observation o;
   o.time_s = data_->time;
@@ -298,6 +309,7 @@ robot::Observation SimRobot::observe() {
   o.suction_command = last_applied_.suction;
   o.contact = contact_reading();
   o.instruction = spec_.instruction;
+  o.ground_truth = ground_truth();
 #ifdef CLAP_SIM_WITH_RENDER
   if (render_) {
     o.third_person = render_->renderer->rgb(data_.get(), kHeadCamera);

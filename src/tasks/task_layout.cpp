@@ -95,13 +95,6 @@ std::array<Vec3, 8> cube_corners(const Pose& pose, double edge) {
   return out;
 }
 
-double yaw_of(const Pose& pose) {
-  const geom::Mat3 r = geom::quat_to_mat(pose.quat_wxyz);
-  // For a tilted cube the body axis closest to horizontal is the better
-  // heading; x projected on the table is exact for the upright case.
-  return std::atan2(r[3], r[0]);
-}
-
 double tilt_of(const Pose& pose) {
   const geom::Mat3 r = geom::quat_to_mat(pose.quat_wxyz);
   // A cube is upright when ANY body axis is vertical (it may lie on any face).

@@ -81,6 +81,8 @@ Mat3 rotation_from_rpy(double roll, double pitch, double yaw);
 std::array<double, 3> rpy_from_rotation(const Mat3& r);
 Pose to_pose(const Transform& t);       // quaternion w, x, y, z (MuJoCo's convention)
 Transform from_pose(const Pose& p);
+// Yaw of a pose's rotation about world z (of its x axis projected on the table).
+double yaw_of(const Pose& pose);
 
 // Forward kinematics of `frame` at joint angles q (rad). Joint limits are not checked.
 Transform forward_kinematics(const JointVector& q, Frame frame = Frame::kTool,

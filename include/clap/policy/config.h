@@ -125,6 +125,15 @@ struct ModelConfig {
   // table, about the set-down misses measured (docs/results.md, run L); the
   // fovea at zoom 4 spans 3-4 mm. Checkpoints from before read back without.
   double fovea_zoom = 0.0;
+  // A diagnostic upper bound, simulation only: the head camera's object
+  // tokens sit at the simulator's true objects (robot::Observation::
+  // ground_truth projected through the head camera) instead of the maps'
+  // peaks, heat 1 for an object in view and 0 for none, and with object_yaw
+  // carry the true yaw harmonics. The features under them are still the
+  // image's. It asks how well the policy would do were its perception of
+  // where things are perfect. Needs object tokens and no fovea; a real arm
+  // has no ground truth and such a checkpoint refuses to run on it.
+  bool true_object_positions = false;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
@@ -177,6 +186,7 @@ struct TrainConfig {
   int object_yaw = -1;           // 0 / 1 overrides the preset's ModelConfig::object_yaw
   int object_turn = -1;          // 0 / 1 overrides the preset's ModelConfig::object_turn
   double fovea_zoom = 0.0;       // > 0: the model reads the fovea at this zoom (ModelConfig::fovea_zoom)
+  bool true_object_positions = false;  // ModelConfig::true_object_positions (a diagnostic)
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

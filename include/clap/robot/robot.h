@@ -42,6 +42,12 @@ struct Observation {
   Image wrist;                          // wrist camera (D435)
   Image fovea;                          // head camera's window around the cup (sim/fovea.h), when configured
   std::string instruction;              // task text; never names a colour
+  // Simulation only, empty on a real arm: the scene's ground truth at this
+  // tick, as data::Episode::privileged_state's row (cup tip xyz, pad x, y,
+  // yaw, then per block x, y, z, yaw). Read by nothing that claims to run on
+  // the real arm: the recorder, and the diagnostic upper bound of
+  // policy::ModelConfig::true_object_positions.
+  std::vector<float> ground_truth;
 };
 
 // One control-period command: absolute joint targets and the cup code.

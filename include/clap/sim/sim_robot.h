@@ -74,6 +74,8 @@ class SimRobot final : public robot::Robot {
   void set_block_pose(int index, const Pose& pose);
   Pose pad_pose() const;                 // centre of the pad's top face
   Pose tool_pose() const;                // the "tool" site (lip centre), MuJoCo's own pose
+  // Observation::ground_truth's row now: cup tip xyz, pad x, y, yaw, per block x, y, z, yaw.
+  std::vector<float> ground_truth() const;
   int held_block() const { return held_block_; }  // -1 when nothing is welded
   SealState seal_state() const { return seal_; }
   double line_vacuum() const { return vacuum_; }  // 0 ambient .. 1 pump limit

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "clap/common/types.h"
+#include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/scene_spec.h"
 
 namespace clap::tasks {
@@ -91,8 +92,7 @@ double place_hover_tool_z(sim::Task task);
 // The 8 corners of a cube of edge `edge` at `pose`, world frame.
 std::array<Vec3, 8> cube_corners(const Pose& pose, double edge = sim::kBlockEdgeM);
 
-// Yaw of a pose's rotation about world z (of its x axis projected on the table).
-double yaw_of(const Pose& pose);
+using kinematics::yaw_of;
 // Tilt: angle between the pose's z axis and world z, rad.
 double tilt_of(const Pose& pose);
 // The smallest rotation taking yaw `from` to a yaw equivalent to `to` under

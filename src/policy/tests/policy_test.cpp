@@ -1203,6 +1203,99 @@ TEST(Fovea, TrainsAndServesOnEpisodesRecordedAtItsZoomOnly) {
   fs::remove_all(out);
 }
 
+TEST(TrueObjects, SitAtTheLabelledObjectsWithTheirYaw) {
+  // Cup, pad, one block on the table in view and one far off the table.
+  const std::vector<float> row = {0.30f, 0.00f, 0.20f, 0.30f, 0.10f, 0.2f,
+                                  0.25f, -0.10f, 0.04f, 0.1f, 10.0f, 10.0f, 0.04f, 0.0f};
+  auto labels_row = privileged_labels(row);
+  const auto labels = torch::from_blob(labels_row.data(), {1, static_cast<std::int64_t>(labels_row.size())},
+                                       torch::kFloat).clone();
+  const std::int64_t M = 24;
+  const auto t = detail::true_objects_of(labels, 4, M);
+  const auto points = detail::head_camera_points(labels);  // rows: tip, pad, blocks by world x
+  ASSERT_EQ(t.peaks.xy.sizes(), (std::vector<std::int64_t>{1, 6, 2}));
+  EXPECT_EQ(t.peaks.kind[4].item<std::int64_t>(), 1);
+  EXPECT_EQ(t.peaks.kind[5].item<std::int64_t>(), 2);
+  const std::vector<std::pair<int, int>> placed = {{0, 2}, {4, 1}, {5, 0}};  // peak, point row
+  for (const auto& [peak, point] : placed) {
+    EXPECT_EQ(t.peaks.heat[0][peak].item<float>(), 1.0f) << peak;
+    for (int d = 0; d < 2; ++d)
+      EXPECT_FLOAT_EQ(t.peaks.xy[0][peak][d].item<float>(), points[0][point][d].item<float>()) << peak;
+    const auto x = points[0][point][0].item<double>(), y = points[0][point][1].item<double>();
+    EXPECT_EQ(t.peaks.index[0][peak].item<std::int64_t>(),
+              static_cast<std::int64_t>((y + 1) / 2 * M) * M + static_cast<std::int64_t>((x + 1) / 2 * M));
+  }
+  for (const int absent : {1, 2, 3}) {  // off the table, and no such block
+    EXPECT_EQ(t.peaks.heat[0][absent].item<float>(), 0.0f) << absent;
+    EXPECT_EQ(t.peaks.xy[0][absent].abs().max().item<float>(), 0.0f) << absent;
+  }
+  EXPECT_NEAR(t.yaw_under[0][0][detail::kBlockYawMap].item<float>(), std::cos(0.4), 1e-5);
+  EXPECT_NEAR(t.yaw_under[0][0][detail::kBlockYawMap + 1].item<float>(), std::sin(0.4), 1e-5);
+  EXPECT_NEAR(t.yaw_under[0][4][detail::kPadYawMap].item<float>(), std::cos(0.4), 1e-5);
+  EXPECT_NEAR(t.yaw_under[0][4][detail::kPadYawMap + 3].item<float>(), std::sin(0.8), 1e-5);
+  EXPECT_EQ(t.yaw_under[0][5].abs().max().item<float>(), 0.0f);  // the cup tip has no yaw
+}
+
+TEST(TrueObjects, PlaceTheHeadObjectTokensAndNeedTheLabels) {
+  torch::manual_seed(6);
+  auto c = model_preset("small");
+  c.object_yaw = c.object_turn = true;
+  c.true_object_positions = true;
+  validate(c);
+  detail::PolicyModel model(c, FusionMode::kPressureQuery, 5);
+  torch::NoGradGuard ng;
+  const auto px = torch::randint(0, 255, {2, c.image_size, c.image_size, 3}).to(torch::kUInt8);
+  const std::vector<float> row = {0.30f, 0.00f, 0.20f, 0.30f, 0.10f, 0.2f, 0.25f, -0.10f, 0.04f, 0.1f};
+  auto moved_row = row;
+  moved_row[6] = 0.35f;  // the block 10 cm further out
+  auto a = privileged_labels(row), b = privileged_labels(moved_row);
+  const auto dim = static_cast<std::int64_t>(a.size());
+  const auto labels = torch::stack({torch::from_blob(a.data(), {dim}), torch::from_blob(a.data(), {dim})}).clone();
+  const auto moved = torch::stack({torch::from_blob(a.data(), {dim}), torch::from_blob(b.data(), {dim})}).clone();
+  EXPECT_THROW(model->encoder->forward(px, px), std::invalid_argument);
+  const auto visual = model->encoder->forward(px, px, {}, nullptr, nullptr, labels);
+  const auto other = model->encoder->forward(px, px, {}, nullptr, nullptr, moved);
+  const auto change = (other - visual).abs().amax({2});  // (2, L)
+  const int grids = 2 * c.tokens_per_camera();
+  EXPECT_LT(change.narrow(1, 0, grids).max().item<double>(), 1e-6);  // the images' tokens are the images'
+  EXPECT_LT(change[0].max().item<double>(), 1e-6);                     // the unchanged scene
+  EXPECT_GT(change[1][grids].item<double>(), 1e-3);                    // the moved block's token
+  nlohmann::json j = c;
+  EXPECT_TRUE(j.get<ModelConfig>().true_object_positions);
+  j.erase("true_object_positions");
+  EXPECT_FALSE(j.get<ModelConfig>().true_object_positions);  // checkpoints from before read back without
+  auto bad = c;
+  bad.fovea_zoom = 4.0;
+  EXPECT_THROW(validate(bad), std::invalid_argument);
+  bad = c;
+  bad.object_tokens = 0, bad.object_yaw = bad.object_turn = false;
+  EXPECT_THROW(validate(bad), std::invalid_argument);
+}
+
+TEST(TrueObjects, TrainAndServeInSimulationOnly) {
+  const auto out = temp_dir("true_objects");
+  auto o = smoke_options(out);
+  o.config.encoder = EncoderMode::kPretrained;
+  o.config.steps = 20;
+  o.config.true_object_positions = true;
+  const auto r = train_on_episodes(o, {synthetic_episode(64), synthetic_episode(65)});
+  EXPECT_LT(r.last_loss, r.first_loss);
+  auto policy = NativePolicy::load(out);
+  EXPECT_TRUE(policy->summary().model.true_object_positions);
+  const auto ep = synthetic_episode(64);
+  auto obs = observation_at(ep, 3);
+  ASSERT_FALSE(obs.ground_truth.empty());  // recorded episodes carry it, as the simulator does
+  EXPECT_EQ(policy->infer(obs).actions.size(), 50u);
+  obs.ground_truth.clear();  // a real arm
+  try {
+    policy->infer(obs);
+    ADD_FAILURE() << "served without ground truth";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("simulation only"), std::string::npos) << e.what();
+  }
+  fs::remove_all(out);
+}
+
 TEST(Training, ReadsHdf5EpisodesFromAFolderAndFiltersByTask) {
   const auto data_dir = temp_dir("data"), out = temp_dir("fromfiles");
   auto p1 = synthetic_episode(71), p2 = synthetic_episode(72);
