@@ -14,6 +14,7 @@
 #include "clap/eval/study.h"
 #include "clap/eval/tables.h"
 #include "clap/policy/native_policy.h"
+#include "clap/viz/plot.h"
 #include "command_registry.h"
 
 namespace {
@@ -45,6 +46,7 @@ struct EvalArgs {
   bool expert = false, json = false;
   double budget_scale = 1.0, smoothing_s = clap::eval::kDefaultTargetSmoothingS;
   double noise_scale = 1.0;
+  double perception_error_mm = 0.0;
 };
 
 void run_eval(const EvalArgs& a) {
@@ -58,6 +60,9 @@ void run_eval(const EvalArgs& a) {
   source.seed = a.seed;
   if (!(a.noise_scale >= 0)) throw CommandError("--noise-scale must be >= 0");
   source.noise_scale = a.noise_scale;
+  if (!(a.perception_error_mm >= 0)) throw CommandError("--perception-error must be >= 0 mm");
+  if (a.perception_error_mm > 0 && !a.expert) throw CommandError("--perception-error is the scripted expert's: give --expert");
+  source.expert_perception_error_m = a.perception_error_mm * 1e-3;
   eval::SettingSpec setting;
   try {
     setting.task = clap::sim::task_from_string(a.task);
@@ -96,7 +101,8 @@ void run_eval(const EvalArgs& a) {
                              {"variant", a.variant},       {"regime", a.regime},
                              {"image_size", a.image_size}, {"budget_scale", a.budget_scale},
                              {"target_smoothing_s", a.smoothing_s},
-                             {"noise_scale", a.noise_scale}};
+                             {"noise_scale", a.noise_scale},
+                             {"perception_error_mm", a.perception_error_mm}};
     clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
     clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
   }
@@ -189,6 +195,93 @@ void run_demo(const DemoArgs& a) {
   std::printf("table:         %s\n", (fs::path(a.out) / "results.md").c_str());
 }
 
+struct PerceptionSweepArgs {
+  std::string tasks = "P1,P2,P4", errors = "0,2,4,6,8,10,12,15,20", colours = "mono", out;
+  int trials = 20;
+  std::uint64_t seed = 0;
+};
+
+std::vector<std::string> split_commas(const std::string& list) {
+  std::vector<std::string> out;
+  std::stringstream in(list);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+// The scripted expert given a perception error of each size in turn
+// (tasks::ExpertConfig::perception_error_m): how precisely must a policy see
+// where the blocks and the pad are for the tasks to succeed?
+void run_perception_sweep(const PerceptionSweepArgs& a) {
+  if (a.out.empty()) throw CommandError("--out is required");
+  std::vector<double> errors_mm;
+  for (const auto& e : split_commas(a.errors)) {
+    char* end = nullptr;
+    const double v = std::strtod(e.c_str(), &end);
+    if (end == e.c_str() || *end != '\0' || !(v >= 0))
+      throw CommandError("--errors: '" + e + "' is not a size in mm >= 0");
+    errors_mm.push_back(v);
+  }
+  if (errors_mm.empty()) throw CommandError("--errors lists no size");
+  eval::SettingSpec base;
+  try {
+    base.colours = clap::sim::colours_from_string(a.colours);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  base.trials = a.trials;
+  base.seed = a.seed;
+  base.image_size = 0;  // the expert reads poses and pressure, no camera
+  const auto tasks = split_commas(a.tasks);
+  const fs::path out(a.out);
+  fs::create_directories(out);
+  std::ostringstream csv;
+  csv << "task,perception_error_mm,trials,successes,success_rate,set_down_lateral_mm_median\n";
+  clap::viz::LinePlot plot(800, 450);
+  plot.title("Expert seeing off by an error: " + std::to_string(a.trials) + " trials a point, seed " +
+             std::to_string(a.seed))
+      .x_label("perception error, mm (Gaussian per axis, per object)")
+      .y_label("success %")
+      .y_range(0, 100);
+  std::printf("| task | error (mm) | success | set-down from slot (mm, median) |\n|---|---|---|---|\n");
+  for (std::size_t ti = 0; ti < tasks.size(); ++ti) {
+    eval::SettingSpec setting = base;
+    try {
+      setting.task = clap::sim::task_from_string(tasks[ti]);
+    } catch (const std::invalid_argument& e) {
+      throw CommandError(e.what());
+    }
+    std::vector<double> rates;
+    for (const double e : errors_mm) {
+      eval::PolicySource source;
+      source.expert = true;
+      source.seed = a.seed;
+      source.expert_perception_error_m = e * 1e-3;
+      eval::ArtefactOptions quiet;
+      quiet.progress = false;  // one table row a point instead
+      const auto r = eval::evaluate_setting(source, setting, quiet);
+      const auto summary = eval::summary_json(r);
+      const auto& set_down = summary["set_down_lateral_mm_median"];
+      char row[160];
+      std::snprintf(row, sizeof row, "%s,%g,%d,%d,%.4f,%s\n", tasks[ti].c_str(), e, r.summary.trials,
+                    r.summary.successes, r.summary.success_rate,
+                    set_down.is_null() ? "" : std::to_string(set_down.get<double>()).c_str());
+      csv << row;
+      std::printf("| %s | %g | %d/%d | %s |\n", tasks[ti].c_str(), e, r.summary.successes, r.summary.trials,
+                  set_down.is_null() ? "-" : std::to_string(set_down.get<double>()).substr(0, 5).c_str());
+      std::fflush(stdout);
+      rates.push_back(100 * r.summary.success_rate);
+    }
+    plot.add_series(tasks[ti], errors_mm, rates, clap::viz::series_colour(static_cast<int>(ti)));
+  }
+  clap::write_text_atomically(out / "sweep.csv", csv.str());
+  plot.save_png(out / "sweep.png");
+  const nlohmann::json config = {{"tasks", a.tasks}, {"errors_mm", errors_mm}, {"colours", a.colours},
+                                 {"trials", a.trials}, {"seed", a.seed}};
+  clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
+  std::printf("\nsweep: %s, %s\n", (out / "sweep.csv").c_str(), (out / "sweep.png").c_str());
+}
+
 struct ReproduceArgs {
   std::string preset = "smoke", out, only;
   bool force = false;
@@ -238,6 +331,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--noise-scale", a.noise_scale,
                   "flow starting-noise scale (1: sample the policy; 0: its deterministic chunk)")
         ->capture_default_str();
+    c->add_option("--perception-error", a.perception_error_mm,
+                  "with --expert: each block and the goal layout seen this far off (mm, Gaussian per axis, "
+                  "fixed per trial), to ask how precisely a policy must see")
+        ->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_flag("--json", a.json, "print the summary as one JSON object");
     c->callback([] { run_eval(a); });
@@ -252,6 +349,20 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--seed", a.seed, "scene seed")->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->callback([] { run_demo(a); });
+  }
+  {
+    static PerceptionSweepArgs a;
+    auto* c = app.add_subcommand(
+        "perception-sweep",
+        "How precisely must a policy see: the scripted expert's success with its block and pad positions "
+        "off by each given error");
+    c->add_option("--out", a.out, "write sweep.csv, sweep.png and config.json here")->required();
+    c->add_option("--tasks", a.tasks, "comma-separated tasks")->capture_default_str();
+    c->add_option("--errors", a.errors, "comma-separated perception errors, mm")->capture_default_str();
+    c->add_option("--colours", a.colours, "mono or poly")->capture_default_str();
+    c->add_option("--trials", a.trials, "scenes per point")->capture_default_str()->check(CLI::PositiveNumber);
+    c->add_option("--seed", a.seed, "scene, simulator and error seed")->capture_default_str();
+    c->callback([] { run_perception_sweep(a); });
   }
   {
     static ReproduceArgs a;

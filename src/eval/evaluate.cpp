@@ -260,6 +260,7 @@ class PolicyFactory {
     if (native_) return *native_;
     tasks::ExpertConfig cfg;
     cfg.seed = source_.seed;
+    cfg.perception_error_m = source_.expert_perception_error_m;
     expert_ = std::make_unique<tasks::ScriptedExpert>(robot, cfg);
     return *expert_;
   }

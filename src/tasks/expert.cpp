@@ -97,6 +97,22 @@ void ScriptedExpert::reset() {
   finished_ = false;
   last_suction_ = SuctionCode::kRelease;
   table_targets_.assign(robot_.scene().blocks.size(), Pose{});
+  // Drawn from their own stream, so that the plan's other draws do not move
+  // with the error's size.
+  Rng seen = make_rng(derive_seed(config_.seed, "expert-perception"), std::to_string(robot_.scene().seed));
+  std::normal_distribution<double> off(0.0, 1.0);
+  const double sigma = config_.perception_error_m;
+  block_errors_.assign(robot_.scene().blocks.size(), Vec3{});
+  for (Vec3& e : block_errors_) e = {sigma * off(seen), sigma * off(seen), 0.0};
+  goal_error_ = {sigma * off(seen), sigma * off(seen), 0.0};
+}
+
+Pose ScriptedExpert::seen_block_pose(int block) const {
+  Pose p = robot_.block_pose(block);
+  const Vec3& e = block_errors_[static_cast<std::size_t>(block)];
+  p.position.x += e.x;
+  p.position.y += e.y;
+  return p;
 }
 
 std::vector<int> ScriptedExpert::order() const {
@@ -192,11 +208,14 @@ Pose ScriptedExpert::goal_of(int block) const {
   const GoalSlot& slot = slots[block];
   if (slot.support >= 0) {
     // On a block: align to the block actually there, not to where it should be.
-    const Pose under = robot_.block_pose(slots[slot.support].block);
+    const Pose under = seen_block_pose(slots[slot.support].block);
     return pose_from_xyz_yaw(under.position.x, under.position.y,
                              under.position.z + sim::kBlockEdgeM, yaw_of(under));
   }
-  return goal_poses(robot_.scene())[block];
+  Pose goal = goal_poses(robot_.scene())[block];
+  goal.position.x += goal_error_.x;
+  goal.position.y += goal_error_.y;
+  return goal;
 }
 
 void ScriptedExpert::start_block(int block, const JointVector& /*q_now*/) {
@@ -222,7 +241,7 @@ void ScriptedExpert::start_block(int block, const JointVector& /*q_now*/) {
 void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_attempt) {
   ++attempts_;
   ++attempts_total_;
-  const Pose b = robot_.block_pose(block);
+  const Pose b = seen_block_pose(block);
   const double top = b.position.z + kHalfEdgeM;
   const double transit = std::max(kEmptyTransitZ, top + kHoverAboveTopM);
   // The cup is round: any yaw seals; keep the wrist unturned, or turned ahead
@@ -272,7 +291,7 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
 }
 
 void ScriptedExpert::plan_after_seal(int block) {
-  const Pose b = robot_.block_pose(block);
+  const Pose b = seen_block_pose(block);
   const Pose tool = robot_.tool_pose();
   const kinematics::Transform tt = kinematics::from_pose(tool);
   const double yaw_tool = cup_yaw(tt);
@@ -400,7 +419,7 @@ void ScriptedExpert::plan_after_seal(int block) {
 void ScriptedExpert::plan_place(int block, const robot::Observation& /*obs*/) {
   // Correct from where the held block really is: turn about the block's
   // centre by its yaw residual, shift by its position error.
-  const Pose b = robot_.block_pose(block);
+  const Pose b = seen_block_pose(block);
   const Pose tool = robot_.tool_pose();
   const double yaw_tool = cup_yaw(kinematics::from_pose(tool));
   const Pose goal = goal_of(block);

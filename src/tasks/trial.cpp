@@ -62,6 +62,8 @@ ExpertTrialOutcome run_expert_trial(const sim::SceneSpec& scene, const ExpertTri
   out.expert_finished = expert.done();
   out.expert_gave_up = expert.gave_up();
   out.grasp_attempts = expert.grasp_attempts();
+  out.block_perception_errors = expert.block_perception_errors();
+  out.goal_perception_error = expert.goal_perception_error();
 
   out.record.withdrawn = robot.block_poses();
   robot.settle(kSettleSeconds);

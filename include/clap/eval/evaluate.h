@@ -33,6 +33,7 @@ struct PolicySource {
   int threads = 1;
   std::uint64_t seed = 0;            // flow-noise stream
   double noise_scale = 1.0;          // policy::NativePolicy::Options::noise_scale
+  double expert_perception_error_m = 0.0;  // tasks::ExpertConfig::perception_error_m
 };
 
 // The joint-target low-pass every evaluation runs with (ExecutorConfig::

@@ -123,6 +123,15 @@ struct ExpertConfig {
   // approach makes the turn, by the block's yaw read against a slot far away
   // (clap policy joint-tracking).
   bool disassembly_turns_at_pick = true;
+  // How well the expert sees where things are (assembly): 0 sees the
+  // simulator's poses exactly. Otherwise each block, and the goal layout
+  // (the pad), is seen this far off (m, a Gaussian per horizontal axis),
+  // fixed for the trial and drawn from the seed and the scene's: a perception
+  // that is off by a constant, as a learned encoder is. It asks how precisely
+  // a policy must see to succeed (docs/results.md). The held block's offset
+  // in the cup is read through the same error, so a pick off centre by it is
+  // not corrected at the place.
+  double perception_error_m = 0.0;
   std::uint64_t seed = 0;             // disassembly targets and perturbations
 };
 
@@ -148,6 +157,10 @@ class ScriptedExpert final : public policy::Policy {
   int grasp_attempts() const { return attempts_total_; }
   // The planned segments not yet fully executed (front = running now).
   std::vector<ExpertSegment> plan() const;
+  // ExpertConfig::perception_error_m's draw for this trial: how far off it
+  // sees each block, and the goal layout (zero when exact).
+  const std::vector<Vec3>& block_perception_errors() const { return block_errors_; }
+  Vec3 goal_perception_error() const { return goal_error_; }
   // Disassembly targets chosen so far (block index -> table pose).
   const std::vector<Pose>& disassembly_targets() const { return table_targets_; }
 
@@ -169,6 +182,7 @@ class ScriptedExpert final : public policy::Policy {
   void refill();
   CupWaypoint last_waypoint() const;
   Pose goal_of(int block) const;
+  Pose seen_block_pose(int block) const;  // the block's pose through perception_error_m
   std::vector<int> order() const;
   double seg_ticks(const CupWaypoint& a, const CupWaypoint& b) const;
 
@@ -191,6 +205,8 @@ class ScriptedExpert final : public policy::Policy {
   bool gave_up_ = false;
   bool finished_ = false;
   std::vector<Pose> table_targets_;
+  std::vector<Vec3> block_errors_;  // perception_error_m's draw per block
+  Vec3 goal_error_;                 // and for the goal layout
 };
 
 }  // namespace clap::tasks

@@ -50,6 +50,10 @@ struct ExpertTrialOutcome {
   bool expert_finished = false;
   bool expert_gave_up = false;
   int grasp_attempts = 0;
+  // How far off the expert saw each block and the goal layout
+  // (ExpertConfig::perception_error_m).
+  std::vector<Vec3> block_perception_errors;
+  Vec3 goal_perception_error;
   // Disassembly: every block upright on the table at its chosen target
   // (within 15 mm and 10 deg) and none left on the pad.
   bool disassembled = false;

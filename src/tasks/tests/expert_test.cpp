@@ -67,6 +67,27 @@ TEST(ScriptedExpert, RetriesAPressThatDidNotSeal) {
   EXPECT_GT(retried_trials, 0);
 }
 
+TEST(ScriptedExpert, SetsTheBlockDownAsFarOffAsItSeesWrong) {
+  // P1: the block lands off its slot by the goal layout's error less the
+  // block's (the cup takes the block off centre by the block's, unseen).
+  const auto scene = random_scene(sim::Task::kP1, sim::Colours::kMono, 3).spec;
+  auto opt = fast_options();
+  opt.sim.seed = 3;
+  const ExpertTrialOutcome exact = run_expert_trial(scene, opt);
+  ASSERT_TRUE(exact.verdict.success) << exact.verdict.reason;
+  EXPECT_EQ(exact.goal_perception_error.x, 0.0);
+  opt.expert.perception_error_m = 0.006;
+  const ExpertTrialOutcome off = run_expert_trial(scene, opt);
+  ASSERT_EQ(off.block_perception_errors.size(), 1u);
+  const Vec3 g = off.goal_perception_error, b = off.block_perception_errors[0];
+  const double seen_mm = 1000.0 * std::hypot(g.x - b.x, g.y - b.y);
+  EXPECT_GT(std::hypot(g.x, g.y) + std::hypot(b.x, b.y), 0.001);  // drawn
+  EXPECT_NEAR(off.verdict.error_mm, seen_mm, exact.verdict.error_mm + 1.0)
+      << "exact " << exact.verdict.error_mm << " mm";
+  // The same seed sees the same.
+  EXPECT_EQ(run_expert_trial(scene, opt).goal_perception_error.x, g.x);
+}
+
 TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
   const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
   auto opt = fast_options();
