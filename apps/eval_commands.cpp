@@ -138,6 +138,15 @@ void run_eval(const EvalArgs& a) {
   for (const auto& t : r.traces) std::printf("  contact trace: %s\n", t.c_str());
 }
 
+// "P2,P4" -> {"P2", "P4"}; empty items dropped.
+std::vector<std::string> split_commas(const std::string& list) {
+  std::vector<std::string> out;
+  std::stringstream in(list);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
 struct DemoArgs {
   std::string checkpoint, out = "out/demo", tasks = "P2,P4";
   int trials = 1, threads = 1;
@@ -154,10 +163,8 @@ void run_demo(const DemoArgs& a) {
   std::ostringstream table;
   table << "| task | trial | success | error (mm) | failure | aborts | sim s |\n"
         << "| --- | ---: | --- | ---: | --- | ---: | ---: |\n";
-  std::stringstream tasks(a.tasks);
-  std::string task;
   std::vector<fs::path> videos, traces;
-  while (std::getline(tasks, task, ',')) {
+  for (const std::string& task : split_commas(a.tasks)) {
     eval::PolicySource source;
     source.checkpoint = ckpt;
     source.threads = a.threads;
@@ -200,14 +207,6 @@ struct PerceptionSweepArgs {
   int trials = 20;
   std::uint64_t seed = 0;
 };
-
-std::vector<std::string> split_commas(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream in(list);
-  for (std::string item; std::getline(in, item, ',');)
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
 
 // The scripted expert given a perception error of each size in turn
 // (tasks::ExpertConfig::perception_error_m): how precisely must a policy see
