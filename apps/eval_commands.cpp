@@ -42,6 +42,7 @@ fs::path find_shipped_checkpoint() {
 struct EvalArgs {
   std::string checkpoint, task = "P2", colours = "mono", variant, regime = "multi", out;
   int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
+  int executed_steps = clap::policy::kExecutedSteps;
   std::uint64_t seed = 0;
   bool expert = false, json = false;
   double budget_scale = 1.0, smoothing_s = clap::eval::kDefaultTargetSmoothingS;
@@ -77,6 +78,9 @@ void run_eval(const EvalArgs& a) {
   if (!(a.smoothing_s >= 0)) throw CommandError("--smoothing must be >= 0 seconds");
   setting.target_smoothing_s = a.smoothing_s;
   setting.budget_scale = a.budget_scale;
+  if (a.executed_steps < 1 || a.executed_steps > clap::policy::kChunkSize)
+    throw CommandError("--executed-steps must be in [1, " + std::to_string(clap::policy::kChunkSize) + "]");
+  setting.executed_steps = a.executed_steps;
   eval::ArtefactOptions art;
   art.out_dir = a.out;
   art.video_trials = a.videos;
@@ -102,7 +106,8 @@ void run_eval(const EvalArgs& a) {
                              {"image_size", a.image_size}, {"budget_scale", a.budget_scale},
                              {"target_smoothing_s", a.smoothing_s},
                              {"noise_scale", a.noise_scale},
-                             {"perception_error_mm", a.perception_error_mm}};
+                             {"perception_error_mm", a.perception_error_mm},
+                             {"executed_steps", a.executed_steps}};
     clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
     clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
   }
@@ -329,6 +334,9 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                   "time constant (s) of the low-pass on the joint targets, 0 = off")->capture_default_str();
     c->add_option("--noise-scale", a.noise_scale,
                   "flow starting-noise scale (1: sample the policy; 0: its deterministic chunk)")
+        ->capture_default_str();
+    c->add_option("--executed-steps", a.executed_steps,
+                  "steps of each chunk run before re-inferring (the paper's K/2)")
         ->capture_default_str();
     c->add_option("--perception-error", a.perception_error_mm,
                   "with --expert: each block and the goal layout seen this far off (mm, Gaussian per axis, "

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "clap/eval/statistics.h"
+#include "clap/policy/policy.h"
 #include "clap/eval/trial.h"
 
 namespace clap::eval {
@@ -51,6 +52,9 @@ struct SettingSpec {
   double budget_scale = 1.0;    // scales the task's time budget
   int image_size = 96;          // camera resolution given to the policy
   double target_smoothing_s = kDefaultTargetSmoothingS;  // runtime::ExecutorConfig's
+  // Steps of each chunk run before re-inferring (runtime::ExecutorConfig's;
+  // the paper's K/2 = 25). Fewer re-infer sooner from a fresh observation.
+  int executed_steps = policy::kExecutedSteps;
 };
 
 struct ArtefactOptions {

@@ -93,6 +93,25 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
 // Issue: "a trial with the seal forced to fail is classified N for a
 // no-abort, command-semantics policy". The replayed motion is a successful
 // expert run; with every seal failing it is flown empty-handed.
+TEST(Evaluate, RunsTheExecutedHorizonItIsGiven) {
+  // The expert works at any horizon: fewer executed steps, more chunks for the same task.
+  PolicySource expert;
+  expert.expert = true;
+  SettingSpec setting;
+  setting.task = sim::Task::kP1;
+  setting.trials = 1;
+  setting.image_size = 0;
+  ArtefactOptions quiet;
+  quiet.progress = false;
+  const auto paper = evaluate_setting(expert, setting, quiet);
+  setting.executed_steps = 10;
+  const auto short_horizon = evaluate_setting(expert, setting, quiet);
+  ASSERT_TRUE(paper.trials.at(0).success);
+  ASSERT_TRUE(short_horizon.trials.at(0).success);
+  // Ten steps a chunk against 25: about 2.5 times the chunks.
+  EXPECT_GT(short_horizon.trials[0].chunks, 2 * paper.trials[0].chunks);
+}
+
 TEST(Trial, ForcedSealFailureWithoutFeedbackIsClassifiedN) {
   const std::vector<robot::Action> recorded = successful_expert_run();
   ASSERT_FALSE(recorded.empty());
