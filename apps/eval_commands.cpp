@@ -43,6 +43,7 @@ struct EvalArgs {
   std::string checkpoint, task = "P2", colours = "mono", variant, regime = "multi", out;
   int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
   int executed_steps = clap::policy::kExecutedSteps;
+  int euler_steps = 0;
   std::uint64_t seed = 0;
   bool expert = false, json = false;
   double budget_scale = 1.0, smoothing_s = clap::eval::kDefaultTargetSmoothingS;
@@ -61,6 +62,8 @@ void run_eval(const EvalArgs& a) {
   source.seed = a.seed;
   if (!(a.noise_scale >= 0)) throw CommandError("--noise-scale must be >= 0");
   source.noise_scale = a.noise_scale;
+  if (a.euler_steps < 0) throw CommandError("--euler-steps must be >= 0 (0: the checkpoint's)");
+  source.euler_steps = a.euler_steps;
   if (!(a.perception_error_mm >= 0)) throw CommandError("--perception-error must be >= 0 mm");
   if (a.perception_error_mm > 0 && !a.expert) throw CommandError("--perception-error is the scripted expert's: give --expert");
   source.expert_perception_error_m = a.perception_error_mm * 1e-3;
@@ -107,7 +110,8 @@ void run_eval(const EvalArgs& a) {
                              {"target_smoothing_s", a.smoothing_s},
                              {"noise_scale", a.noise_scale},
                              {"perception_error_mm", a.perception_error_mm},
-                             {"executed_steps", a.executed_steps}};
+                             {"executed_steps", a.executed_steps},
+                             {"euler_steps", a.euler_steps}};
     clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
     clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
   }
@@ -334,6 +338,8 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                   "time constant (s) of the low-pass on the joint targets, 0 = off")->capture_default_str();
     c->add_option("--noise-scale", a.noise_scale,
                   "flow starting-noise scale (1: sample the policy; 0: its deterministic chunk)")
+        ->capture_default_str();
+    c->add_option("--euler-steps", a.euler_steps, "flow integration steps (0: the checkpoint's own)")
         ->capture_default_str();
     c->add_option("--executed-steps", a.executed_steps,
                   "steps of each chunk run before re-inferring (the paper's K/2)")

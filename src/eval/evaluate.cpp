@@ -234,6 +234,7 @@ class PolicyFactory {
       opt.threads = source.threads;
       opt.seed = source.seed;
       opt.noise_scale = source.noise_scale;
+      opt.euler_steps = source.euler_steps;
       native_ = policy::NativePolicy::load(source.checkpoint, opt);
       variant_ = native_->variant().name;
       if (!source.variant_override.empty() && source.variant_override != variant_) {

@@ -107,6 +107,8 @@ std::unique_ptr<NativePolicy> NativePolicy::load(const std::filesystem::path& ch
   }
   if (impl->state_norm.dim() != kStateDim || impl->action_norm.dim() != kActionDim)
     throw CheckpointError("checkpoint '" + checkpoint.string() + "': normaliser dimensions differ");
+  if (options.euler_steps < 0) throw std::invalid_argument("NativePolicy: euler_steps must be >= 0");
+  if (options.euler_steps > 0) impl->model->config.euler_steps = impl->summary.model.euler_steps = options.euler_steps;
   impl->restart_noise();
   return std::unique_ptr<NativePolicy>(new NativePolicy(std::move(impl)));
 }

@@ -34,6 +34,7 @@ struct PolicySource {
   int threads = 1;
   std::uint64_t seed = 0;            // flow-noise stream
   double noise_scale = 1.0;          // policy::NativePolicy::Options::noise_scale
+  int euler_steps = 0;               // policy::NativePolicy::Options::euler_steps (0: the checkpoint's)
   double expert_perception_error_m = 0.0;  // tasks::ExpertConfig::perception_error_m
 };
 

@@ -105,6 +105,10 @@ class NativePolicy final : public Policy {
     // distribution; below 1 narrows it toward its mode (0: the same chunk for
     // the same observation).
     double noise_scale = 1.0;
+    // Euler steps of the flow integration (0: the checkpoint's own,
+    // ModelConfig::euler_steps). More integrate the learned field more finely
+    // at a proportional cost; it needs no retraining.
+    int euler_steps = 0;
   };
   // Throws CheckpointError.
   static std::unique_ptr<NativePolicy> load(const std::filesystem::path& checkpoint,

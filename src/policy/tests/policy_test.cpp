@@ -895,6 +895,13 @@ TEST(Checkpoint, SaveLoadReproducesOutputsExactly) {
   }
   a->reset();
   EXPECT_EQ(a->infer(obs).actions[5].q_target, ca.actions[5].q_target);
+  // The flow's Euler steps can be overridden at load, without retraining:
+  // the same seed then integrates to another chunk.
+  auto fine = NativePolicy::load(out, {.threads = 1, .seed = 9, .euler_steps = 40});
+  EXPECT_EQ(fine->summary().model.euler_steps, 40);
+  EXPECT_EQ(a->summary().model.euler_steps, read_checkpoint_summary(out).model.euler_steps);
+  EXPECT_NE(fine->infer(obs).actions[20].q_target, ca.actions[20].q_target);
+  EXPECT_THROW(NativePolicy::load(out, {.euler_steps = -1}), std::invalid_argument);
   // The module round trip itself is bit-exact.
   auto loaded = detail::load_checkpoint(out / "checkpoint.pt");
   const auto path2 = out / "copy.pt";
