@@ -34,7 +34,8 @@ struct TrainArgs {
       object_turn = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0, head_grid_dropout = -1, fovea_zoom = 0;
-  bool resume = false, fp32 = false, wrist_keypoints = false, true_object_positions = false;
+  bool resume = false, fp32 = false, wrist_keypoints = false, true_object_positions = false,
+       true_object_offsets = false;
 };
 
 void run_train(const TrainArgs& a) {
@@ -59,6 +60,7 @@ void run_train(const TrainArgs& a) {
     if (a.head_grid_dropout >= 0) o.config.head_grid_dropout = a.head_grid_dropout;
     o.config.fovea_zoom = a.fovea_zoom;
     o.config.true_object_positions = a.true_object_positions;
+    o.config.true_object_offsets = a.true_object_offsets;
     if (a.fp32) o.config.bf16 = false;
     o.config.seed = a.seed;
     o.config.task = a.task;
@@ -516,6 +518,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_flag("--true-object-positions", args->true_object_positions,
                   "Diagnostic, simulation only: place the head camera's object tokens at the simulator's true "
                   "objects (and yaw) instead of the encoder's peaks, an upper bound for perfect perception");
+  train->add_flag("--true-object-offsets", args->true_object_offsets,
+                  "Diagnostic, simulation only: the state token also gets where the pad and each block are from "
+                  "the cup tip in the arm's base frame, from the simulator's ground truth");
   train->add_option("--threads", args->threads, "Torch threads");
   train->add_option("--seed", args->seed, "Root seed");
   train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");

@@ -218,6 +218,7 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
        {"object_turn", c.object_turn},     {"tool_state", c.tool_state},       {"euler_steps", c.euler_steps}};
   if (c.fovea_zoom > 0) j["fovea_zoom"] = c.fovea_zoom;  // absent: older readers see no change
   if (c.true_object_positions) j["true_object_positions"] = true;
+  if (c.true_object_offsets) j["true_object_offsets"] = true;
 }
 
 void from_json(const nlohmann::json& j, ModelConfig& c) {
@@ -241,6 +242,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.object_turn = j.value("object_turn", false);  // nor the turn each block needs
   c.fovea_zoom = j.value("fovea_zoom", 0.0);       // nor a fovea
   c.true_object_positions = j.value("true_object_positions", false);
+  c.true_object_offsets = j.value("true_object_offsets", false);
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -272,6 +274,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"head_grid_dropout", c.head_grid_dropout},
        {"fovea_zoom", c.fovea_zoom},
        {"true_object_positions", c.true_object_positions},
+       {"true_object_offsets", c.true_object_offsets},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -307,6 +310,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.head_grid_dropout = j.value("head_grid_dropout", 0.0);  // runs before it had none
   c.fovea_zoom = j.value("fovea_zoom", 0.0);
   c.true_object_positions = j.value("true_object_positions", false);
+  c.true_object_offsets = j.value("true_object_offsets", false);
   c.checkpoint_every = j.at("checkpoint_every");
 }
 

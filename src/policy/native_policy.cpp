@@ -188,7 +188,15 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
   in.text = torch::from_blob(m.text_ids.data(), {1, mc.max_text_tokens}, torch::kInt64).clone();
   in.text_mask = torch::from_blob(m.text_mask.data(), {1, mc.max_text_tokens}, torch::kUInt8)
                      .to(torch::kBool);
-  std::vector<float> state_row = state_token_input(state, obs.q, mc);
+  std::vector<float> labels;
+  if (mc.true_object_offsets) {
+    if (obs.ground_truth.empty())
+      throw std::invalid_argument("NativePolicy::infer: this checkpoint's state reads the simulator's true object "
+                                  "offsets (true_object_offsets, a diagnostic) and the observation has no ground "
+                                  "truth: it runs in simulation only");
+    labels = privileged_labels(obs.ground_truth);
+  }
+  std::vector<float> state_row = state_token_input(state, obs.q, mc, labels);
   in.state = torch::from_blob(state_row.data(), {1, static_cast<std::int64_t>(state_row.size())},
                               torch::kFloat).clone();
   in.u = torch::full({1, 1}, u);

@@ -430,7 +430,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
     JointVector q{};
     for (int j = 0; j < kNumArmJoints; ++j) jq[i][j] = s[j], q[j] = s[j];
     state_norm.normalize(s.data());
-    const std::vector<float> row = state_token_input(s, q, mc);
+    const std::vector<float> row = state_token_input(s, q, mc, ds.privileged(i));
     for (std::size_t d = 0; d < row.size(); ++d) st[i][static_cast<std::int64_t>(d)] = row[d];
     for (int k = 0; k < K; ++k) {
       float a[kActionDim];
@@ -880,6 +880,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (!opt.resume && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
   if (!opt.resume) mc.fovea_zoom = cfg.fovea_zoom;
   if (!opt.resume) mc.true_object_positions = cfg.true_object_positions;
+  if (!opt.resume) mc.true_object_offsets = cfg.true_object_offsets;
   validate(mc);
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);

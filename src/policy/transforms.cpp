@@ -5,6 +5,7 @@
 #include <cctype>
 #include <cmath>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <set>
 #include <stdexcept>
 
@@ -155,12 +156,58 @@ std::array<float, kToolStateDim> tool_state(const JointVector& q) {
   return s;
 }
 
+std::array<float, kObjectOffsetDim> true_object_offsets(const std::vector<float>& labels) {
+  if (labels.size() != kPrivilegedLabelDim)
+    throw std::invalid_argument("true_object_offsets: expected " + std::to_string(kPrivilegedLabelDim) +
+                                " privileged labels, got " + std::to_string(labels.size()));
+  const double scale = kToolStateScaleM;
+  const double tip_x = labels[0], tip_y = labels[1], tip_z = labels[2];
+  if (!std::isfinite(tip_x) || !std::isfinite(tip_y) || !std::isfinite(tip_z) || !std::isfinite(labels[3]) ||
+      !std::isfinite(labels[4]))
+    throw std::invalid_argument("true_object_offsets: the cup tip or the pad is not finite in the labels");
+  const double tip_azimuth = std::atan2(tip_y, tip_x), tip_radius = std::hypot(tip_x, tip_y);
+  // The azimuth difference wrapped to (-pi, pi]: the base joint's turn to the object.
+  const auto turn_to = [&](double x, double y) { return std::remainder(std::atan2(y, x) - tip_azimuth, 2 * std::numbers::pi); };
+  std::array<float, kObjectOffsetDim> out{};
+  std::size_t k = 0;
+  const auto put = [&](double v) { out[k++] = static_cast<float>(v); };
+  const double pad_x = labels[3], pad_y = labels[4];
+  put((pad_x - tip_x) / scale);
+  put((pad_y - tip_y) / scale);
+  put(turn_to(pad_x, pad_y));
+  put((std::hypot(pad_x, pad_y) - tip_radius) / scale);
+  for (std::size_t b = 0; b < 4; ++b) {
+    const std::size_t c = 9 + 5 * b;  // privileged_labels: x, y, z, cos 4 yaw, sin 4 yaw
+    const double x = labels[c], y = labels[c + 1], z = labels[c + 2];
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
+      k += 6;  // absent: zeros
+      continue;
+    }
+    put(1.0);
+    put((x - tip_x) / scale);
+    put((y - tip_y) / scale);
+    put((z - tip_z) / scale);
+    put(turn_to(x, y));
+    put((std::hypot(x, y) - tip_radius) / scale);
+  }
+  return out;
+}
+
 std::vector<float> state_token_input(const std::array<float, kStateDim>& normalised_state,
-                                     const JointVector& q, const ModelConfig& config) {
+                                     const JointVector& q, const ModelConfig& config,
+                                     const std::vector<float>& labels) {
   std::vector<float> row(normalised_state.begin(), normalised_state.end());
   if (config.tool_state) {
     const auto tool = tool_state(q);
     row.insert(row.end(), tool.begin(), tool.end());
+  }
+  if (config.true_object_offsets) {
+    if (labels.empty())
+      throw std::invalid_argument(
+          "this model's state token reads the true object offsets (true_object_offsets, a diagnostic) and "
+          "needs the simulator's labels: a real arm has none");
+    const auto offsets = true_object_offsets(labels);
+    row.insert(row.end(), offsets.begin(), offsets.end());
   }
   return row;
 }

@@ -54,6 +54,9 @@ inline constexpr int kActionDim = kNumArmJoints + 1;  // 6 arm displacements + r
 // The cup's pose from q_t by forward kinematics (ModelConfig::tool_state):
 // lip centre x, y, z and the cup axis (transforms.h: tool_state).
 inline constexpr int kToolStateDim = 6;
+// The state token's true object offsets (ModelConfig::true_object_offsets):
+// the pad's 4 values, then 6 for each of four blocks.
+inline constexpr int kObjectOffsetDim = 4 + 4 * 6;
 
 // Sizes of the model. Shapes: images image_size x image_size RGB, each camera
 // cut into (image_size / patch)^2 tokens of width `width`.
@@ -134,6 +137,14 @@ struct ModelConfig {
   // where things are perfect. Needs object tokens and no fovea; a real arm
   // has no ground truth and such a checkpoint refuses to run on it.
   bool true_object_positions = false;
+  // A second diagnostic, simulation only: the state token also gets where
+  // the pad and each block are from the cup tip in the arm's base frame
+  // (transforms.h: true_object_offsets, kObjectOffsetDim values), from the
+  // simulator's ground truth. It asks whether the policy's aim is limited by
+  // having to work out the motion from image positions and joint angles: the
+  // motion to a block is, to first order, these numbers. A real arm has no
+  // ground truth and such a checkpoint refuses to run on it.
+  bool true_object_offsets = false;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
@@ -154,7 +165,9 @@ struct ModelConfig {
   int euler_steps = 10;          // flow integration steps at inference
   int action_tokens() const { return chunk / action_group; }
   // Width of the state token's input: eq. (2)'s s_t, then the tool pose.
-  int state_width() const { return kStateDim + (tool_state ? kToolStateDim : 0); }
+  int state_width() const {
+    return kStateDim + (tool_state ? kToolStateDim : 0) + (true_object_offsets ? kObjectOffsetDim : 0);
+  }
   int tokens_per_camera() const { return (image_size / patch) * (image_size / patch); }
   // Images the encoder reads: head, wrist, and the fovea when on.
   int cameras() const { return fovea_zoom > 0 ? 3 : 2; }
@@ -187,6 +200,7 @@ struct TrainConfig {
   int object_turn = -1;          // 0 / 1 overrides the preset's ModelConfig::object_turn
   double fovea_zoom = 0.0;       // > 0: the model reads the fovea at this zoom (ModelConfig::fovea_zoom)
   bool true_object_positions = false;  // ModelConfig::true_object_positions (a diagnostic)
+  bool true_object_offsets = false;    // ModelConfig::true_object_offsets (a diagnostic)
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

@@ -70,11 +70,24 @@ inline constexpr std::array<double, 3> kToolStateCentreM = {0.4, 0.0, 0.1};
 inline constexpr double kToolStateScaleM = 0.1;
 std::array<float, kToolStateDim> tool_state(const JointVector& q);
 
+// ModelConfig::true_object_offsets from one privileged_labels row (below):
+// the pad, then four blocks (privileged_labels' order), each from the cup tip
+// in the arm's base frame. The pad: dx, dy, the azimuth about the base axis
+// less the tip's (radians) and the radius less the tip's. A block: 1 when
+// present, dx, dy, dz, the azimuth and the radius the same way; an absent
+// block is all zeros. Lengths are in kToolStateScaleM (1 mm is 0.01).
+// Throws std::invalid_argument when the row is not kPrivilegedLabelDim long
+// or the cup tip or pad is not finite.
+std::array<float, kObjectOffsetDim> true_object_offsets(const std::vector<float>& labels);
+
 // The state token's input (config.state_width() values): the normalised s_t,
-// then tool_state(q) when config.tool_state. Training and inference both
-// build it here.
+// then tool_state(q) when config.tool_state, then true_object_offsets(labels)
+// when config.true_object_offsets (labels: the frame's privileged_labels; a
+// clear error when that needs them and they are empty). Training and
+// inference both build it here.
 std::vector<float> state_token_input(const std::array<float, kStateDim>& normalised_state,
-                                     const JointVector& q, const ModelConfig& config);
+                                     const JointVector& q, const ModelConfig& config,
+                                     const std::vector<float>& labels);
 
 // Camera keys looked up in Episode::images for the head (third-person) and
 // wrist cameras, first match wins.

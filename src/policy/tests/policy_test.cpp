@@ -448,13 +448,13 @@ TEST(ToolState, FollowsTheNormalisedStateInTheStateTokenWhenOn) {
   std::array<float, kStateDim> normalised{};
   for (int d = 0; d < kStateDim; ++d) normalised[static_cast<std::size_t>(d)] = 0.1f * float(d);
   const JointVector q = {0.0, 1.0, -1.2, 0.0, 0.0, 0.0};
-  const auto row = state_token_input(normalised, q, c);
+  const auto row = state_token_input(normalised, q, c, {});
   ASSERT_EQ(static_cast<int>(row.size()), c.state_width());
   ASSERT_EQ(c.state_width(), kStateDim + kToolStateDim);
   EXPECT_EQ(row[kStateDim - 1], normalised[kStateDim - 1]);
   EXPECT_EQ(row[kStateDim + 2], tool_state(q)[2]);
   c.tool_state = false;
-  EXPECT_EQ(state_token_input(normalised, q, c).size(), static_cast<std::size_t>(kStateDim));
+  EXPECT_EQ(state_token_input(normalised, q, c, {}).size(), static_cast<std::size_t>(kStateDim));
   nlohmann::json j = c;
   j["tool_state"] = true;
   EXPECT_TRUE(j.get<ModelConfig>().tool_state);
@@ -1293,6 +1293,81 @@ TEST(TrueObjects, TrainAndServeInSimulationOnly) {
   auto obs = observation_at(ep, 3);
   ASSERT_FALSE(obs.ground_truth.empty());  // recorded episodes carry it, as the simulator does
   EXPECT_EQ(policy->infer(obs).actions.size(), 50u);
+  obs.ground_truth.clear();  // a real arm
+  try {
+    policy->infer(obs);
+    ADD_FAILURE() << "served without ground truth";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("simulation only"), std::string::npos) << e.what();
+  }
+  fs::remove_all(out);
+}
+
+TEST(TrueObjectOffsets, SayWhereThePadAndBlocksAreFromTheCupTip) {
+  std::vector<float> labels(kPrivilegedLabelDim, std::nanf(""));
+  labels[0] = 0.3f, labels[1] = 0.0f, labels[2] = 0.1f;  // cup tip
+  labels[3] = 0.3f, labels[4] = 0.1f;                     // pad
+  labels[9] = 0.4f, labels[10] = -0.1f, labels[11] = 0.04f;  // block 0
+  const auto o = true_object_offsets(labels);
+  EXPECT_NEAR(o[0], 0.0, 1e-5);
+  EXPECT_NEAR(o[1], 1.0, 1e-5);  // 100 mm is 1
+  EXPECT_NEAR(o[2], std::atan2(0.1, 0.3), 1e-5);
+  EXPECT_NEAR(o[3], (std::hypot(0.3, 0.1) - 0.3) / 0.1, 1e-5);
+  EXPECT_EQ(o[4], 1.0f);  // block 0 present
+  EXPECT_NEAR(o[5], 1.0, 1e-5);
+  EXPECT_NEAR(o[6], -1.0, 1e-5);
+  EXPECT_NEAR(o[7], -0.6, 1e-5);
+  EXPECT_NEAR(o[8], std::atan2(-0.1, 0.4), 1e-5);
+  EXPECT_NEAR(o[9], (std::hypot(0.4, -0.1) - 0.3) / 0.1, 1e-5);
+  for (int k = 10; k < kObjectOffsetDim; ++k) EXPECT_EQ(o[static_cast<std::size_t>(k)], 0.0f) << k;  // absent
+  // Moving block 0 changes its values only; the turn wraps across +-pi.
+  auto moved = labels;
+  moved[9] = -0.4f, moved[10] = -0.01f;
+  const auto m = true_object_offsets(moved);
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(m[static_cast<std::size_t>(k)], o[static_cast<std::size_t>(k)]);
+  EXPECT_NEAR(m[8], std::atan2(-0.01, -0.4), 1e-5);
+  EXPECT_THROW(true_object_offsets(std::vector<float>(5, 0.0f)), std::invalid_argument);
+  labels[3] = std::nanf("");
+  EXPECT_THROW(true_object_offsets(labels), std::invalid_argument);
+}
+
+TEST(TrueObjectOffsets, WidenTheStateTokenAndNeedTheLabels) {
+  auto c = model_preset("tiny");
+  c.true_object_offsets = true;
+  ASSERT_EQ(c.state_width(), kStateDim + kObjectOffsetDim);
+  const auto labels = privileged_labels(synthetic_episode(64).privileged_state.at(0));
+  const std::array<float, kStateDim> normalised{};
+  const JointVector q{};
+  const auto row = state_token_input(normalised, q, c, labels);
+  ASSERT_EQ(static_cast<int>(row.size()), c.state_width());
+  EXPECT_EQ(row[kStateDim + 1], true_object_offsets(labels)[1]);
+  EXPECT_THROW(state_token_input(normalised, q, c, {}), std::invalid_argument);
+  nlohmann::json j = c;
+  EXPECT_TRUE(j.get<ModelConfig>().true_object_offsets);
+  j.erase("true_object_offsets");  // checkpoints from before read back without
+  EXPECT_FALSE(j.get<ModelConfig>().true_object_offsets);
+}
+
+TEST(TrueObjectOffsets, TrainAndServeInSimulationOnly) {
+  const auto out = temp_dir("true_offsets");
+  auto o = smoke_options(out);
+  o.config.steps = 20;
+  o.config.true_object_offsets = true;
+  const auto r = train_on_episodes(o, {synthetic_episode(64), synthetic_episode(65)});
+  EXPECT_LT(r.last_loss, r.first_loss);
+  NativePolicy::Options deterministic;
+  deterministic.noise_scale = 0.0;  // the same chunk for the same observation
+  auto policy = NativePolicy::load(out, deterministic);
+  EXPECT_TRUE(policy->summary().model.true_object_offsets);
+  const auto ep = synthetic_episode(64);
+  auto obs = observation_at(ep, 3);
+  const auto served = policy->infer(obs);
+  ASSERT_EQ(served.actions.size(), 50u);
+  EXPECT_EQ(policy->infer(obs).actions[10].q_target, served.actions[10].q_target);
+  // The offsets reach the model: moving the pad in the ground truth moves the chunk.
+  auto moved = obs;
+  moved.ground_truth[3] += 0.05f;
+  EXPECT_NE(policy->infer(moved).actions[10].q_target, served.actions[10].q_target);
   obs.ground_truth.clear();  // a real arm
   try {
     policy->infer(obs);
