@@ -37,11 +37,21 @@ JointVector TargetSmoother::filter(const JointVector& target) {
   return stage2_;
 }
 
+int executed_horizon(const policy::ActionChunk& chunk, const ExecutorConfig& config) {
+  const int horizon = std::min<int>(config.executed_steps, static_cast<int>(chunk.actions.size()));
+  if (config.contact_steps <= 0 || config.contact_steps >= horizon) return horizon;
+  for (int k = 2; k <= horizon; ++k)
+    if (chunk.actions[static_cast<std::size_t>(k - 1)].suction != chunk.actions[static_cast<std::size_t>(k - 2)].suction)
+      return k > config.contact_steps ? config.contact_steps : horizon;
+  return horizon;
+}
+
 ChunkExecutor::ChunkExecutor(policy::Policy& policy, robot::Robot& robot, ExecutorConfig config)
     : policy_(policy), robot_(robot), config_(config),
       smoother_(config.target_smoothing_s, 1.0 / kControlHz) {
   if (config_.executed_steps < 1) throw std::invalid_argument("executed_steps must be >= 1");
   if (config_.abort_after_steps < 1) throw std::invalid_argument("abort_after_steps must be >= 1");
+  if (config_.contact_steps < 0) throw std::invalid_argument("contact_steps must be >= 0");
 }
 
 ChunkReport ChunkExecutor::run_chunk(robot::Observation& observation) {
@@ -60,7 +70,7 @@ ChunkReport ChunkExecutor::run_chunk(robot::Observation& observation) {
   report.inference_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 
-  const int horizon = std::min<int>(config_.executed_steps, static_cast<int>(chunk.actions.size()));
+  const int horizon = executed_horizon(chunk, config_);
   AbortMonitor monitor(config_.abort_after_steps);
   if (config_.target_smoothing_s > 0 && !smoother_.started()) smoother_.reset(observation.q);
   for (int k = 1; k <= horizon; ++k) {

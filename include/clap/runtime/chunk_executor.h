@@ -37,7 +37,20 @@ struct ExecutorConfig {
   // keeps velocity continuous, never overshoots, and settles on the target.
   // The suction command is not filtered.
   double target_smoothing_s = 0.0;
+  // Re-plan near contact (0 = off, the paper's executor). A chunk whose
+  // suction command changes at step j of its executed steps, with
+  // j > contact_steps, runs only contact_steps steps before re-inferring, so
+  // the last approach to a press or a set-down is planned from closer; once
+  // the change is within contact_steps steps the chunk runs as usual, through
+  // it. The policy's aim worsens with every step run open loop, and
+  // re-inferring everywhere stalls the arm (docs/results.md, run TO).
+  int contact_steps = 0;
 };
+
+// The steps of `chunk` to run before re-inferring under `config`: its
+// executed steps, or contact_steps when the chunk's suction command changes
+// after that within them (ExecutorConfig::contact_steps).
+int executed_horizon(const policy::ActionChunk& chunk, const ExecutorConfig& config);
 
 // The filter above, per joint, at the control rate. Starts at reset(q) (the
 // executor passes the measured joints), or else at the first target.

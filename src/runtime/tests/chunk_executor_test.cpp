@@ -112,6 +112,50 @@ TEST(ChunkExecutor, RunsTheHalfChunkWhenNothingHappens) {
   EXPECT_EQ(policy.calls, 1);
 }
 
+// A chunk that releases until step `switch_at` (1-based) and sucks from there.
+policy::ActionChunk suck_from(int switch_at) {
+  policy::ActionChunk c;
+  for (int k = 1; k <= policy::kChunkSize; ++k)
+    c.actions.push_back({{}, k < switch_at ? SuctionCode::kRelease : SuctionCode::kSuck});
+  return c;
+}
+
+TEST(ExecutedHorizon, ReplansNearContactOnlyWhenAsked) {
+  ExecutorConfig paper;
+  EXPECT_EQ(executed_horizon(suck_from(20), paper), 25);  // off: the paper's K/2
+  ExecutorConfig near = paper;
+  near.contact_steps = 10;
+  EXPECT_EQ(executed_horizon(suck_from(20), near), 10);  // the change is far: come closer first
+  EXPECT_EQ(executed_horizon(suck_from(11), near), 10);
+  EXPECT_EQ(executed_horizon(suck_from(10), near), 25);  // near enough: run through it
+  EXPECT_EQ(executed_horizon(suck_from(2), near), 25);
+  EXPECT_EQ(executed_horizon(suck_from(1), near), 25);   // no change inside the chunk
+  EXPECT_EQ(executed_horizon(suck_from(26), near), 25);  // the change is past the executed steps
+  near.executed_steps = 8;  // contact_steps at or past the horizon changes nothing
+  EXPECT_EQ(executed_horizon(suck_from(5), near), 8);
+}
+
+class SwitchingPolicy final : public policy::Policy {
+ public:
+  policy::PolicyInfo info() const override { return {"switching", "", {}, 50}; }
+  policy::ActionChunk infer(const robot::Observation&) override { return suck_from(18); }
+};
+
+TEST(ChunkExecutor, RunsContactStepsBeforeAFarSuctionChange) {
+  ReplayRobot robot(std::vector<ContactRegime>(60, ContactRegime::kOpen));
+  SwitchingPolicy policy;
+  ExecutorConfig config;
+  config.contact_steps = 10;
+  ChunkExecutor exec(policy, robot, config);
+  robot::Observation obs = robot.observe();
+  const ChunkReport r = exec.run_chunk(obs);
+  EXPECT_EQ(r.end, ChunkEnd::kCompleted);
+  EXPECT_EQ(r.steps_executed, 10);
+  for (const auto& a : robot.applied) EXPECT_EQ(a.suction, SuctionCode::kRelease);
+  config.contact_steps = -1;
+  EXPECT_THROW(ChunkExecutor(policy, robot, config), std::invalid_argument);
+}
+
 class StepPolicy final : public policy::Policy {
  public:
   policy::PolicyInfo info() const override { return {"step", "", {}, 50}; }
