@@ -43,6 +43,7 @@ struct EvalArgs {
   std::string checkpoint, task = "P2", colours = "mono", variant, regime = "multi", out;
   int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
   int executed_steps = clap::policy::kExecutedSteps;
+  int contact_steps = 0;
   int euler_steps = 0;
   std::uint64_t seed = 0;
   bool expert = false, json = false;
@@ -84,6 +85,9 @@ void run_eval(const EvalArgs& a) {
   if (a.executed_steps < 1 || a.executed_steps > clap::policy::kChunkSize)
     throw CommandError("--executed-steps must be in [1, " + std::to_string(clap::policy::kChunkSize) + "]");
   setting.executed_steps = a.executed_steps;
+  if (a.contact_steps < 0 || a.contact_steps > a.executed_steps)
+    throw CommandError("--contact-steps must be in [0, --executed-steps]");
+  setting.contact_steps = a.contact_steps;
   eval::ArtefactOptions art;
   art.out_dir = a.out;
   art.video_trials = a.videos;
@@ -111,6 +115,7 @@ void run_eval(const EvalArgs& a) {
                              {"noise_scale", a.noise_scale},
                              {"perception_error_mm", a.perception_error_mm},
                              {"executed_steps", a.executed_steps},
+                             {"contact_steps", a.contact_steps},
                              {"euler_steps", a.euler_steps}};
     clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
     clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
@@ -343,6 +348,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
         ->capture_default_str();
     c->add_option("--executed-steps", a.executed_steps,
                   "steps of each chunk run before re-inferring (the paper's K/2)")
+        ->capture_default_str();
+    c->add_option("--contact-steps", a.contact_steps,
+                  "re-plan near contact: a chunk whose suction command changes later than this many steps "
+                  "into its executed steps runs only this many (0: off, the paper's executor)")
         ->capture_default_str();
     c->add_option("--perception-error", a.perception_error_mm,
                   "with --expert: each block and the goal layout seen this far off (mm, Gaussian per axis, "

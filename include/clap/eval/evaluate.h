@@ -56,6 +56,8 @@ struct SettingSpec {
   // Steps of each chunk run before re-inferring (runtime::ExecutorConfig's;
   // the paper's K/2 = 25). Fewer re-infer sooner from a fresh observation.
   int executed_steps = policy::kExecutedSteps;
+  // Re-plan near contact (runtime::ExecutorConfig::contact_steps; 0 = off).
+  int contact_steps = 0;
 };
 
 struct ArtefactOptions {
