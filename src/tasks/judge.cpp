@@ -376,6 +376,21 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
     for (std::size_t k = previous_onset; k < t; ++k)
       rise = std::max(rise, geom::dot(geom::sub(r.steps[k].tool.position, face_centre), normal));
     press.rise_mm = 1000.0 * rise;
+    // The lip's in-plane offset from the face centre at an earlier tick.
+    const auto in_plane = [&](std::size_t k) {
+      const Vec3 d = geom::sub(r.steps[k].tool.position, face_centre);
+      return geom::sub(d, geom::scale(normal, geom::dot(d, normal)));
+    };
+    const auto tick_before = [&](double seconds) {
+      std::size_t k = t;
+      while (k > 0 && step.time_s - r.steps[k - 1].time_s <= seconds + 1e-9) --k;
+      return k;
+    };
+    const std::size_t speed_from = tick_before(kPressApproachSpeedS);
+    const double speed_dt = step.time_s - r.steps[speed_from].time_s;
+    if (speed_dt > 0)
+      press.lateral_speed_mm_s = 1000.0 * geom::norm(geom::sub(in_plane(t), in_plane(speed_from))) / speed_dt;
+    press.lateral_before_mm = 1000.0 * geom::norm(in_plane(tick_before(kPressApproachLeadS)));
     previous_onset = t;
     press.lowest_mm = press.lowest_commanded_mm = std::numeric_limits<double>::infinity();
     for (std::size_t k = t; k < r.steps.size() && r.steps[k].suction == SuctionCode::kSuck; ++k) {

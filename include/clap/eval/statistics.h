@@ -37,6 +37,9 @@ struct TrialResult {
   int presses = 0;
   std::optional<double> first_press_lateral_mm, first_press_height_mm, first_press_tilt_deg;
   std::optional<double> best_press_lateral_mm;
+  // How the lip came to the first press (PressGeometry::lateral_speed_mm_s,
+  // lateral_before_mm): on the move, or at rest off centre.
+  std::optional<double> first_press_lateral_speed_mm_s, first_press_lateral_before_mm;
   // Presses whose geometry allows a seal (the whole lip on the face: lateral
   // within half the face less the lip radius; tilt under the cup's limit), how
   // many of them sealed, and the same for those that first rose the relift

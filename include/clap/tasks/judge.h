@@ -147,7 +147,16 @@ struct PressGeometry {
   // commanded deep that stays high was stopped by something else.
   double lowest_mm = 0.0;
   double lowest_commanded_mm = 0.0;
+  // How the lip came to the press, in the face plane: its speed over the
+  // kPressApproachSpeedS before the onset, and its offset from the face centre
+  // kPressApproachLeadS before it (or at the trial's start). A lip that comes
+  // to rest off centre shows a small speed and about the same offset before;
+  // one that presses on the move, a large speed and the offset changing.
+  double lateral_speed_mm_s = 0.0;
+  double lateral_before_mm = 0.0;
 };
+inline constexpr double kPressApproachSpeedS = 0.1;
+inline constexpr double kPressApproachLeadS = 0.5;
 
 // One entry per release -> suck switch in `record.steps` (the first tick
 // counts when it sucks). Empty for a record without blocks.

@@ -342,6 +342,31 @@ TEST(PressGeometry, AToppledBlockIsMeasuredOnTheFaceThatNowPointsUp) {
   EXPECT_NEAR(presses[0].tilt_deg, 0.0, 1e-6);
 }
 
+TEST(PressGeometry, SaysHowTheLipCameToThePress) {
+  TrialRecord r;
+  Pose block;
+  block.position = {0.3, 0.0, kHalfEdgeM};
+  block.quat_wxyz = {1.0, 0.0, 0.0, 0.0};
+  // 30 Hz: the lip slides along +y at 60 mm/s, 1 mm above the face, and sucks
+  // at tick 30 (1 s), 5 mm past the face centre.
+  for (int k = 0; k <= 30; ++k) {
+    TrialStep st = cup_over_block(block, {0.3, 0.005 - 0.002 * (30 - k), 2 * kHalfEdgeM + 0.001},
+                                  k == 30 ? SuctionCode::kSuck : SuctionCode::kRelease);
+    st.time_s = k / 30.0;
+    r.steps.push_back(st);
+  }
+  auto presses = press_geometry(r);
+  ASSERT_EQ(presses.size(), 1u);
+  EXPECT_NEAR(presses[0].lateral_mm, 5.0, 1e-6);
+  EXPECT_NEAR(presses[0].lateral_speed_mm_s, 60.0, 1e-6);
+  EXPECT_NEAR(presses[0].lateral_before_mm, 25.0, 1e-6);  // 0.5 s earlier: 30 mm back, 25 mm short
+  // At rest off centre: no speed, the same offset before.
+  for (auto& st : r.steps) st.tool.position.y = 0.005;
+  presses = press_geometry(r);
+  EXPECT_NEAR(presses.at(0).lateral_speed_mm_s, 0.0, 1e-6);
+  EXPECT_NEAR(presses[0].lateral_before_mm, 5.0, 1e-6);
+}
+
 // An upright block on the table at x = 0.3 m, and its top face's height.
 Pose table_block() {
   Pose block;
