@@ -27,7 +27,7 @@ struct CollectArgs {
   std::string preset;
   bool patches = false;
   int episodes = 1;
-  int picks = 16, placements = 48, recoveries = 0;
+  int picks = 16, placements = 48, recoveries = 0, corrections = 0;
   int image_px = 96;
   double fovea_zoom = 0.0;
   double max_seconds = 0.0;
@@ -58,7 +58,8 @@ nlohmann::json to_json(const CollectArgs& a) {
   j["colours"] = a.colours;
   j["image_px"] = a.image_px;
   if (a.patches) {
-    j["patches"] = {{"picks", a.picks}, {"placements", a.placements}, {"recoveries", a.recoveries}};
+    j["patches"] = {{"picks", a.picks}, {"placements", a.placements}, {"recoveries", a.recoveries},
+                    {"corrections", a.corrections}};
   } else {
     j["direction"] = a.direction;
     j["episodes"] = a.episodes;
@@ -189,6 +190,10 @@ void add_collect(CLI::App& app) {
   cmd->add_option("--recoveries", a.recoveries,
                   "recovery patches (with --patches): a missed press, then lift, re-press, seal")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--corrections", a.corrections,
+                  "correction patches (with --patches): the approach ends 8-35 mm off, the descent moves back "
+                  "over the press point, seal, lift")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
   cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);
   cmd->add_option("--fovea-zoom", a.fovea_zoom,
@@ -226,7 +231,7 @@ void add_collect(CLI::App& app) {
     const sim::Colours colours = parse_colours(a.colours);
     if (a.patches) {
       const CollectSummary s = collect_patches(task, colours, a.picks, a.placements, a.seed, base,
-                                               directory_sink(a.out), true, a.recoveries);
+                                               directory_sink(a.out), true, a.recoveries, a.corrections);
       finish_dir(a.out);
       report("patches", s);
       return;

@@ -30,6 +30,7 @@ const char* to_string(Recording r) {
     case Recording::kPickPatch: return "pick";
     case Recording::kPlacePatch: return "place";
     case Recording::kRecoveryPatch: return "recovery";
+    case Recording::kCorrectionPatch: return "correction";
   }
   return "?";
 }
@@ -78,7 +79,8 @@ RecordResult record_demonstration(const RecordOptions& o) {
   simcfg.seed = derive_seed(o.seed, "sim");
   sim::SimRobot robot(start_scene, simcfg);
   const bool recovery = o.kind == Recording::kRecoveryPatch;
-  const bool pick = o.kind == Recording::kPickPatch || recovery;
+  const bool correction = o.kind == Recording::kCorrectionPatch;
+  const bool pick = o.kind == Recording::kPickPatch || recovery || correction;
   const bool patch = pick || o.kind == Recording::kPlacePatch;
   robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
   robot.settle(0.2);  // let a spawned structure come to rest before recording
@@ -96,6 +98,10 @@ RecordResult record_demonstration(const RecordOptions& o) {
   if (recovery) {
     Rng rng = make_rng(o.seed, "miss");
     op.miss_offset_m = std::uniform_real_distribution<double>(kRecoveryMissMinM, kRecoveryMissMaxM)(rng);
+  }
+  if (correction) {
+    Rng rng = make_rng(o.seed, "hover-offset");
+    op.hover_offset_m = std::uniform_real_distribution<double>(kCorrectionOffsetMinM, kCorrectionOffsetMaxM)(rng);
   }
   auto human = std::make_shared<HumanLikeOperator>(robot, op);
   tasks::ExpertConfig ecfg = o.expert;
@@ -125,13 +131,15 @@ RecordResult record_demonstration(const RecordOptions& o) {
   int after_lift = -1;
   bool finished = false;
   // A recovery patch holds its frames back until the cup lets go of the
-  // missed press, then keeps the last kRecoveryLeadFrames of them.
+  // missed press, then keeps the last kRecoveryLeadFrames of them; a
+  // correction patch until the descent, then keeps kCorrectionLeadFrames.
   struct Frame {
     robot::Observation obs;
     robot::Action applied;
   };
   std::deque<Frame> held_back;
-  bool recording = !recovery;
+  bool recording = !recovery && !correction;
+  const std::size_t lead_frames = std::size_t(correction ? kCorrectionLeadFrames : kRecoveryLeadFrames);
   auto append_frame = [&e](const Frame& f) {
     e.time_s.push_back(f.obs.time_s);
     e.qpos.push_back(f.obs.q);
@@ -180,14 +188,15 @@ RecordResult record_demonstration(const RecordOptions& o) {
     Frame frame{obs, step.applied};
     if (!recording) {
       if (robot.held_block() >= 0) {
-        result.why = "the missed press sealed";
+        result.why = correction ? "the block sealed before the descent" : "the missed press sealed";
         break;
       }
-      const bool lets_go = obs.suction_command == SuctionCode::kSuck &&
-                           step.applied.suction == SuctionCode::kRelease;
+      const bool starts = correction ? phase == ExpertPhase::kDescend
+                                     : obs.suction_command == SuctionCode::kSuck &&
+                                           step.applied.suction == SuctionCode::kRelease;
       held_back.push_back(std::move(frame));
-      if (held_back.size() > std::size_t(kRecoveryLeadFrames) + 1) held_back.pop_front();
-      if (!lets_go) continue;
+      if (held_back.size() > lead_frames + 1) held_back.pop_front();
+      if (!starts) continue;
       recording = true;
       for (const Frame& f : held_back) append_frame(f);
       continue;
@@ -310,12 +319,13 @@ CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink) {
 
 CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
                                std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
-                               bool progress, int recoveries) {
+                               bool progress, int recoveries, int corrections) {
   CollectSummary total;
   for (const auto& [kind, count, prefix] :
        {std::tuple{Recording::kPickPatch, picks, std::string("pick")},
         std::tuple{Recording::kPlacePatch, placements, std::string("place")},
-        std::tuple{Recording::kRecoveryPatch, recoveries, std::string("recovery")}}) {
+        std::tuple{Recording::kRecoveryPatch, recoveries, std::string("recovery")},
+        std::tuple{Recording::kCorrectionPatch, corrections, std::string("correction")}}) {
     if (count == 0) continue;
     CollectOptions c;
     c.record = base;

@@ -91,12 +91,24 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
           const double a = uniform(rng_, -M_PI, M_PI);
           miss_ = {config_.miss_offset_m * std::cos(a), config_.miss_offset_m * std::sin(a), 0};
         }
+        hover_ = {};
+        if (config_.hover_offset_m > 0 && s.block >= 0) {
+          const double a = uniform(rng_, -M_PI, M_PI);
+          hover_ = {config_.hover_offset_m * std::cos(a), config_.hover_offset_m * std::sin(a), 0};
+        }
       }
       start_ = current_;
-      end_ = add(contact_, miss_);
+      end_ = add(add(contact_, miss_), hover_);
       break;
     }
     case ExpertPhase::kDescend:
+      if (hover_.x != 0 || hover_.y != 0) {
+        // The approach ended off: the way down moves back over the press point.
+        start_ = add(add(contact_, miss_), hover_);
+        end_ = add(contact_, miss_);
+        hover_ = {};
+        break;
+      }
       if (retried_) {
         // The re-press starts from the measured pose (the miss included), so
         // the offset grows from nothing to the contact point: a move back over it.

@@ -38,6 +38,13 @@ enum class Recording {
   // shows what to do after eq. (9) aborts a chunk: lift clear, move back over
   // the face, press again, seal, lift.
   kRecoveryPatch,
+  // Forward: the approach ends off the press point, and the descent moves
+  // back over it while going down; the episode starts kCorrectionLeadFrames
+  // before the descent, so it shows a cup near a block but off centre closing
+  // the gap as it presses, which the demonstrations' exact approaches never
+  // show (docs/results.md: a learned policy that comes to rest off centre
+  // presses there).
+  kCorrectionPatch,
 };
 
 // Frames a recovery patch keeps before the release that answers the leak:
@@ -48,6 +55,11 @@ inline constexpr int kRecoveryLeadFrames = 3;
 // off_centre_limit_m (24 mm) the lip overhangs and leaks; under about 50 mm
 // it still touches the face.
 inline constexpr double kRecoveryMissMinM = 0.028, kRecoveryMissMaxM = 0.046;
+// Frames a correction patch keeps before the descent, and how far off the
+// approach ends, drawn per take: the misses a learned policy's first press
+// makes (10-35 mm; docs/results.md, run TO).
+inline constexpr int kCorrectionLeadFrames = 5;
+inline constexpr double kCorrectionOffsetMinM = 0.008, kCorrectionOffsetMaxM = 0.035;
 const char* to_string(Recording r);
 
 struct RecordOptions {
@@ -109,10 +121,10 @@ CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink);
 
 // Phase patches of one task (Sec. III-D): `picks` forward picks,
 // `placements` reversed placements (each half centred, half off-centre) and
-// `recoveries` recovery patches.
+// `recoveries` recovery patches and `corrections` correction patches.
 CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
                                std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
-                               bool progress = true, int recoveries = 0);
+                               bool progress = true, int recoveries = 0, int corrections = 0);
 
 // Corpus presets for `clap collect --preset`.
 struct CorpusPreset {

@@ -18,6 +18,9 @@
 //     direction, so the lip overhangs the edge and leaks; the expert then
 //     lifts clear and re-presses (its own retry), and the operator lets the
 //     re-press go straight back to the contact point.
+//   - an approach that ends off for correction patches: the approach to each
+//     block ends `hover_offset_m` from above its contact point, in a drawn
+//     direction, and the descent moves back over the point on its way down.
 // Reverse disassembly needs no hunting: the structure was built exactly "by
 // hand"; the operator only lifts blocks off and drops them on free poses.
 //
@@ -65,6 +68,8 @@ struct OperatorConfig {
   double contact_direction_rad = 0.0;  // direction of the offset in the block frame
   // Recovery patches: the first press's distance from the contact point (0 = no miss).
   double miss_offset_m = 0.0;
+  // Correction patches: how far off the approach ends (0 = on the point).
+  double hover_offset_m = 0.0;
   std::uint64_t seed = 0;
 };
 
@@ -110,6 +115,7 @@ class HumanLikeOperator final : public tasks::ExpertPerturbation {
   Vec3 contact_;                     // world offset of the press from the face centre
   Vec3 miss_;                        // added to contact_ until the first retry lift
   bool retried_ = false;             // a retry lift has run: the next descent re-presses
+  Vec3 hover_;                       // added to the approach's end until the descent
   Vec3 residual_;                    // set-down error of the current placement
   int placements_ = 0;
   std::vector<double> hunting_s_;

@@ -163,6 +163,33 @@ TEST(Acquisition, RecoveryPatchStartsOnTheMissAndSealsBackOverTheFace) {
   EXPECT_EQ(e.contact_regime.back(), CLAP_REGIME_SEALED);
 }
 
+// A correction patch starts just before the descent with the cup off the
+// press point, closes the gap on the way down and ends holding the block.
+TEST(Acquisition, CorrectionPatchStartsOffThePointAndCorrectsOnTheWayDown) {
+  const RecordResult r = first_ok(Recording::kCorrectionPatch);
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  EXPECT_EQ(e.meta.segment, data::SegmentKind::kPick);
+  ASSERT_GT(e.length(), std::size_t(kCorrectionLeadFrames) + 10);
+  auto lateral = [&](std::size_t t) {
+    const auto& row = e.privileged_state[t];
+    return std::hypot(row[0] - row[6], row[1] - row[7]);
+  };
+  // Frame 0: empty-handed above the block, off the point by the drawn offset.
+  EXPECT_EQ(e.suction_command.front(), std::uint8_t(SuctionCode::kRelease));
+  EXPECT_NE(e.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_GT(lateral(0), kCorrectionOffsetMinM - 0.003);
+  EXPECT_LT(lateral(0), kCorrectionOffsetMaxM + 0.003);
+  const double lip_height_at_start = e.privileged_state[0][2];
+  // The first press comes down over the centre and seals there.
+  std::size_t press = 0;
+  while (press < e.length() && e.action_suction[press] != std::uint8_t(SuctionCode::kSuck)) ++press;
+  ASSERT_LT(press, e.length());
+  EXPECT_LT(lateral(press), 0.006);
+  EXPECT_LT(e.privileged_state[press][2], lip_height_at_start - 0.02);  // it went down to get there
+  EXPECT_EQ(e.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
 // A collection killed mid-episode leaves only complete, loadable episodes.
 TEST(Acquisition, KilledCollectionLeavesOnlyCompleteEpisodes) {
   const fs::path dir = fs::temp_directory_path() / ("clap_collect_kill_" + std::to_string(::getpid()));
