@@ -135,6 +135,13 @@ TEST(Acquisition, PatchesAreCutAtTheirPhase) {
   EXPECT_LT(off, 0.030);
 }
 
+// How far the cup tip is from the first block's centre, horizontally, at frame t
+// (privileged_state: cup tip xyz, pad x y yaw, then the blocks).
+double cup_off_first_block(const data::Episode& e, std::size_t t) {
+  const auto& row = e.privileged_state[t];
+  return std::hypot(row[0] - row[6], row[1] - row[7]);
+}
+
 // A recovery patch starts on the missed press, a few frames before the cup
 // lets go of it, and ends with the block sealed near the face's centre.
 TEST(Acquisition, RecoveryPatchStartsOnTheMissAndSealsBackOverTheFace) {
@@ -143,10 +150,7 @@ TEST(Acquisition, RecoveryPatchStartsOnTheMissAndSealsBackOverTheFace) {
   const data::Episode& e = r.episode;
   EXPECT_EQ(e.meta.segment, data::SegmentKind::kPick);
   ASSERT_GT(e.length(), std::size_t(kRecoveryLeadFrames) + 10);
-  auto lateral = [&](std::size_t t) {
-    const auto& row = e.privileged_state[t];
-    return std::hypot(row[0] - row[6], row[1] - row[7]);
-  };
+  const auto lateral = [&](std::size_t t) { return cup_off_first_block(e, t); };
   // Frame 0: sucking on a press whose lip overhangs the edge, not sealed.
   EXPECT_EQ(e.suction_command.front(), std::uint8_t(SuctionCode::kSuck));
   EXPECT_NE(e.contact_regime.front(), CLAP_REGIME_SEALED);
@@ -171,10 +175,7 @@ TEST(Acquisition, CorrectionPatchStartsOffThePointAndCorrectsOnTheWayDown) {
   const data::Episode& e = r.episode;
   EXPECT_EQ(e.meta.segment, data::SegmentKind::kPick);
   ASSERT_GT(e.length(), std::size_t(kCorrectionLeadFrames) + 10);
-  auto lateral = [&](std::size_t t) {
-    const auto& row = e.privileged_state[t];
-    return std::hypot(row[0] - row[6], row[1] - row[7]);
-  };
+  const auto lateral = [&](std::size_t t) { return cup_off_first_block(e, t); };
   // Frame 0: empty-handed above the block, off the point by the drawn offset.
   EXPECT_EQ(e.suction_command.front(), std::uint8_t(SuctionCode::kRelease));
   EXPECT_NE(e.contact_regime.front(), CLAP_REGIME_SEALED);

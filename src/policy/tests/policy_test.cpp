@@ -1279,6 +1279,18 @@ TEST(TrueObjects, PlaceTheHeadObjectTokensAndNeedTheLabels) {
   EXPECT_THROW(validate(bad), std::invalid_argument);
 }
 
+// A diagnostic checkpoint refuses an observation without ground truth (a real
+// arm), saying that it runs in simulation only.
+void expect_simulation_only(NativePolicy& policy, robot::Observation obs) {
+  obs.ground_truth.clear();
+  try {
+    policy.infer(obs);
+    ADD_FAILURE() << "served without ground truth";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("simulation only"), std::string::npos) << e.what();
+  }
+}
+
 TEST(TrueObjects, TrainAndServeInSimulationOnly) {
   const auto out = temp_dir("true_objects");
   auto o = smoke_options(out);
@@ -1293,13 +1305,7 @@ TEST(TrueObjects, TrainAndServeInSimulationOnly) {
   auto obs = observation_at(ep, 3);
   ASSERT_FALSE(obs.ground_truth.empty());  // recorded episodes carry it, as the simulator does
   EXPECT_EQ(policy->infer(obs).actions.size(), 50u);
-  obs.ground_truth.clear();  // a real arm
-  try {
-    policy->infer(obs);
-    ADD_FAILURE() << "served without ground truth";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("simulation only"), std::string::npos) << e.what();
-  }
+  expect_simulation_only(*policy, obs);
   fs::remove_all(out);
 }
 
@@ -1368,13 +1374,7 @@ TEST(TrueObjectOffsets, TrainAndServeInSimulationOnly) {
   auto moved = obs;
   moved.ground_truth[3] += 0.05f;
   EXPECT_NE(policy->infer(moved).actions[10].q_target, served.actions[10].q_target);
-  obs.ground_truth.clear();  // a real arm
-  try {
-    policy->infer(obs);
-    ADD_FAILURE() << "served without ground truth";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("simulation only"), std::string::npos) << e.what();
-  }
+  expect_simulation_only(*policy, obs);
   fs::remove_all(out);
 }
 
