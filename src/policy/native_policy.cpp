@@ -52,6 +52,17 @@ struct NativePolicy::Impl {
     gen = at::make_generator<at::CPUGeneratorImpl>(derive_seed(options.seed, "inference-noise"));
   }
 
+  // The scene's ground truth as privileged_labels, for the simulation-only
+  // diagnostics (`what` names the one asking); a real arm has none, and that
+  // is refused by name.
+  static std::vector<float> simulator_labels(const robot::Observation& obs, const std::string& who,
+                                             const char* what) {
+    if (obs.ground_truth.empty())
+      throw std::invalid_argument(who + ": this checkpoint " + what +
+                                  " (a diagnostic) and the observation has no ground truth: it runs in simulation only");
+    return privileged_labels(obs.ground_truth);
+  }
+
   // Both cameras resized and through the encoder: V_t (1, L, D), and the head
   // camera's keypoint logits when asked. Call under a NoGradGuard.
   torch::Tensor encode_cameras(const robot::Observation& obs, const char* who,
@@ -72,12 +83,8 @@ struct NativePolicy::Impl {
     }
     torch::Tensor true_labels;
     if (summary.model.true_object_positions) {
-      if (obs.ground_truth.empty())
-        throw std::invalid_argument(std::string(who) +
-                                    ": this checkpoint places its object tokens at the simulator's true objects "
-                                    "(true_object_positions, a diagnostic) and the observation has no ground truth: "
-                                    "it runs in simulation only");
-      auto labels = privileged_labels(obs.ground_truth);
+      auto labels = simulator_labels(
+          obs, who, "places its object tokens at the simulator's true objects (true_object_positions)");
       true_labels = torch::from_blob(labels.data(), {1, static_cast<std::int64_t>(labels.size())}, torch::kFloat).clone();
     }
     return model->encoder->forward(detail::pixels_tensor(head.data(), 1, S), detail::pixels_tensor(wrist.data(), 1, S),
@@ -188,14 +195,11 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
   in.text = torch::from_blob(m.text_ids.data(), {1, mc.max_text_tokens}, torch::kInt64).clone();
   in.text_mask = torch::from_blob(m.text_mask.data(), {1, mc.max_text_tokens}, torch::kUInt8)
                      .to(torch::kBool);
-  std::vector<float> labels;
-  if (mc.true_object_offsets) {
-    if (obs.ground_truth.empty())
-      throw std::invalid_argument("NativePolicy::infer: this checkpoint's state reads the simulator's true object "
-                                  "offsets (true_object_offsets, a diagnostic) and the observation has no ground "
-                                  "truth: it runs in simulation only");
-    labels = privileged_labels(obs.ground_truth);
-  }
+  const std::vector<float> labels =
+      mc.true_object_offsets
+          ? Impl::simulator_labels(obs, "NativePolicy::infer",
+                                   "reads the simulator's true object offsets in its state (true_object_offsets)")
+          : std::vector<float>{};
   std::vector<float> state_row = state_token_input(state, obs.q, mc, labels);
   in.state = torch::from_blob(state_row.data(), {1, static_cast<std::int64_t>(state_row.size())},
                               torch::kFloat).clone();

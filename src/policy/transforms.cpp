@@ -167,7 +167,9 @@ std::array<float, kObjectOffsetDim> true_object_offsets(const std::vector<float>
     throw std::invalid_argument("true_object_offsets: the cup tip or the pad is not finite in the labels");
   const double tip_azimuth = std::atan2(tip_y, tip_x), tip_radius = std::hypot(tip_x, tip_y);
   // The azimuth difference wrapped to (-pi, pi]: the base joint's turn to the object.
-  const auto turn_to = [&](double x, double y) { return std::remainder(std::atan2(y, x) - tip_azimuth, 2 * std::numbers::pi); };
+  const auto turn_to = [&](double x, double y) {
+    return std::remainder(std::atan2(y, x) - tip_azimuth, 2 * std::numbers::pi);
+  };
   std::array<float, kObjectOffsetDim> out{};
   std::size_t k = 0;
   const auto put = [&](double v) { out[k++] = static_cast<float>(v); };

@@ -40,9 +40,10 @@ JointVector TargetSmoother::filter(const JointVector& target) {
 int executed_horizon(const policy::ActionChunk& chunk, const ExecutorConfig& config) {
   const int horizon = std::min<int>(config.executed_steps, static_cast<int>(chunk.actions.size()));
   if (config.contact_steps <= 0 || config.contact_steps >= horizon) return horizon;
-  for (int k = 2; k <= horizon; ++k)
-    if (chunk.actions[static_cast<std::size_t>(k - 1)].suction != chunk.actions[static_cast<std::size_t>(k - 2)].suction)
-      return k > config.contact_steps ? config.contact_steps : horizon;
+  const auto& a = chunk.actions;
+  for (std::size_t k = 2; k <= static_cast<std::size_t>(horizon); ++k)  // k: 1-based step
+    if (a[k - 1].suction != a[k - 2].suction)
+      return static_cast<int>(k) > config.contact_steps ? config.contact_steps : horizon;
   return horizon;
 }
 

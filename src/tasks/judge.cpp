@@ -363,10 +363,14 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
       }
     }
     const Vec3 face_centre = geom::add(block.position, geom::scale(normal, kHalfEdgeM));
-    const Vec3 offset = geom::sub(step.tool.position, face_centre);
-    const double height = geom::dot(offset, normal);
+    // The lip's offset from the face centre in the face plane, at tick k.
+    const auto in_plane = [&](std::size_t k) {
+      const Vec3 d = geom::sub(r.steps[k].tool.position, face_centre);
+      return geom::sub(d, geom::scale(normal, geom::dot(d, normal)));
+    };
+    const double height = geom::dot(geom::sub(step.tool.position, face_centre), normal);
     press.height_mm = 1000.0 * height;
-    press.lateral_mm = 1000.0 * geom::norm(geom::sub(offset, geom::scale(normal, height)));
+    press.lateral_mm = 1000.0 * geom::norm(in_plane(t));
     // The cup's axis is the tool frame's x, as in the flange body of sim/scene_mjcf.cpp;
     // either sense, only the angle to the face normal matters.
     const Vec3 cup_axis = geom::rotate(geom::quat_to_mat(step.tool.quat_wxyz), {1, 0, 0});
@@ -376,11 +380,6 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
     for (std::size_t k = previous_onset; k < t; ++k)
       rise = std::max(rise, geom::dot(geom::sub(r.steps[k].tool.position, face_centre), normal));
     press.rise_mm = 1000.0 * rise;
-    // The lip's in-plane offset from the face centre at an earlier tick.
-    const auto in_plane = [&](std::size_t k) {
-      const Vec3 d = geom::sub(r.steps[k].tool.position, face_centre);
-      return geom::sub(d, geom::scale(normal, geom::dot(d, normal)));
-    };
     const auto tick_before = [&](double seconds) {
       std::size_t k = t;
       while (k > 0 && step.time_s - r.steps[k - 1].time_s <= seconds + 1e-9) --k;
