@@ -27,7 +27,7 @@ struct CollectArgs {
   std::string preset;
   bool patches = false;
   int episodes = 1;
-  int picks = 16, placements = 48, recoveries = 0, corrections = 0;
+  PatchCounts patches_counts{16, 48, 0, 0, 0};
   int image_px = 96;
   double fovea_zoom = 0.0;
   double max_seconds = 0.0;
@@ -58,8 +58,9 @@ nlohmann::json to_json(const CollectArgs& a) {
   j["colours"] = a.colours;
   j["image_px"] = a.image_px;
   if (a.patches) {
-    j["patches"] = {{"picks", a.picks}, {"placements", a.placements}, {"recoveries", a.recoveries},
-                    {"corrections", a.corrections}};
+    const PatchCounts& n = a.patches_counts;
+    j["patches"] = {{"picks", n.picks}, {"placements", n.placements}, {"recoveries", n.recoveries},
+                    {"corrections", n.corrections}, {"place_corrections", n.place_corrections}};
   } else {
     j["direction"] = a.direction;
     j["episodes"] = a.episodes;
@@ -147,9 +148,13 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
       add(s);
       report((std::string(sim::to_string(task)) + " reverse " + sim::to_string(colours)).c_str(), s);
     }
-    const CollectSummary s = collect_patches(task, sim::Colours::kPoly, p.picks_per_task, p.placements_per_task,
+    PatchCounts counts;
+    counts.picks = p.picks_per_task;
+    counts.placements = p.placements_per_task;
+    counts.recoveries = p.recoveries_per_task;
+    const CollectSummary s = collect_patches(task, sim::Colours::kPoly, counts,
                                              derive_seed(a.seed, std::string("patches/") + sim::to_string(task)),
-                                             base, directory_sink(train), true, p.recoveries_per_task);
+                                             base, directory_sink(train), true);
     add(s);
     report((std::string(sim::to_string(task)) + " patches").c_str(), s);
   }
@@ -185,14 +190,19 @@ void add_collect(CLI::App& app) {
   cmd->add_option("--out", a.out, "output folder")->required();
   cmd->add_option("--seed", a.seed, "root seed");
   cmd->add_flag("--patches", a.patches, "record the task's phase patches instead (picks forward, placements reversed)");
-  cmd->add_option("--picks", a.picks, "pick patches (with --patches)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--placements", a.placements, "placement patches (with --patches)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--recoveries", a.recoveries,
+  cmd->add_option("--picks", a.patches_counts.picks, "pick patches (with --patches)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--placements", a.patches_counts.placements, "placement patches (with --patches)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--recoveries", a.patches_counts.recoveries,
                   "recovery patches (with --patches): a missed press, then lift, re-press, seal")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--corrections", a.corrections,
+  cmd->add_option("--corrections", a.patches_counts.corrections,
                   "correction patches (with --patches): the approach ends 8-35 mm off, the descent moves back "
                   "over the press point, seal, lift")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--place-corrections", a.patches_counts.place_corrections,
+                  "placement correction patches (with --patches): the hover over the slot ends 8-35 mm off, "
+                  "the descent moves back over the set-down point, release, retreat")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
   cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);
@@ -230,8 +240,7 @@ void add_collect(CLI::App& app) {
     const sim::Task task = parse_task(a.task);
     const sim::Colours colours = parse_colours(a.colours);
     if (a.patches) {
-      const CollectSummary s = collect_patches(task, colours, a.picks, a.placements, a.seed, base,
-                                               directory_sink(a.out), true, a.recoveries, a.corrections);
+      const CollectSummary s = collect_patches(task, colours, a.patches_counts, a.seed, base, directory_sink(a.out));
       finish_dir(a.out);
       report("patches", s);
       return;

@@ -31,6 +31,7 @@ const char* to_string(Recording r) {
     case Recording::kPlacePatch: return "place";
     case Recording::kRecoveryPatch: return "recovery";
     case Recording::kCorrectionPatch: return "correction";
+    case Recording::kPlaceCorrectionPatch: return "place-correction";
   }
   return "?";
 }
@@ -80,8 +81,9 @@ RecordResult record_demonstration(const RecordOptions& o) {
   sim::SimRobot robot(start_scene, simcfg);
   const bool recovery = o.kind == Recording::kRecoveryPatch;
   const bool correction = o.kind == Recording::kCorrectionPatch;
+  const bool place_correction = o.kind == Recording::kPlaceCorrectionPatch;
   const bool pick = o.kind == Recording::kPickPatch || recovery || correction;
-  const bool patch = pick || o.kind == Recording::kPlacePatch;
+  const bool patch = pick || o.kind == Recording::kPlacePatch || place_correction;
   robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
   robot.settle(0.2);  // let a spawned structure come to rest before recording
 
@@ -103,6 +105,12 @@ RecordResult record_demonstration(const RecordOptions& o) {
     Rng rng = make_rng(o.seed, "hover-offset");
     op.hover_offset_m = std::uniform_real_distribution<double>(kCorrectionOffsetMinM, kCorrectionOffsetMaxM)(rng);
   }
+  if (place_correction) {
+    Rng rng = make_rng(o.seed, "place-hover-offset");
+    op.place_hover_offset_m =
+        std::uniform_real_distribution<double>(kCorrectionOffsetMinM, kCorrectionOffsetMaxM)(rng);
+    op.place_correction_block = std::uniform_int_distribution<int>(0, int(scene.blocks.size()) - 1)(rng);
+  }
   auto human = std::make_shared<HumanLikeOperator>(robot, op);
   tasks::ExpertConfig ecfg = o.expert;
   ecfg.mode = is_reverse(o.kind) ? tasks::ExpertMode::kDisassemble : tasks::ExpertMode::kAssemble;
@@ -114,9 +122,9 @@ RecordResult record_demonstration(const RecordOptions& o) {
   e.meta.task = sim::to_string(o.task);
   e.meta.instruction = tasks::instruction(o.task);
   e.meta.direction = is_reverse(o.kind) ? data::Direction::kReverse : data::Direction::kForward;
-  e.meta.segment = pick                              ? data::SegmentKind::kPick
-                   : o.kind == Recording::kPlacePatch ? data::SegmentKind::kPlace
-                                                      : data::SegmentKind::kFull;
+  e.meta.segment = pick                                                 ? data::SegmentKind::kPick
+                   : o.kind == Recording::kPlacePatch || place_correction ? data::SegmentKind::kPlace
+                                                                         : data::SegmentKind::kFull;
   e.meta.placement = o.placement;
   e.meta.seed = o.seed;
   e.meta.colours = sim::to_string(o.colours);
@@ -132,14 +140,16 @@ RecordResult record_demonstration(const RecordOptions& o) {
   bool finished = false;
   // A recovery patch holds its frames back until the cup lets go of the
   // missed press, then keeps the last kRecoveryLeadFrames of them; a
-  // correction patch until the descent, then keeps kCorrectionLeadFrames.
+  // correction patch until the descent (a placement correction: its block's
+  // last descent), then keeps kCorrectionLeadFrames.
   struct Frame {
     robot::Observation obs;
     robot::Action applied;
   };
   std::deque<Frame> held_back;
-  bool recording = !recovery && !correction;
-  const std::size_t lead_frames = std::size_t(correction ? kCorrectionLeadFrames : kRecoveryLeadFrames);
+  bool recording = !recovery && !correction && !place_correction;
+  const std::size_t lead_frames =
+      std::size_t(correction || place_correction ? kCorrectionLeadFrames : kRecoveryLeadFrames);
   auto append_frame = [&e](const Frame& f) {
     e.time_s.push_back(f.obs.time_s);
     e.qpos.push_back(f.obs.q);
@@ -171,6 +181,11 @@ RecordResult record_demonstration(const RecordOptions& o) {
       // Cut while still holding, before the drop: reversed, it starts in transit.
       if (robot.held_block() >= 0 && (phase == ExpertPhase::kHover || phase == ExpertPhase::kPlaceDescend))
         finished = true;
+    } else if (place_correction) {
+      // Cut once the cup has let go and risen clear of the block it set down.
+      if (recording && phase != ExpertPhase::kPlaceDescend && phase != ExpertPhase::kRelease &&
+          phase != ExpertPhase::kRetreat)
+        finished = true;
     } else if (expert.done()) {
       finished = true;
     }
@@ -187,6 +202,17 @@ RecordResult record_demonstration(const RecordOptions& o) {
     // Frame t: the observation, and the action actually applied after it.
     Frame frame{obs, step.applied};
     if (!recording) {
+      if (place_correction) {
+        held_back.push_back(std::move(frame));
+        if (held_back.size() > lead_frames + 1) held_back.pop_front();
+        // The operator plans with the expert, ahead of execution: it names the
+        // block it drew the correction for once that block's plan exists.
+        const int corrected = human->place_corrected_block();
+        if (phase != ExpertPhase::kPlaceDescend || corrected < 0 || expert.current_block() != corrected) continue;
+        recording = true;
+        for (const Frame& f : held_back) append_frame(f);
+        continue;
+      }
       if (robot.held_block() >= 0) {
         result.why = correction ? "the block sealed before the descent" : "the missed press sealed";
         break;
@@ -317,15 +343,16 @@ CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink) {
   return summary;
 }
 
-CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
+CollectSummary collect_patches(sim::Task task, sim::Colours colours, const PatchCounts& counts,
                                std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
-                               bool progress, int recoveries, int corrections) {
+                               bool progress) {
   CollectSummary total;
   for (const auto& [kind, count, prefix] :
-       {std::tuple{Recording::kPickPatch, picks, std::string("pick")},
-        std::tuple{Recording::kPlacePatch, placements, std::string("place")},
-        std::tuple{Recording::kRecoveryPatch, recoveries, std::string("recovery")},
-        std::tuple{Recording::kCorrectionPatch, corrections, std::string("correction")}}) {
+       {std::tuple{Recording::kPickPatch, counts.picks, std::string("pick")},
+        std::tuple{Recording::kPlacePatch, counts.placements, std::string("place")},
+        std::tuple{Recording::kRecoveryPatch, counts.recoveries, std::string("recovery")},
+        std::tuple{Recording::kCorrectionPatch, counts.corrections, std::string("correction")},
+        std::tuple{Recording::kPlaceCorrectionPatch, counts.place_corrections, std::string("place_correction")}}) {
     if (count == 0) continue;
     CollectOptions c;
     c.record = base;

@@ -14,6 +14,9 @@ using tasks::ExpertPhase;
 namespace {
 
 constexpr double kDt = 1.0 / kControlHz;
+// A placement correction's stillness over the set-down point before the
+// descent: long enough for a carried block to stop swinging.
+constexpr int kPlaceSettleTicks = 6;
 
 double min_jerk(double u) {
   u = std::clamp(u, 0.0, 1.0);
@@ -96,6 +99,13 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
           const double a = uniform(rng_, -M_PI, M_PI);
           hover_ = {config_.hover_offset_m * std::cos(a), config_.hover_offset_m * std::sin(a), 0};
         }
+        ++block_index_;
+        place_hover_ = {};
+        if (config_.place_hover_offset_m > 0 && s.block >= 0 && block_index_ == config_.place_correction_block) {
+          const double a = uniform(rng_, -M_PI, M_PI);
+          place_hover_ = {config_.place_hover_offset_m * std::cos(a), config_.place_hover_offset_m * std::sin(a), 0};
+          place_corrected_block_ = s.block;
+        }
       }
       start_ = current_;
       end_ = add(add(contact_, miss_), hover_);
@@ -128,7 +138,40 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
       retried_ = true;
       break;
     // kLift starts from the tool's measured pose (offset included): nothing to add.
+    case ExpertPhase::kTransport:
+      // A placement correction: the carry ends off the set-down point.
+      if (place_hover_.x != 0 || place_hover_.y != 0) {
+        start_ = current_;
+        end_ = place_hover_;
+      }
+      break;
+    case ExpertPhase::kHover:
+      start_ = end_ = place_hover_;
+      break;
     case ExpertPhase::kPlaceDescend: {
+      if (place_hover_.x != 0 || place_hover_.y != 0) {
+        // The expert's horizontal alignment leg keeps the cup off. Before the
+        // way down onto the support the block is moved over the set-down point
+        // at the hover's height and let settle: the hover is a few millimetres
+        // above the support, so a correction made while going down would
+        // touch down before it ended and drag the block.
+        start_ = end_ = place_hover_;
+        if (s.to.z < s.from.z - 0.001) {
+          const Vec3 from = s.from.position();
+          const Vec3 down = s.to.position();
+          const Vec3 over{down.x, down.y, from.z};
+          int t = int(std::lround(uniform(rng_, config_.correction_s_min, config_.correction_s_max) / kDt));
+          keys_.push_back({0, add(from, place_hover_)});
+          keys_.push_back({t, over});
+          t += kPlaceSettleTicks;
+          keys_.push_back({t, over});
+          t += std::max(8, s.ticks);
+          keys_.push_back({t, down});
+          s.ticks = t;
+          place_hover_ = {};
+        }
+        break;
+      }
       // Only the descent onto the support hunts (not the horizontal alignment leg).
       if (!config_.hunt || s.to.z > s.from.z - 0.001) break;
       // Forward: hunt around the set-down pose P before setting the block down.

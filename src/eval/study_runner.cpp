@@ -53,9 +53,13 @@ void collect_stage(const StudyOptions& o, const fs::path& data_dir) {
       collect::collect(c, sink);
       if (corpus.picks_per_task + corpus.placements_per_task + corpus.recoveries_per_task > 0) {
         say("collecting phase patches for " + task_name + " " + colour_name);
-        collect::collect_patches(task, colours, corpus.picks_per_task, corpus.placements_per_task,
+        collect::PatchCounts counts;
+        counts.picks = corpus.picks_per_task;
+        counts.placements = corpus.placements_per_task;
+        counts.recoveries = corpus.recoveries_per_task;
+        collect::collect_patches(task, colours, counts,
                                  derive_seed(o.preset.seed, "patches-" + task_name + colour_name),
-                                 c.record, sink, true, corpus.recoveries_per_task);
+                                 c.record, sink, true);
       }
     }
   }

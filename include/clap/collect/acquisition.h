@@ -45,6 +45,12 @@ enum class Recording {
   // show (docs/results.md: a learned policy that comes to rest off centre
   // presses there).
   kCorrectionPatch,
+  // Forward, the same for a placement: the hover over the slot ends off the
+  // set-down point (one placement of the task, drawn per take; the ones before
+  // it are made exactly and not kept); the block is moved back over the point
+  // and set down; the episode starts kCorrectionLeadFrames before the last
+  // descent and ends when the cup has let go and risen clear.
+  kPlaceCorrectionPatch,
 };
 
 // Frames a recovery patch keeps before the release that answers the leak:
@@ -56,8 +62,9 @@ inline constexpr int kRecoveryLeadFrames = 3;
 // it still touches the face.
 inline constexpr double kRecoveryMissMinM = 0.028, kRecoveryMissMaxM = 0.046;
 // Frames a correction patch keeps before the descent, and how far off the
-// approach ends, drawn per take: the misses a learned policy's first press
-// makes (10-35 mm; docs/results.md, run TO).
+// approach (or the hover over the slot) ends, drawn per take: the misses a
+// learned policy's first presses and set-downs make (10-35 mm;
+// docs/results.md, runs TO and TC).
 inline constexpr int kCorrectionLeadFrames = 5;
 inline constexpr double kCorrectionOffsetMinM = 0.008, kCorrectionOffsetMaxM = 0.035;
 const char* to_string(Recording r);
@@ -119,12 +126,19 @@ struct CollectSummary {
 // with the seed.
 CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink);
 
-// Phase patches of one task (Sec. III-D): `picks` forward picks,
-// `placements` reversed placements (each half centred, half off-centre) and
-// `recoveries` recovery patches and `corrections` correction patches.
-CollectSummary collect_patches(sim::Task task, sim::Colours colours, int picks, int placements,
+// How many of each patch kind one task gets.
+struct PatchCounts {
+  int picks = 0;              // forward picks (half centred, half off-centre; Sec. III-D)
+  int placements = 0;         // reversed placements (the same halves)
+  int recoveries = 0;         // Recording::kRecoveryPatch
+  int corrections = 0;        // Recording::kCorrectionPatch
+  int place_corrections = 0;  // Recording::kPlaceCorrectionPatch
+};
+
+// The phase patches of one task, each kind from its own seed stream of `seed`.
+CollectSummary collect_patches(sim::Task task, sim::Colours colours, const PatchCounts& counts,
                                std::uint64_t seed, const RecordOptions& base, const EpisodeSink& sink,
-                               bool progress = true, int recoveries = 0, int corrections = 0);
+                               bool progress = true);
 
 // Corpus presets for `clap collect --preset`.
 struct CorpusPreset {

@@ -20,7 +20,11 @@
 //     re-press go straight back to the contact point.
 //   - an approach that ends off for correction patches: the approach to each
 //     block ends `hover_offset_m` from above its contact point, in a drawn
-//     direction, and the descent moves back over the point on its way down.
+//     direction, and the descent moves back over the point on its way down;
+//   - the same for one placement (`place_hover_offset_m`, for the
+//     `place_correction_block`-th block the task places): the carry and the
+//     hover end off the set-down point; the block is moved back over it at the
+//     hover's height, held still a moment, and set straight down.
 // Reverse disassembly needs no hunting: the structure was built exactly "by
 // hand"; the operator only lifts blocks off and drops them on free poses.
 //
@@ -70,6 +74,10 @@ struct OperatorConfig {
   double miss_offset_m = 0.0;
   // Correction patches: how far off the approach ends (0 = on the point).
   double hover_offset_m = 0.0;
+  // Placement correction patches: how far off the hover over the slot ends
+  // (0 = on the point), and for which block, counted in the order placed.
+  double place_hover_offset_m = 0.0;
+  int place_correction_block = 0;
   std::uint64_t seed = 0;
 };
 
@@ -88,6 +96,9 @@ class HumanLikeOperator final : public tasks::ExpertPerturbation {
   // Hunting drawn so far, seconds, by placement (for reports and tests).
   const std::vector<double>& hunting_s() const { return hunting_s_; }
   const OperatorConfig& config() const { return config_; }
+  // The block (its scene index) whose placement is corrected, once the
+  // expert's plan has reached it; -1 before, and without a correction.
+  int place_corrected_block() const { return place_corrected_block_; }
 
  private:
   // A Cartesian offset of the tool over one segment: from `start` to `end`
@@ -116,6 +127,9 @@ class HumanLikeOperator final : public tasks::ExpertPerturbation {
   Vec3 miss_;                        // added to contact_ until the first retry lift
   bool retried_ = false;             // a retry lift has run: the next descent re-presses
   Vec3 hover_;                       // added to the approach's end until the descent
+  Vec3 place_hover_;                 // added to the carry's end until the last descent
+  int block_index_ = -1;             // blocks planned so far less one, in the order placed
+  int place_corrected_block_ = -1;
   Vec3 residual_;                    // set-down error of the current placement
   int placements_ = 0;
   std::vector<double> hunting_s_;

@@ -191,6 +191,40 @@ TEST(Acquisition, CorrectionPatchStartsOffThePointAndCorrectsOnTheWayDown) {
   EXPECT_EQ(e.contact_regime.back(), CLAP_REGIME_SEALED);
 }
 
+// A placement correction patch starts holding the block above the pad but off
+// the set-down point, moves back over it on the way down, and ends let go
+// with the block on its goal.
+TEST(Acquisition, PlaceCorrectionPatchStartsOffTheSlotAndCorrectsOnTheWayDown) {
+  const RecordResult r = first_ok(Recording::kPlaceCorrectionPatch);
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  EXPECT_EQ(e.meta.segment, data::SegmentKind::kPlace);
+  EXPECT_EQ(e.meta.direction, data::Direction::kForward);
+  ASSERT_GT(e.length(), std::size_t(kCorrectionLeadFrames) + 10);
+  // P1's goal is the pad's centre: the block's offset from it.
+  const auto off_goal = [&](std::size_t t) {
+    const auto& row = e.privileged_state[t];
+    return std::hypot(row[6] - row[3], row[7] - row[4]);
+  };
+  // Frame 0: holding the block above the pad, off by the drawn offset.
+  EXPECT_EQ(e.suction_command.front(), std::uint8_t(SuctionCode::kSuck));
+  EXPECT_EQ(e.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_GT(off_goal(0), kCorrectionOffsetMinM - 0.004);
+  EXPECT_LT(off_goal(0), kCorrectionOffsetMaxM + 0.004);
+  const double block_height_at_start = e.privileged_state[0][8];
+  // It is let go over the centre, after going down to get there.
+  std::size_t release = 0;
+  while (release < e.length() && e.action_suction[release] != std::uint8_t(SuctionCode::kRelease)) ++release;
+  ASSERT_LT(release, e.length());
+  EXPECT_LT(off_goal(release), 0.005);
+  EXPECT_LT(e.privileged_state[release][8], block_height_at_start - 0.005);
+  // The patch ends let go, the cup clear above the block.
+  EXPECT_EQ(e.action_suction.back(), std::uint8_t(SuctionCode::kRelease));
+  EXPECT_NE(e.contact_regime.back(), CLAP_REGIME_SEALED);
+  EXPECT_GT(e.privileged_state.back()[2], e.privileged_state[release][2] + 0.01);
+  EXPECT_LT(off_goal(e.length() - 1), 0.005);
+}
+
 // A collection killed mid-episode leaves only complete, loadable episodes.
 TEST(Acquisition, KilledCollectionLeavesOnlyCompleteEpisodes) {
   const fs::path dir = fs::temp_directory_path() / ("clap_collect_kill_" + std::to_string(::getpid()));
