@@ -202,7 +202,7 @@ void add_collect(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--place-corrections", a.patches_counts.place_corrections,
                   "placement correction patches (with --patches): the hover over the slot ends 8-35 mm off, "
-                  "the descent moves back over the set-down point, release, retreat")
+                  "the block is moved back over the set-down point, set down, released")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
   cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);

@@ -202,24 +202,21 @@ RecordResult record_demonstration(const RecordOptions& o) {
     // Frame t: the observation, and the action actually applied after it.
     Frame frame{obs, step.applied};
     if (!recording) {
-      if (place_correction) {
-        held_back.push_back(std::move(frame));
-        if (held_back.size() > lead_frames + 1) held_back.pop_front();
-        // The operator plans with the expert, ahead of execution: it names the
-        // block it drew the correction for once that block's plan exists.
-        const int corrected = human->place_corrected_block();
-        if (phase != ExpertPhase::kPlaceDescend || corrected < 0 || expert.current_block() != corrected) continue;
-        recording = true;
-        for (const Frame& f : held_back) append_frame(f);
-        continue;
-      }
-      if (robot.held_block() >= 0) {
+      if (!place_correction && robot.held_block() >= 0) {
         result.why = correction ? "the block sealed before the descent" : "the missed press sealed";
         break;
       }
-      const bool starts = correction ? phase == ExpertPhase::kDescend
-                                     : obs.suction_command == SuctionCode::kSuck &&
-                                           step.applied.suction == SuctionCode::kRelease;
+      bool starts = false;
+      if (place_correction) {
+        // The operator plans with the expert, ahead of execution: it names the
+        // block it drew the correction for once that block's plan exists.
+        const int corrected = human->place_corrected_block();
+        starts = phase == ExpertPhase::kPlaceDescend && corrected >= 0 && expert.current_block() == corrected;
+      } else if (correction) {
+        starts = phase == ExpertPhase::kDescend;
+      } else {
+        starts = obs.suction_command == SuctionCode::kSuck && step.applied.suction == SuctionCode::kRelease;
+      }
       held_back.push_back(std::move(frame));
       if (held_back.size() > lead_frames + 1) held_back.pop_front();
       if (!starts) continue;
