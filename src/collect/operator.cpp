@@ -22,6 +22,10 @@ double min_jerk(double u) {
   u = std::clamp(u, 0.0, 1.0);
   return u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
 }
+// A horizontal offset is in force (the operator's offsets are horizontal).
+bool off_xy(const Vec3& v) { return v.x != 0 || v.y != 0; }
+// A segment that lowers the cup (not a horizontal alignment leg).
+bool goes_down(const tasks::ExpertSegment& s) { return s.to.z < s.from.z - 0.001; }
 Vec3 add(const Vec3& a, const Vec3& b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
 Vec3 sub(const Vec3& a, const Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
 Vec3 lerp(const Vec3& a, const Vec3& b, double u) {
@@ -112,7 +116,7 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
       break;
     }
     case ExpertPhase::kDescend:
-      if (hover_.x != 0 || hover_.y != 0) {
+      if (off_xy(hover_)) {
         // The approach ended off: the way down moves back over the press point.
         start_ = add(add(contact_, miss_), hover_);
         end_ = add(contact_, miss_);
@@ -137,10 +141,9 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
       miss_ = {};
       retried_ = true;
       break;
-    // kLift starts from the tool's measured pose (offset included): nothing to add.
     case ExpertPhase::kTransport:
       // A placement correction: the carry ends off the set-down point.
-      if (place_hover_.x != 0 || place_hover_.y != 0) {
+      if (off_xy(place_hover_)) {
         start_ = current_;
         end_ = place_hover_;
       }
@@ -148,15 +151,16 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
     case ExpertPhase::kHover:
       start_ = end_ = place_hover_;
       break;
+    // kLift starts from the tool's measured pose (offset included): nothing to add.
     case ExpertPhase::kPlaceDescend: {
-      if (place_hover_.x != 0 || place_hover_.y != 0) {
+      if (off_xy(place_hover_)) {
         // The expert's horizontal alignment leg keeps the cup off. Before the
         // way down onto the support the block is moved over the set-down point
         // at the hover's height and let settle: the hover is a few millimetres
         // above the support, so a correction made while going down would
         // touch down before it ended and drag the block.
         start_ = end_ = place_hover_;
-        if (s.to.z < s.from.z - 0.001) {
+        if (goes_down(s)) {
           const Vec3 from = s.from.position();
           const Vec3 down = s.to.position();
           const Vec3 over{down.x, down.y, from.z};
@@ -173,7 +177,7 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
         break;
       }
       // Only the descent onto the support hunts (not the horizontal alignment leg).
-      if (!config_.hunt || s.to.z > s.from.z - 0.001) break;
+      if (!config_.hunt || !goes_down(s)) break;
       // Forward: hunt around the set-down pose P before setting the block down.
       const std::size_t idx = std::min<std::size_t>(std::size_t(placements_), config_.hunt_median_s.size() - 1);
       const double median = config_.hunt_median_s.empty() ? 0.0 : config_.hunt_median_s[idx];
