@@ -6,10 +6,13 @@
 #include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "clap/common/files.h"
+#include "clap/eval/compare.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/study.h"
 #include "clap/eval/tables.h"
@@ -320,6 +323,30 @@ void run_reproduce(const ReproduceArgs& a) {
   if (!r.report_md.empty()) std::printf("%s\n", clap::read_text(r.report_md).c_str());
 }
 
+// Each run is NAME=DIR[,DIR...] (or a bare DIR, named by itself): the trials
+// of every trials.jsonl under its folders, pooled.
+void run_compare(const std::vector<std::string>& runs) {
+  std::vector<eval::RunDigest> digests;
+  for (const std::string& run : runs) {
+    const auto eq = run.find('=');
+    const std::string name = eq == std::string::npos ? run : run.substr(0, eq);
+    std::string folders = eq == std::string::npos ? run : run.substr(eq + 1);
+    if (name.empty() || folders.empty()) throw CommandError("'" + run + "': give a run as NAME=DIR[,DIR...] or DIR");
+    std::vector<eval::TrialResult> trials;
+    std::istringstream list(folders);
+    for (std::string dir; std::getline(list, dir, ',');) {
+      if (dir.empty()) continue;
+      try {
+        for (auto& t : eval::read_trials_under(dir)) trials.push_back(std::move(t));
+      } catch (const std::runtime_error& e) {
+        throw CommandError(e.what());
+      }
+    }
+    digests.push_back(eval::digest_run(name, trials));
+  }
+  std::printf("%s", eval::comparison_markdown(digests).c_str());
+}
+
 }  // namespace
 
 CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
@@ -385,6 +412,17 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--trials", a.trials, "scenes per point")->capture_default_str()->check(CLI::PositiveNumber);
     c->add_option("--seed", a.seed, "scene, simulator and error seed")->capture_default_str();
     c->callback([] { run_perception_sweep(a); });
+  }
+  {
+    static std::vector<std::string> runs;
+    auto* c = app.add_subcommand(
+        "compare",
+        "Compare evaluation runs (clap eval --out folders): success, failure classes, where the presses and "
+        "set-downs landed, and the Fisher exact test of each later run against the first");
+    c->add_option("runs", runs, "NAME=DIR[,DIR...] or DIR: a run's trials, pooled from every trials.jsonl under "
+                                "its folders")
+        ->required();
+    c->callback([] { run_compare(runs); });
   }
   {
     static ReproduceArgs a;

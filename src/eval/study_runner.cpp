@@ -1,10 +1,10 @@
 #include <chrono>
 #include <cstdio>
-#include <fstream>
 #include <sstream>
 
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
+#include "clap/eval/compare.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/study.h"
 #include "clap/eval/tables.h"
@@ -88,15 +88,6 @@ void train_stage(const StudyOptions& o, const fs::path& data_dir, const std::str
   say("training " + variant + (task.empty() ? " (multi-task)" : " (" + task + ")") + " -> " +
       out.string());
   policy::train(t);
-}
-
-std::vector<TrialResult> read_trials(const fs::path& jsonl) {
-  std::vector<TrialResult> out;
-  std::ifstream in(jsonl);
-  std::string line;
-  while (std::getline(in, line))
-    if (!line.empty()) out.push_back(trial_from_json(nlohmann::json::parse(line)));
-  return out;
 }
 
 }  // namespace
@@ -195,7 +186,7 @@ StudyReport run_study(const StudyOptions& o) {
           art.video_trials = 0;
           evaluate_setting(source, setting, art);
         });
-    for (const auto& t : read_trials(dir / "trials.jsonl")) report.trials.push_back(t);
+    for (const auto& t : read_trials_under(dir / "trials.jsonl")) report.trials.push_back(t);
   };
   for (const auto& v : p.variants)
     for (const auto& task : p.tasks)

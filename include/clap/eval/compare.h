@@ -1,0 +1,70 @@
+// Comparing evaluation runs: the trials of each run pooled from its
+// trials.jsonl files, digested per task (success, failure classes, where the
+// presses and set-downs landed), and every run set against the first with the
+// two-sided Fisher exact test (Sec. IV-C) on success and on each failure
+// class. What `clap eval compare` prints, so that a figure quoted from two
+// runs can be re-derived from their folders.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "clap/eval/statistics.h"
+
+namespace clap::eval {
+
+// Every trial of every trials.jsonl at or below `root` (a file, or a folder
+// searched recursively, in path order). Throws std::runtime_error naming the
+// file and line for a line that does not parse as a trial, and when `root`
+// holds no trial at all: a typo must not read as a run of zero trials.
+std::vector<TrialResult> read_trials_under(const std::filesystem::path& root);
+
+// A set-down this close to a goal slot is a near miss of it; one further off
+// put the block beside the structure (the blocks are 80 mm), and a median
+// over those would measure where the policy wandered, not how well it aims.
+inline constexpr double kNearSetDownMm = 60.0;
+
+// One task's trials (or all of a run's) in the figures the results quote.
+struct TrialDigest {
+  int trials = 0;
+  int successes = 0;
+  std::vector<double> success_errors_mm;  // in trial order
+  std::map<char, int> failures;           // class -> count (kFailureClasses)
+  int carried_and_set_down = 0;           // classes C + E: a block carried to the structure
+  int aborts = 0;
+  std::optional<double> first_press_median_mm;  // lateral offset of the first suction onset
+  std::optional<double> best_press_median_mm;   // ... of the onset nearest a face centre
+  int set_downs = 0, near_set_downs = 0;        // near: within kNearSetDownMm of a slot
+  std::optional<double> near_set_down_median_mm;
+};
+
+TrialDigest digest(const std::vector<TrialResult>& trials);
+
+struct RunDigest {
+  std::string name;
+  std::map<std::string, TrialDigest> by_task;  // "P1", "P2", "P4"
+  TrialDigest all;
+};
+
+RunDigest digest_run(const std::string& name, const std::vector<TrialResult>& trials);
+
+// One count of two runs set side by side: a count of successes, of a failure
+// class, or of C + E, over each run's pooled trials.
+struct CountComparison {
+  std::string what;  // "success", "C", ..., "C+E"
+  int count_a = 0, trials_a = 0, count_b = 0, trials_b = 0;
+  double fisher_p = 1.0;  // two-sided
+};
+
+// `b` against `a` over all tasks: success, each failure class either run
+// has, and C + E.
+std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest& b);
+
+// Markdown: per run a table by task (and all), then every later run against
+// the first.
+std::string comparison_markdown(const std::vector<RunDigest>& runs);
+
+}  // namespace clap::eval

@@ -1,0 +1,175 @@
+#include "clap/eval/compare.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "clap/eval/evaluate.h"
+
+namespace clap::eval {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::optional<double> median(std::vector<double> v) {
+  if (v.empty()) return std::nullopt;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+void append_file(const fs::path& file, std::vector<TrialResult>& out) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("cannot read " + file.string());
+  std::string line;
+  for (int number = 1; std::getline(in, line); ++number) {
+    if (line.empty()) continue;
+    try {
+      out.push_back(trial_from_json(nlohmann::json::parse(line)));
+    } catch (const std::exception& e) {
+      throw std::runtime_error(file.string() + ":" + std::to_string(number) + ": not a trial: " + e.what());
+    }
+  }
+}
+
+std::string fixed(const std::optional<double>& v, int decimals = 1) {
+  if (!v) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, *v);
+  return buf;
+}
+
+std::string p_value(double p) {
+  char buf[32];
+  if (p < 0.001)
+    std::snprintf(buf, sizeof buf, "%.1e", p);
+  else
+    std::snprintf(buf, sizeof buf, "%.3f", p);
+  return buf;
+}
+
+std::string classes(const std::map<char, int>& failures) {
+  std::string s;
+  for (const char* c = kFailureClasses; *c; ++c) {
+    const auto it = failures.find(*c);
+    if (it == failures.end()) continue;
+    if (!s.empty()) s += ", ";
+    s += std::string(1, *c) + " " + std::to_string(it->second);
+  }
+  return s.empty() ? "-" : s;
+}
+
+void digest_row(std::ostringstream& md, const std::string& label, const TrialDigest& d) {
+  std::string errors;
+  for (double e : d.success_errors_mm) errors += (errors.empty() ? " (" : ", ") + fixed(e);
+  if (!errors.empty()) errors += " mm)";
+  char aborts[32];
+  std::snprintf(aborts, sizeof aborts, "%.1f", d.trials ? double(d.aborts) / d.trials : 0.0);
+  md << "| " << label << " | " << d.successes << "/" << d.trials << errors << " | " << classes(d.failures)
+     << " | " << d.carried_and_set_down << " | " << fixed(d.first_press_median_mm) << " | "
+     << fixed(d.best_press_median_mm) << " | " << fixed(d.near_set_down_median_mm) << " (" << d.near_set_downs
+     << " of " << d.set_downs << ") | " << aborts << " |\n";
+}
+
+}  // namespace
+
+std::vector<TrialResult> read_trials_under(const fs::path& root) {
+  std::vector<TrialResult> out;
+  if (fs::is_regular_file(root)) {
+    append_file(root, out);
+  } else if (fs::is_directory(root)) {
+    std::vector<fs::path> files;
+    for (const auto& entry : fs::recursive_directory_iterator(root))
+      if (entry.is_regular_file() && entry.path().filename() == "trials.jsonl") files.push_back(entry.path());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) append_file(f, out);
+  } else {
+    throw std::runtime_error(root.string() + ": no such file or folder");
+  }
+  if (out.empty()) throw std::runtime_error(root.string() + ": holds no trials (no trials.jsonl with a trial)");
+  return out;
+}
+
+TrialDigest digest(const std::vector<TrialResult>& trials) {
+  TrialDigest d;
+  std::vector<double> first, best, near;
+  for (const TrialResult& t : trials) {
+    ++d.trials;
+    d.aborts += t.aborts;
+    if (t.success) {
+      ++d.successes;
+      d.success_errors_mm.push_back(t.error_mm);
+    } else {
+      ++d.failures[t.failure_class];
+      if (t.failure_class == 'C' || t.failure_class == 'E') ++d.carried_and_set_down;
+    }
+    if (t.first_press_lateral_mm) first.push_back(*t.first_press_lateral_mm);
+    if (t.best_press_lateral_mm) best.push_back(*t.best_press_lateral_mm);
+    for (double x : t.set_down_lateral_mm) {
+      ++d.set_downs;
+      if (x < kNearSetDownMm) near.push_back(x);
+    }
+  }
+  d.near_set_downs = static_cast<int>(near.size());
+  d.first_press_median_mm = median(std::move(first));
+  d.best_press_median_mm = median(std::move(best));
+  d.near_set_down_median_mm = median(std::move(near));
+  return d;
+}
+
+RunDigest digest_run(const std::string& name, const std::vector<TrialResult>& trials) {
+  RunDigest r;
+  r.name = name;
+  std::map<std::string, std::vector<TrialResult>> by_task;
+  for (const TrialResult& t : trials) by_task[t.task].push_back(t);
+  for (const auto& [task, ts] : by_task) r.by_task[task] = digest(ts);
+  r.all = digest(trials);
+  return r;
+}
+
+std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest& b) {
+  const int na = a.all.trials, nb = b.all.trials;
+  std::vector<CountComparison> out;
+  auto add = [&](const std::string& what, int ca, int cb) {
+    out.push_back({what, ca, na, cb, nb, fisher_exact_two_sided(ca, na, cb, nb)});
+  };
+  add("success", a.all.successes, b.all.successes);
+  auto count = [](const TrialDigest& d, char c) {
+    const auto it = d.failures.find(c);
+    return it == d.failures.end() ? 0 : it->second;
+  };
+  for (const char* c = kFailureClasses; *c; ++c)
+    if (count(a.all, *c) + count(b.all, *c) > 0) add(std::string(1, *c), count(a.all, *c), count(b.all, *c));
+  add("C+E", a.all.carried_and_set_down, b.all.carried_and_set_down);
+  return out;
+}
+
+std::string comparison_markdown(const std::vector<RunDigest>& runs) {
+  std::ostringstream md;
+  for (const RunDigest& r : runs) {
+    md << "### " << r.name << "\n\n"
+       << "| task | success | failures | carried and set down (C + E) | first press (median, mm) | "
+          "best press (median, mm) | set-downs within "
+       << static_cast<int>(kNearSetDownMm) << " mm: median miss (mm) | aborts a trial |\n"
+       << "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& [task, d] : r.by_task) digest_row(md, task, d);
+    if (r.by_task.size() > 1) digest_row(md, "all", r.all);
+    md << "\n";
+  }
+  for (std::size_t i = 1; i < runs.size(); ++i) {
+    md << "### " << runs[i].name << " against " << runs[0].name << " (two-sided Fisher exact test)\n\n"
+       << "| count | " << runs[0].name << " | " << runs[i].name << " | p |\n|---|---|---|---|\n";
+    for (const auto& c : compare_counts(runs[0], runs[i]))
+      md << "| " << c.what << " | " << c.count_a << "/" << c.trials_a << " | " << c.count_b << "/" << c.trials_b
+         << " | " << p_value(c.fisher_p) << " |\n";
+    md << "\n";
+  }
+  return md.str();
+}
+
+}  // namespace clap::eval

@@ -1,0 +1,115 @@
+#include "clap/eval/compare.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "clap/eval/evaluate.h"
+
+namespace clap::eval {
+namespace {
+
+namespace fs = std::filesystem;
+
+TrialResult trial(const std::string& task, char cls, std::optional<double> first_press = std::nullopt,
+                  std::vector<double> set_downs = {}) {
+  TrialResult t;
+  t.task = task;
+  t.success = cls == '-';
+  t.error_mm = t.success ? 7.5 : 300.0;
+  t.failure_class = cls;
+  t.aborts = 2;
+  t.first_press_lateral_mm = first_press;
+  t.best_press_lateral_mm = first_press;
+  t.set_down_lateral_mm = std::move(set_downs);
+  return t;
+}
+
+void write_jsonl(const fs::path& file, const std::vector<TrialResult>& trials) {
+  fs::create_directories(file.parent_path());
+  std::ofstream out(file);
+  for (const auto& t : trials) out << to_json(t).dump() << "\n";
+}
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("clap-compare-" + name);
+  fs::remove_all(dir);
+  return dir;
+}
+
+// The digest counts classes, C + E and the near set-downs, and its medians
+// leave out what is not there (no press) or too far off to be aimed (a set-down
+// beside the structure).
+TEST(CompareRuns, DigestCountsClassesAndTakesMediansOfWhatIsThere) {
+  const std::vector<TrialResult> ts = {
+      trial("P1", '-', 4.0, {3.0}), trial("P1", 'C', 20.0, {12.0, 70.0}), trial("P1", 'E', 30.0, {24.0}),
+      trial("P1", 'N', 40.0), trial("P1", 'F')};
+  const TrialDigest d = digest(ts);
+  EXPECT_EQ(d.trials, 5);
+  EXPECT_EQ(d.successes, 1);
+  EXPECT_EQ(d.success_errors_mm, std::vector<double>{7.5});
+  EXPECT_EQ(d.failures.at('C'), 1);
+  EXPECT_EQ(d.failures.at('N'), 1);
+  EXPECT_EQ(d.failures.count('W'), 0u);
+  EXPECT_EQ(d.carried_and_set_down, 2);
+  EXPECT_EQ(d.aborts, 10);
+  EXPECT_DOUBLE_EQ(*d.first_press_median_mm, 25.0);  // of 4, 20, 30, 40
+  EXPECT_EQ(d.set_downs, 4);
+  EXPECT_EQ(d.near_set_downs, 3);
+  EXPECT_DOUBLE_EQ(*d.near_set_down_median_mm, 12.0);  // of 3, 12, 24; 70 is beside the structure
+  EXPECT_FALSE(digest({trial("P2", 'F')}).first_press_median_mm.has_value());
+}
+
+// A run pooled from two seeds' folders, against another: the p-values are the
+// Fisher test's on the pooled counts, for success, each class and C + E.
+TEST(CompareRuns, PoolsTheFoldersAndTestsEveryCountWithFisher) {
+  const fs::path root = scratch("pool");
+  write_jsonl(root / "a-seed0" / "P1" / "trials.jsonl", {trial("P1", 'N'), trial("P1", 'N'), trial("P1", '-')});
+  write_jsonl(root / "a-seed0" / "P2" / "trials.jsonl", {trial("P2", 'N')});
+  write_jsonl(root / "a-seed1" / "P1" / "trials.jsonl", {trial("P1", 'F'), trial("P1", 'N')});
+  write_jsonl(root / "b" / "trials.jsonl",
+              {trial("P1", 'C'), trial("P1", 'C'), trial("P1", 'C'), trial("P2", 'N'), trial("P2", 'F'),
+               trial("P2", '-')});
+  std::vector<TrialResult> a = read_trials_under(root / "a-seed0");
+  for (auto& t : read_trials_under(root / "a-seed1")) a.push_back(t);
+  const RunDigest ra = digest_run("A", a), rb = digest_run("B", read_trials_under(root / "b"));
+  EXPECT_EQ(ra.all.trials, 6);
+  EXPECT_EQ(ra.by_task.at("P1").trials, 5);
+  EXPECT_EQ(ra.by_task.at("P2").failures.at('N'), 1);
+
+  const auto counts = compare_counts(ra, rb);
+  std::map<std::string, CountComparison> by;
+  for (const auto& c : counts) by[c.what] = c;
+  ASSERT_EQ(by.size(), 5u);  // success, C, N, F, C+E (no run has W or E)
+  EXPECT_EQ(by.at("N").count_a, 4);
+  EXPECT_EQ(by.at("N").count_b, 1);
+  EXPECT_DOUBLE_EQ(by.at("N").fisher_p, fisher_exact_two_sided(4, 6, 1, 6));
+  EXPECT_DOUBLE_EQ(by.at("C+E").fisher_p, fisher_exact_two_sided(0, 6, 3, 6));
+  EXPECT_DOUBLE_EQ(by.at("success").fisher_p, fisher_exact_two_sided(1, 6, 1, 6));
+
+  const std::string md = comparison_markdown({ra, rb});
+  EXPECT_NE(md.find("### B against A"), std::string::npos) << md;
+  EXPECT_NE(md.find("| N | 4/6 | 1/6 |"), std::string::npos) << md;
+  fs::remove_all(root);
+}
+
+// A folder with no trials, and a corrupt line, are errors that say where:
+// neither may read as a run that simply failed every trial.
+TEST(CompareRuns, EmptyFoldersAndCorruptLinesAreNamedErrors) {
+  const fs::path root = scratch("bad");
+  fs::create_directories(root / "empty");
+  EXPECT_THROW(read_trials_under(root / "empty"), std::runtime_error);
+  EXPECT_THROW(read_trials_under(root / "missing"), std::runtime_error);
+  write_jsonl(root / "cut" / "trials.jsonl", {trial("P1", 'N')});
+  std::ofstream(root / "cut" / "trials.jsonl", std::ios::app) << "{\"task\": \"P1\", \"succ";
+  try {
+    read_trials_under(root / "cut");
+    FAIL() << "a truncated line was read";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("trials.jsonl:2"), std::string::npos) << e.what();
+  }
+  fs::remove_all(root);
+}
+
+}  // namespace
+}  // namespace clap::eval
