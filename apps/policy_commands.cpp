@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <iostream>
 #include <numbers>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "clap/data/analysis.h"
@@ -34,6 +35,8 @@ struct TrainArgs {
       object_turn = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0, head_grid_dropout = -1, fovea_zoom = 0;
+  std::optional<double> approach_weight;
+  std::optional<int> approach_window;
   bool resume = false, fp32 = false, wrist_keypoints = false, true_object_positions = false,
        true_object_offsets = false;
 };
@@ -58,6 +61,8 @@ void run_train(const TrainArgs& a) {
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
     if (a.ema >= 0) o.config.ema_decay = a.ema;
     if (a.head_grid_dropout >= 0) o.config.head_grid_dropout = a.head_grid_dropout;
+    if (a.approach_weight) o.config.approach_weight = *a.approach_weight;
+    if (a.approach_window) o.config.approach_window = *a.approach_window;
     o.config.fovea_zoom = a.fovea_zoom;
     o.config.true_object_positions = a.true_object_positions;
     o.config.true_object_offsets = a.true_object_offsets;
@@ -512,6 +517,11 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--head-grid-dropout", args->head_grid_dropout,
                     "Chance per training sample that the head camera's grid tokens are hidden, so the sample "
                     "is learnt from the object tokens and the wrist camera (0 = off, the default)");
+  train->add_option("--approach-weight", args->approach_weight,
+                    "Loss weight of the chunk steps that end an approach: those within --approach-window steps "
+                    "before a change of the suction target (1 = every step alike, the default)");
+  train->add_option("--approach-window", args->approach_window,
+                    "Steps before a suction change that --approach-weight weighs (default 15, 0.5 s)");
   train->add_option("--fovea-zoom", args->fovea_zoom,
                     "Also read the fovea, the head camera's window around the cup, at this zoom; the episodes "
                     "must be recorded with clap collect --fovea-zoom and the same zoom (0 = off, the default)");

@@ -189,6 +189,8 @@ void validate(const TrainConfig& c) {
   need(c.grad_clip > 0, "grad_clip must be > 0");
   need(c.ema_decay >= 0 && c.ema_decay < 1, "ema_decay must be in [0, 1)");
   need(c.head_grid_dropout >= 0 && c.head_grid_dropout < 1, "head_grid_dropout must be in [0, 1)");
+  need(c.approach_weight > 0, "approach_weight must be > 0 (1: every step alike)");
+  need(c.approach_window >= 0, "approach_window must be >= 0 steps");
   need(sim::is_valid_fovea_zoom(c.fovea_zoom),
        "fovea_zoom must be 0 (no fovea) or in [1, 16]");
   need(c.stride >= 1 && c.threads >= 1, "stride and threads must be >= 1");
@@ -272,6 +274,8 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"object_yaw", c.object_yaw},       {"object_turn", c.object_turn},
        {"wrist_keypoints", c.wrist_keypoints},
        {"head_grid_dropout", c.head_grid_dropout},
+       {"approach_weight", c.approach_weight},
+       {"approach_window", c.approach_window},
        {"fovea_zoom", c.fovea_zoom},
        {"true_object_positions", c.true_object_positions},
        {"true_object_offsets", c.true_object_offsets},
@@ -308,6 +312,8 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.object_turn = j.value("object_turn", -1);
   c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.head_grid_dropout = j.value("head_grid_dropout", 0.0);  // runs before it had none
+  c.approach_weight = j.value("approach_weight", 1.0);  // runs before it had none
+  c.approach_window = j.value("approach_window", 15);
   c.fovea_zoom = j.value("fovea_zoom", 0.0);
   c.true_object_positions = j.value("true_object_positions", false);
   c.true_object_offsets = j.value("true_object_offsets", false);

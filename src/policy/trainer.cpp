@@ -392,6 +392,7 @@ struct TensorData {
   Tensor u;          // (N, 1) raw u_t
   Tensor actions;    // (N, K, 7) normalised
   Tensor mask;       // (N, K)
+  Tensor loss_weight;  // (N, K): the mask, weighted near suction changes (TrainConfig::approach_weight)
   Tensor text;       // (N, T) int64
   Tensor text_mask;  // (N, T) bool
   Tensor privileged; // (N, P) float, NaN where absent
@@ -447,6 +448,22 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
     for (std::size_t d = 0; d < p.size(); ++d) pv[i][static_cast<std::int64_t>(d)] = p[d];
   }
   return td;
+}
+
+// The training loss's per-step weights (TrainConfig::approach_weight): the
+// mask itself when every step counts alike. Probes and validation keep the
+// plain mask, so their losses compare across weightings.
+Tensor approach_weighted_mask(const ChunkDataset& ds, const TrainConfig& cfg, const Tensor& mask) {
+  if (cfg.approach_weight == 1.0) return mask;
+  const int K = ds.chunk();
+  auto out = torch::empty_like(mask);
+  auto w = out.accessor<float, 2>();
+  for (std::int64_t i = 0; i < out.size(0); ++i) {
+    const auto row = approach_loss_weights(ds.actions(static_cast<std::size_t>(i)), ds.mask(static_cast<std::size_t>(i)), K,
+                                           cfg.approach_weight, cfg.approach_window);
+    for (int k = 0; k < K; ++k) w[i][k] = row[static_cast<std::size_t>(k)];
+  }
+  return out;
 }
 
 // The labels that place the object tokens at the true objects
@@ -894,6 +911,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   const auto action_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("action_norm"))
                                       : QuantileNormalizer::fit(ds.action_rows(), kActionDim);
   TensorData td = to_tensors(ds, state_norm, action_norm, tok, mc);
+  td.loss_weight = approach_weighted_mask(ds, cfg, td.mask);
   // The validation set is normalised and tokenised as the training set is.
   const bool validating = static_cast<bool>(fill_validation);
   ChunkDataset validation_ds(variant, mc, cfg.stride, cfg.task);
@@ -1051,7 +1069,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
       auto in = batch_inputs(td, model, idx);
       if (cfg.head_grid_dropout > 0) in.visual_keep = head_grid_keep(cfg, mc, step, in.visual.size(0));
       const auto prefix = model->encode_prefix(in);
-      loss = model->flow_loss(prefix, td.actions.index_select(0, idx), td.mask.index_select(0, idx), gen);
+      loss = model->flow_loss(prefix, td.actions.index_select(0, idx), td.loss_weight.index_select(0, idx), gen);
     }
     if (step + 1 == cfg.poison_loss_at_step) loss = loss * std::numeric_limits<float>::quiet_NaN();
     const double value = loss.item<double>();

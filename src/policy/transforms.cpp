@@ -246,6 +246,21 @@ const data::ImageSequence& find_camera(const data::Episode& ep,
 
 }  // namespace
 
+std::vector<float> approach_loss_weights(const float* actions, const float* mask, int K, double weight,
+                                         int window) {
+  if (!(weight > 0)) throw std::invalid_argument("approach weight must be > 0");
+  if (window < 0) throw std::invalid_argument("approach window must be >= 0 steps");
+  auto sucks = [&](int k) {
+    return suction_code_from_scalar(actions[k * kActionDim + kNumArmJoints]) == SuctionCode::kSuck;
+  };
+  std::vector<float> w(static_cast<std::size_t>(K), 1.0f);
+  for (int k = 1; k < K; ++k)
+    if (sucks(k) != sucks(k - 1))
+      for (int j = std::max(0, k - window); j <= k; ++j) w[static_cast<std::size_t>(j)] = static_cast<float>(weight);
+  for (int k = 0; k < K; ++k) w[static_cast<std::size_t>(k)] *= mask[k];
+  return w;
+}
+
 std::vector<float> privileged_labels(const std::vector<float>& row) {
   // Yaw is regressed as harmonics that respect the objects' symmetry: a
   // square block looks the same every 90 deg (4 psi); the pads every 180 deg

@@ -222,6 +222,13 @@ struct TrainConfig {
   // the policy recognise a training scene and recall its moves rather than
   // read them (docs/results.md, run M). 0 = off (the paper has no such thing).
   double head_grid_dropout = 0.0;
+  // The flow-matching loss weight of the chunk steps that end an approach:
+  // the approach_window steps before a change of the suction target, and the
+  // change (approach_loss_weights, transforms.h). The policy comes to rest
+  // 20-30 mm beside a block (docs/results.md, run TO); this gives the last
+  // centimetres more of the loss. 1 = every step alike (the paper).
+  double approach_weight = 1.0;
+  int approach_window = 15;      // steps: 0.5 s at 30 Hz
   std::uint64_t seed = 0;        // root seed: batches, flow noise, init
   int stride = 3;                // observation subsampling (frames between samples)
   int threads = 1;               // at::set_num_threads (1: the machine is shared, see bench)

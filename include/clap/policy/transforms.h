@@ -176,6 +176,16 @@ class ChunkDataset {
   std::size_t episodes_used_ = 0;
 };
 
+// The flow-matching loss weight of each of a chunk's K steps
+// (TrainConfig::approach_weight): `weight` on the `window` steps before each
+// change of the suction target within the chunk and on the step of the change
+// (the last of an approach to a press or a set-down, where millimetres
+// decide), 1 elsewhere; times the mask, so padding stays out of the loss.
+// `actions` is the raw chunk (K x kActionDim, the suction target last);
+// throws std::invalid_argument for a weight <= 0 or a negative window.
+std::vector<float> approach_loss_weights(const float* actions, const float* mask, int K, double weight,
+                                         int window);
+
 // The observation a policy would have seen at frame t of a recording
 // (replay, `clap policy infer`). Throws std::out_of_range past the end and
 // std::invalid_argument when a camera is missing.

@@ -829,6 +829,26 @@ TEST(ChunkDataset, DisplacementTargetsPaddingAndSemantics) {
   EXPECT_THROW(ChunkDataset({ep}, variant_by_name("full"), c, 4, "P4"), std::invalid_argument);
 }
 
+// The steps that end an approach (up to and with a change of the suction
+// target) get the weight; padding stays out whatever its target does.
+TEST(ApproachWeights, WeighTheWindowBeforeEachSuctionChangeAndKeepPaddingOut) {
+  constexpr int K = 12;
+  const float suction[K] = {0, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 1};
+  const float mask[K] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0};
+  std::vector<float> chunk(K * kActionDim, 0.25f);
+  for (int k = 0; k < K; ++k) chunk[k * kActionDim + kNumArmJoints] = suction[k];
+  const auto w = approach_loss_weights(chunk.data(), mask, K, 4.0, 2);
+  EXPECT_EQ(w, (std::vector<float>{1, 1, 1, 4, 4, 4, 1, 4, 4, 4, 0, 0}));
+  EXPECT_EQ(approach_loss_weights(chunk.data(), mask, K, 1.0, 2),
+            (std::vector<float>{1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0}));
+  EXPECT_EQ(approach_loss_weights(chunk.data(), mask, K, 3.0, 0)[5], 3.0f);  // the change alone
+  EXPECT_THROW(approach_loss_weights(chunk.data(), mask, K, 0.0, 2), std::invalid_argument);
+  EXPECT_THROW(approach_loss_weights(chunk.data(), mask, K, 2.0, -1), std::invalid_argument);
+  TrainConfig bad = train_preset("smoke");
+  bad.approach_weight = 0;
+  EXPECT_THROW(validate(bad), std::invalid_argument);
+}
+
 // --- training, checkpoints, inference ----------------------------------------
 
 TEST(Training, LossFallsAndSampledChunksMatchTargets) {
@@ -970,6 +990,26 @@ TEST(Training, ValidationProbesOneDrawOnTrainingAndHeldOutSamples) {
   const auto plain = train_on_episodes(o, scene);
   EXPECT_FALSE(fs::exists(out / "validation.csv"));
   EXPECT_EQ(plain.validation_loss, 0.0);
+  fs::remove_all(out);
+}
+
+// The weighting changes what the training step minimises and nothing else:
+// the same first draw gives another training loss, while the probe before
+// training, which keeps the plain mask, is the same figure.
+TEST(Training, ApproachWeightGoesIntoTheTrainingLossOnly) {
+  const auto out = temp_dir("approach");
+  auto o = smoke_options(out);
+  o.config.steps = 1;
+  o.config.checkpoint_every = 1;
+  const std::vector<data::Episode> scene{synthetic_episode(93)};
+  const auto plain = train_on_episodes(o, scene, scene);
+  const auto plain_probe = csv_rows(out / "validation.csv").at(0).at(2);
+  fs::remove_all(out);
+  o.config.approach_weight = 8.0;
+  const auto weighted = train_on_episodes(o, scene, scene);
+  EXPECT_NE(weighted.first_loss, plain.first_loss);
+  EXPECT_EQ(csv_rows(out / "validation.csv").at(0).at(2), plain_probe);
+  EXPECT_EQ(nlohmann::json::parse(read_text(out / "config.json")).at("train").at("approach_weight"), 8.0);
   fs::remove_all(out);
 }
 
