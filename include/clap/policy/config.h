@@ -226,7 +226,8 @@ struct TrainConfig {
   // the approach_window steps before a change of the suction target, and the
   // change (approach_loss_weights, transforms.h). The policy comes to rest
   // 20-30 mm beside a block (docs/results.md, run TO); this gives the last
-  // centimetres more of the loss. 1 = every step alike (the paper).
+  // centimetres more of the loss. Measured at 4 (run TW): the presses land no
+  // closer. 1 = every step alike (the paper).
   double approach_weight = 1.0;
   int approach_window = 15;      // steps: 0.5 s at 30 Hz
   std::uint64_t seed = 0;        // root seed: batches, flow noise, init
