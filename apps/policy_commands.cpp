@@ -521,7 +521,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                     "Loss weight of the chunk steps that end an approach: those within --approach-window steps "
                     "before a change of the suction target (1 = every step alike, the default)");
   train->add_option("--approach-window", args->approach_window,
-                    "Steps before a suction change that --approach-weight weighs (default 15, 0.5 s)");
+                    "Steps before a suction change that --approach-weight weighs (default " +
+                        std::to_string(policy::TrainConfig{}.approach_window) + ")");
   train->add_option("--fovea-zoom", args->fovea_zoom,
                     "Also read the fovea, the head camera's window around the cup, at this zoom; the episodes "
                     "must be recorded with clap collect --fovea-zoom and the same zoom (0 = off, the default)");

@@ -158,7 +158,9 @@ struct PolicyModelImpl : torch::nn::Module {
   // Flow velocity v(x_tau, tau | prefix): x (B, K, 7), tau (B).
   torch::Tensor velocity(const PrefixCache& prefix, const torch::Tensor& x_tau,
                          const torch::Tensor& tau);
-  // Masked flow-matching loss over normalised actions (B, K, 7), mask (B, K).
+  // Flow-matching loss over normalised actions (B, K, 7), the weighted mean over
+  // steps with per-step weights `mask` (B, K): the 0/1 mask, or the mask times
+  // TrainConfig::approach_weight near suction changes.
   torch::Tensor flow_loss(const PrefixCache& prefix, const torch::Tensor& actions,
                           const torch::Tensor& mask, torch::Generator& gen);
   // Integrates from noise (B, K, 7) at tau = 1 to tau = 0 in euler_steps steps.
