@@ -29,7 +29,7 @@ using clap::cli::CommandError;
 namespace policy = clap::policy;
 
 struct TrainArgs {
-  std::string data, validation, out, variant = "full", preset = "quick", task, model, encoder;
+  std::string data, validation, out, variant = "full", preset = "quick", task, model, encoder, action_norm;
   std::int64_t steps = 0, pretrain_steps = -1;
   int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1,
       object_turn = -1;
@@ -63,6 +63,7 @@ void run_train(const TrainArgs& a) {
     if (a.head_grid_dropout >= 0) o.config.head_grid_dropout = a.head_grid_dropout;
     if (a.approach_weight) o.config.approach_weight = *a.approach_weight;
     if (a.approach_window) o.config.approach_window = *a.approach_window;
+    if (!a.action_norm.empty()) o.config.action_normalisation = policy::action_normalisation_from_string(a.action_norm);
     o.config.fovea_zoom = a.fovea_zoom;
     o.config.true_object_positions = a.true_object_positions;
     o.config.true_object_offsets = a.true_object_offsets;
@@ -406,7 +407,7 @@ void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, co
   for (std::size_t j = 0; j < clap::kNumArmJoints; ++j)
     std::printf("%7zu %21.2f %18.2f %14.2f %6.2f %21.1f\n", j + 1, kDeg * tracking.demonstrated_rms(j),
                 kDeg * tracking.predicted_rms(j), kDeg * tracking.error_rms(j), tracking.slope(j),
-                kDeg * (norm.q99()[j] - norm.q01()[j]));
+                kDeg * norm.range(step, static_cast<int>(j)));
 }
 
 // policy::add_turn_reading over a spread of a folder's episodes; prints how
@@ -523,6 +524,11 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--approach-window", args->approach_window,
                     "Steps before a suction change that --approach-weight weighs (default " +
                         std::to_string(policy::TrainConfig{}.approach_window) + ")");
+  train->add_option("--action-norm", args->action_norm,
+                    "How the chunk targets are scaled: pooled (one range per joint over every chunk step, the "
+                    "default, pi0.5's), per-step (each chunk step by its own spread) or companded (pooled over "
+                    "joint moves on a logarithmic scale beyond a few degrees)")
+      ->check(CLI::IsMember({"pooled", "per-step", "companded"}));
   train->add_option("--fovea-zoom", args->fovea_zoom,
                     "Also read the fovea, the head camera's window around the cup, at this zoom; the episodes "
                     "must be recorded with clap collect --fovea-zoom and the same zoom (0 = off, the default)");

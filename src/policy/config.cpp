@@ -133,6 +133,22 @@ EncoderMode encoder_mode_from_string(const std::string& name) {
   unknown<EncoderMode>("encoder mode", name, {"pretrained", "end-to-end"});
 }
 
+std::string to_string(ActionNormalisation how) {
+  switch (how) {
+    case ActionNormalisation::kPerStep: return "per-step";
+    case ActionNormalisation::kCompanded: return "companded";
+    case ActionNormalisation::kPooled: break;
+  }
+  return "pooled";
+}
+
+ActionNormalisation action_normalisation_from_string(const std::string& name) {
+  if (name == "pooled") return ActionNormalisation::kPooled;
+  if (name == "per-step") return ActionNormalisation::kPerStep;
+  if (name == "companded") return ActionNormalisation::kCompanded;
+  unknown<ActionNormalisation>("action normalisation", name, {"pooled", "per-step", "companded"});
+}
+
 TrainConfig train_preset(const std::string& name) {
   TrainConfig c;
   c.preset = name;
@@ -276,6 +292,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"head_grid_dropout", c.head_grid_dropout},
        {"approach_weight", c.approach_weight},
        {"approach_window", c.approach_window},
+       {"action_normalisation", to_string(c.action_normalisation)},
        {"fovea_zoom", c.fovea_zoom},
        {"true_object_positions", c.true_object_positions},
        {"true_object_offsets", c.true_object_offsets},
@@ -314,6 +331,8 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.head_grid_dropout = j.value("head_grid_dropout", 0.0);  // runs before it had none
   c.approach_weight = j.value("approach_weight", 1.0);  // runs before it had none
   c.approach_window = j.value("approach_window", 15);
+  c.action_normalisation =  // runs before it were pooled
+      action_normalisation_from_string(j.value("action_normalisation", std::string("pooled")));
   c.fovea_zoom = j.value("fovea_zoom", 0.0);
   c.true_object_positions = j.value("true_object_positions", false);
   c.true_object_offsets = j.value("true_object_offsets", false);

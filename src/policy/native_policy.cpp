@@ -42,7 +42,8 @@ struct NativePolicy::Impl {
   const VariantSpec* variant = nullptr;
   detail::PolicyModel model{nullptr};
   WordTokenizer tokenizer;
-  QuantileNormalizer state_norm, action_norm;
+  QuantileNormalizer state_norm;
+  ChunkNormalizer action_norm;
   std::vector<std::int64_t> text_ids;
   std::vector<std::uint8_t> text_mask;
   std::string cached_instruction;
@@ -108,11 +109,12 @@ std::unique_ptr<NativePolicy> NativePolicy::load(const std::filesystem::path& ch
     impl->variant = &variant_by_name(impl->summary.variant);
     impl->tokenizer = WordTokenizer::from_json(loaded.meta.at("tokenizer"));
     impl->state_norm = QuantileNormalizer::from_json(loaded.meta.at("state_norm"));
-    impl->action_norm = QuantileNormalizer::from_json(loaded.meta.at("action_norm"));
+    impl->action_norm = ChunkNormalizer::from_json(loaded.meta.at("action_norm"));
   } catch (const std::exception& e) {
     throw CheckpointError("checkpoint '" + checkpoint.string() + "': bad metadata: " + e.what());
   }
-  if (impl->state_norm.dim() != kStateDim || impl->action_norm.dim() != kActionDim)
+  if (impl->state_norm.dim() != kStateDim || impl->action_norm.at(0).dim() != kActionDim ||
+      (impl->action_norm.per_step() && impl->action_norm.steps() != impl->summary.model.chunk))
     throw CheckpointError("checkpoint '" + checkpoint.string() + "': normaliser dimensions differ");
   if (options.euler_steps < 0) throw std::invalid_argument("NativePolicy: euler_steps must be >= 0");
   if (options.euler_steps > 0) impl->model->config.euler_steps = impl->summary.model.euler_steps = options.euler_steps;
@@ -131,7 +133,7 @@ PolicyInfo NativePolicy::info() const {
 
 const VariantSpec& NativePolicy::variant() const { return *impl_->variant; }
 const CheckpointSummary& NativePolicy::summary() const { return impl_->summary; }
-const QuantileNormalizer& NativePolicy::action_normalizer() const { return impl_->action_norm; }
+const ChunkNormalizer& NativePolicy::action_normalizer() const { return impl_->action_norm; }
 
 void NativePolicy::reset() { impl_->restart_noise(); }
 
@@ -214,7 +216,7 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
   for (int k = 0; k < mc.chunk; ++k) {
     float row[kActionDim];
     std::copy_n(a + k * kActionDim, kActionDim, row);
-    m.action_norm.unnormalize(row);
+    m.action_norm.unnormalize(row, k);
     auto& act = chunk.actions[k];
     for (int j = 0; j < kNumArmJoints; ++j) act.q_target[j] = obs.q[j] + row[j];  // displacement -> absolute
     act.suction = suction_code_from_scalar(row[kNumArmJoints]);                   // eq. (7)

@@ -400,7 +400,7 @@ struct TensorData {
 };
 
 TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_norm,
-                      const QuantileNormalizer& action_norm, const WordTokenizer& tok,
+                      const ChunkNormalizer& action_norm, const WordTokenizer& tok,
                       const ModelConfig& mc) {
   const auto N = static_cast<std::int64_t>(ds.size());
   const int K = ds.chunk(), S = ds.image_size(), T = mc.max_text_tokens;
@@ -436,7 +436,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
     for (int k = 0; k < K; ++k) {
       float a[kActionDim];
       std::copy_n(ds.actions(i) + k * kActionDim, kActionDim, a);
-      action_norm.normalize(a);
+      action_norm.normalize(a, k);
       for (int d = 0; d < kActionDim; ++d) ac[i][k][d] = a[d];
       mk[i][k] = ds.mask(i)[k];
     }
@@ -908,8 +908,8 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   detail::require_distinct_instructions(tok, ds.instructions(), mc.max_text_tokens);
   const auto state_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("state_norm"))
                                      : QuantileNormalizer::fit(ds.state_rows(), kStateDim);
-  const auto action_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("action_norm"))
-                                      : QuantileNormalizer::fit(ds.action_rows(), kActionDim);
+  const auto action_norm = opt.resume ? ChunkNormalizer::from_json(resume_meta.at("action_norm"))
+                                      : ChunkNormalizer::fit(ds, cfg.action_normalisation);
   TensorData td = to_tensors(ds, state_norm, action_norm, tok, mc);
   td.loss_weight = approach_weighted_mask(ds, cfg, td.mask);
   // The validation set is normalised and tokenised as the training set is.
@@ -1168,7 +1168,7 @@ LossProbe probe_checkpoint_loss(const std::filesystem::path& checkpoint,
   if (ds.size() == 0)
     throw std::invalid_argument("the episodes give no samples for this checkpoint's variant and task");
   TensorData td = to_tensors(ds, QuantileNormalizer::from_json(meta.at("state_norm")),
-                             QuantileNormalizer::from_json(meta.at("action_norm")),
+                             ChunkNormalizer::from_json(meta.at("action_norm")),
                              WordTokenizer::from_json(meta.at("tokenizer")), mc);
   auto& served = loaded.ema.is_empty() ? loaded.model : loaded.ema;
   // Tokens from the frozen encoder, cached as training caches them.

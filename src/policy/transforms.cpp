@@ -8,6 +8,7 @@
 #include <numbers>
 #include <set>
 #include <stdexcept>
+#include <utility>
 
 #include "clap/data/episode_io.h"
 #include "clap/kinematics/z1_kinematics.h"
@@ -57,12 +58,16 @@ void QuantileNormalizer::unnormalize(float* y) const {
 
 nlohmann::json QuantileNormalizer::to_json() const { return {{"q01", q01_}, {"q99", q99_}}; }
 
-QuantileNormalizer QuantileNormalizer::from_json(const nlohmann::json& j) {
+QuantileNormalizer QuantileNormalizer::from_quantiles(std::vector<float> q01, std::vector<float> q99) {
+  if (q01.size() != q99.size()) throw std::invalid_argument("normaliser: q01/q99 sizes differ");
   QuantileNormalizer q;
-  q.q01_ = j.at("q01").get<std::vector<float>>();
-  q.q99_ = j.at("q99").get<std::vector<float>>();
-  if (q.q01_.size() != q.q99_.size()) throw std::invalid_argument("normaliser: q01/q99 sizes differ");
+  q.q01_ = std::move(q01);
+  q.q99_ = std::move(q99);
   return q;
+}
+
+QuantileNormalizer QuantileNormalizer::from_json(const nlohmann::json& j) {
+  return from_quantiles(j.at("q01").get<std::vector<float>>(), j.at("q99").get<std::vector<float>>());
 }
 
 namespace {
@@ -403,6 +408,125 @@ std::vector<float> ChunkDataset::action_rows() const {
         rows.insert(rows.end(), s.actions.begin() + k * kActionDim,
                     s.actions.begin() + (k + 1) * kActionDim);
   return rows;
+}
+
+std::vector<float> ChunkDataset::action_rows_at(int step) const {
+  if (step < 0 || step >= chunk_)
+    throw std::out_of_range("chunk step " + std::to_string(step) + " is outside [0, " + std::to_string(chunk_) + ")");
+  std::vector<float> rows;
+  for (const auto& s : samples_)
+    if (s.mask[step] > 0)
+      rows.insert(rows.end(), s.actions.begin() + step * kActionDim, s.actions.begin() + (step + 1) * kActionDim);
+  return rows;
+}
+
+namespace {
+float compand(float x, double s) {
+  return static_cast<float>(std::copysign(s * std::log1p(std::abs(x) / s), x));
+}
+float expand(float c, double s) { return static_cast<float>(std::copysign(s * std::expm1(std::abs(c) / s), c)); }
+}  // namespace
+
+ChunkNormalizer ChunkNormalizer::fit(const ChunkDataset& dataset, ActionNormalisation how) {
+  ChunkNormalizer n;
+  auto rows = dataset.action_rows();
+  if (how == ActionNormalisation::kCompanded) {
+    n.compand_rad_ = kCompandScaleRad;
+    for (std::size_t i = 0; i < rows.size(); ++i)
+      if (i % kActionDim < kNumArmJoints) rows[i] = compand(rows[i], n.compand_rad_);
+  }
+  n.pooled_ = QuantileNormalizer::fit(rows, kActionDim);
+  if (how != ActionNormalisation::kPerStep) return n;
+  const auto& lo = n.pooled_.q01();
+  const auto& hi = n.pooled_.q99();
+  for (int k = 0; k < dataset.chunk(); ++k) {
+    const auto step_rows = dataset.action_rows_at(k);
+    if (step_rows.empty()) {  // episodes shorter than the chunk: nothing of its own to fit
+      n.per_step_.push_back(n.pooled_);
+      continue;
+    }
+    auto q = QuantileNormalizer::fit(step_rows, kActionDim);
+    std::vector<float> q01 = q.q01(), q99 = q.q99();
+    for (int d = 0; d < kActionDim; ++d) {
+      const float floor = static_cast<float>(kMinPerStepRangeFraction) * (hi[d] - lo[d]);
+      if (q99[d] - q01[d] < floor) {
+        const float mid = 0.5f * (q01[d] + q99[d]);
+        q01[d] = mid - 0.5f * floor, q99[d] = mid + 0.5f * floor;
+      }
+    }
+    n.per_step_.push_back(QuantileNormalizer::from_quantiles(std::move(q01), std::move(q99)));
+  }
+  return n;
+}
+
+ActionNormalisation ChunkNormalizer::how() const {
+  if (per_step()) return ActionNormalisation::kPerStep;
+  return compand_rad_ > 0 ? ActionNormalisation::kCompanded : ActionNormalisation::kPooled;
+}
+
+const QuantileNormalizer& ChunkNormalizer::at(int step) const {
+  if (per_step_.empty()) return pooled_;
+  if (step < 0 || step >= steps())
+    throw std::out_of_range("ChunkNormalizer: chunk step " + std::to_string(step) + " outside its " +
+                            std::to_string(steps()) + " fitted steps");
+  return per_step_[static_cast<std::size_t>(step)];
+}
+
+double ChunkNormalizer::range(int step, int dim) const {
+  const auto& q = at(step);
+  const auto d = static_cast<std::size_t>(dim);
+  if (compand_rad_ > 0 && dim < kNumArmJoints)
+    return expand(q.q99()[d], compand_rad_) - expand(q.q01()[d], compand_rad_);
+  return q.q99()[d] - q.q01()[d];
+}
+
+void ChunkNormalizer::normalize(float* row, int step) const {
+  if (compand_rad_ > 0)
+    for (int j = 0; j < kNumArmJoints; ++j) row[j] = compand(row[j], compand_rad_);
+  at(step).normalize(row);
+}
+
+void ChunkNormalizer::unnormalize(float* row, int step) const {
+  const auto& q = at(step);
+  q.unnormalize(row);
+  if (compand_rad_ <= 0) return;
+  for (int j = 0; j < kNumArmJoints; ++j) {
+    const auto d = static_cast<std::size_t>(j);
+    const float margin = static_cast<float>(kCompandMargin) * (q.q99()[d] - q.q01()[d]);
+    row[j] = expand(std::clamp(row[j], q.q01()[d] - margin, q.q99()[d] + margin), compand_rad_);
+  }
+}
+
+nlohmann::json ChunkNormalizer::to_json() const {
+  if (how() == ActionNormalisation::kPooled) return pooled_.to_json();
+  nlohmann::json j = {{"pooled", pooled_.to_json()}};
+  if (compand_rad_ > 0) j["compand_rad"] = compand_rad_;
+  if (per_step()) {
+    j["per_step"] = nlohmann::json::array();
+    for (const auto& q : per_step_) j["per_step"].push_back(q.to_json());
+  }
+  return j;
+}
+
+ChunkNormalizer ChunkNormalizer::from_json(const nlohmann::json& j) {
+  ChunkNormalizer n;
+  if (!j.contains("pooled")) {
+    n.pooled_ = QuantileNormalizer::from_json(j);
+    return n;
+  }
+  n.pooled_ = QuantileNormalizer::from_json(j.at("pooled"));
+  n.compand_rad_ = j.value("compand_rad", 0.0);
+  if (!std::isfinite(n.compand_rad_) || n.compand_rad_ < 0)
+    throw std::invalid_argument("normaliser: compand_rad must be a finite value >= 0");
+  if (j.contains("per_step")) {
+    for (const auto& step : j.at("per_step")) n.per_step_.push_back(QuantileNormalizer::from_json(step));
+    if (n.per_step_.empty()) throw std::invalid_argument("normaliser: per_step holds no step");
+    if (n.compand_rad_ > 0)  // fit never makes both; how() could not say which it is
+      throw std::invalid_argument("normaliser: both per_step and compand_rad; a normaliser is one or the other");
+  }
+  for (const auto& q : n.per_step_)
+    if (q.dim() != n.pooled_.dim()) throw std::invalid_argument("normaliser: per-step and pooled dimensions differ");
+  return n;
 }
 
 robot::Observation observation_from_episode(const data::Episode& ep, std::size_t t) {

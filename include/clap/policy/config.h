@@ -190,6 +190,15 @@ enum class EncoderMode {
 std::string to_string(EncoderMode mode);
 EncoderMode encoder_mode_from_string(const std::string& name);
 
+// How the chunk targets are scaled for the flow (ChunkNormalizer, transforms.h).
+enum class ActionNormalisation {
+  kPooled,   // one quantile range per dimension over every chunk step (pi0.5)
+  kPerStep,  // one per chunk step and dimension, so a step's own spread sets its scale
+  kCompanded,  // pooled, over joint moves companded so small moves keep fine resolution
+};
+std::string to_string(ActionNormalisation how);
+ActionNormalisation action_normalisation_from_string(const std::string& name);
+
 struct TrainConfig {
   std::string preset = "quick";  // name of the training preset
   std::string model = "small";   // model size preset
@@ -230,6 +239,15 @@ struct TrainConfig {
   // closer. 1 = every step alike (the paper).
   double approach_weight = 1.0;
   int approach_window = 15;      // steps: 0.5 s at 30 Hz
+  // Pooled, a chunk's targets share one range per joint, which the whole
+  // carries (50+ degrees at the last step) set; the first steps, a few degrees,
+  // and the last centimetres of an approach are then a small part of the
+  // range the loss sees. Per step, each chunk step is scaled by its own spread
+  // (floored, ChunkNormalizer). Companded, every move is scaled by its own
+  // size, a logarithm beyond a few degrees, so the last centimetres of any
+  // step keep their resolution and whole carries lose some. Pooled is the
+  // paper's (pi0.5's normaliser).
+  ActionNormalisation action_normalisation = ActionNormalisation::kPooled;
   std::uint64_t seed = 0;        // root seed: batches, flow noise, init
   int stride = 3;                // observation subsampling (frames between samples)
   int threads = 1;               // at::set_num_threads (1: the machine is shared, see bench)

@@ -23,7 +23,7 @@
 
 namespace clap::policy {
 
-class QuantileNormalizer;
+class ChunkNormalizer;
 
 // A checkpoint that is missing, unreadable, of another format, or holds
 // non-finite weights. The message names the file and the problem.
@@ -131,8 +131,8 @@ class NativePolicy final : public Policy {
 
   const VariantSpec& variant() const;
   const CheckpointSummary& summary() const;
-  // The chunk targets' normaliser (transforms.h), per action dimension.
-  const QuantileNormalizer& action_normalizer() const;
+  // The chunk targets' normaliser (transforms.h): pooled or per chunk step.
+  const ChunkNormalizer& action_normalizer() const;
 
  private:
   struct Impl;

@@ -26,6 +26,8 @@ class QuantileNormalizer {
   // Fits q01 / q99 per dimension over `rows` (each of size `dim`), linear
   // interpolation between order statistics. Throws on no rows or bad sizes.
   static QuantileNormalizer fit(const std::vector<float>& rows, int dim);
+  // From given quantiles; throws std::invalid_argument when their sizes differ.
+  static QuantileNormalizer from_quantiles(std::vector<float> q01, std::vector<float> q99);
   int dim() const { return static_cast<int>(q01_.size()); }
   void normalize(float* x) const;    // in place, dim() values
   void unnormalize(float* y) const;  // in place, dim() values
@@ -147,9 +149,11 @@ class ChunkDataset {
   std::vector<std::string> tasks() const { return tasks_; }
   std::size_t episodes_used() const { return episodes_used_; }
 
-  // Raw rows for fitting the normalisers (masked chunk steps left out).
+  // Raw rows for fitting the normalisers (masked chunk steps left out):
+  // every chunk step's targets, or chunk step `step`'s only.
   std::vector<float> state_rows() const;
   std::vector<float> action_rows() const;
+  std::vector<float> action_rows_at(int step) const;
 
  private:
   struct Sample {
@@ -174,6 +178,52 @@ class ChunkDataset {
   std::vector<std::string> instructions_;
   std::vector<std::string> tasks_;
   std::size_t episodes_used_ = 0;
+};
+
+// The chunk targets' normaliser (TrainConfig::action_normalisation).
+// Pooled: one QuantileNormalizer over every step. Per step: one per chunk
+// step, each range floored at kMinPerStepRangeFraction of the pooled one
+// (about the step's own midpoint) so that a step whose targets barely vary
+// (the first, the servo's lag) is not scaled up until noise in it reads as a
+// move. Companded: each joint move x is first mapped to
+//   c(x) = sign(x) s ln(1 + |x| / s),   s = kCompandScaleRad,
+// linear within a few degrees and logarithmic beyond, then pooled; a
+// normalised error then costs a move in proportion to its size, and the
+// last centimetres of an approach keep their millimetres. Unnormalising
+// clamps c to the fitted range widened by kCompandMargin of it on each side,
+// since the inverse grows exponentially.
+class ChunkNormalizer {
+ public:
+  static constexpr double kMinPerStepRangeFraction = 1.0 / 8.0;
+  static constexpr double kCompandScaleRad = 0.05;  // ~2.9 degrees: ~15 mm at the cup's 0.3 m reach
+  static constexpr double kCompandMargin = 0.25;
+  ChunkNormalizer() = default;
+  // Fits on the dataset's unmasked targets; a chunk step with none (every
+  // episode shorter than it) keeps the pooled range.
+  static ChunkNormalizer fit(const ChunkDataset& dataset, ActionNormalisation how);
+  ActionNormalisation how() const;
+  bool per_step() const { return !per_step_.empty(); }
+  // The chunk steps it was fitted for (0 when pooled: any step).
+  int steps() const { return static_cast<int>(per_step_.size()); }
+  // The quantile normaliser of chunk step `step` (the pooled one for every
+  // step unless per step; companded values when companded). Throws
+  // std::out_of_range for a step it was not fitted for.
+  const QuantileNormalizer& at(int step) const;
+  // The span of targets, in the targets' own units, that normalises to
+  // [-1, 1] in dimension `dim` at chunk step `step`.
+  double range(int step, int dim) const;
+  void normalize(float* row, int step) const;    // kActionDim values, in place
+  void unnormalize(float* row, int step) const;  // kActionDim values, in place
+  // Pooled: QuantileNormalizer's own form, as checkpoints before the other
+  // normalisations hold it; per step: {"pooled", "per_step": [...]};
+  // companded: {"pooled", "compand_rad"}.
+  nlohmann::json to_json() const;
+  static ChunkNormalizer from_json(const nlohmann::json& j);
+
+ private:
+  QuantileNormalizer pooled_;
+  std::vector<QuantileNormalizer> per_step_;
+  double compand_rad_ = 0.0;  // 0: not companded
 };
 
 // The flow-matching loss weight of each of a chunk's K steps

@@ -829,6 +829,125 @@ TEST(ChunkDataset, DisplacementTargetsPaddingAndSemantics) {
   EXPECT_THROW(ChunkDataset({ep}, variant_by_name("full"), c, 4, "P4"), std::invalid_argument);
 }
 
+// Two episodes longer than a chunk, so every chunk step has targets to fit.
+ChunkDataset long_chunk_dataset(const ModelConfig& c) {
+  return ChunkDataset({synthetic_episode(5, 120, 32), synthetic_episode(6, 120, 32)}, variant_by_name("full"), c, 2, "");
+}
+
+// Per step, each chunk step gets its own range: the first steps' small moves
+// are not scaled by the last steps' large ones, and a step that barely moves
+// is floored at a fraction of the pooled range.
+TEST(ChunkNormalizer, PerStepRangesFollowEachStepAndAreFloored) {
+  const auto c = model_preset("tiny");
+  const auto ds = long_chunk_dataset(c);
+  const auto pooled = ChunkNormalizer::fit(ds, ActionNormalisation::kPooled);
+  const auto per_step = ChunkNormalizer::fit(ds, ActionNormalisation::kPerStep);
+  EXPECT_FALSE(pooled.per_step());
+  ASSERT_TRUE(per_step.per_step());
+  ASSERT_EQ(per_step.steps(), c.chunk);
+  const auto range = [](const QuantileNormalizer& q, int d) { return q.q99()[d] - q.q01()[d]; };
+  const int last = c.chunk - 1;
+  bool floored = false, own = false;
+  for (int d = 0; d < kNumArmJoints; ++d) {
+    const float full = range(pooled.at(0), d);
+    // The first step moves least: its range is the floor or its own, below the pooled one.
+    EXPECT_LT(range(per_step.at(0), d), full) << "joint " << d;
+    EXPECT_LT(range(per_step.at(0), d), range(per_step.at(last), d)) << "joint " << d;
+    for (int k = 0; k < c.chunk; ++k) {
+      const float r = range(per_step.at(k), d);
+      EXPECT_GE(r, ChunkNormalizer::kMinPerStepRangeFraction * full * (1 - 1e-5)) << "step " << k;
+      const auto own_fit = QuantileNormalizer::fit(ds.action_rows_at(k), kActionDim);
+      if (std::abs(r - ChunkNormalizer::kMinPerStepRangeFraction * full) < 1e-6f * full) {
+        floored = true;
+        EXPECT_LE(range(own_fit, d), r);
+      } else {
+        own = true;
+        EXPECT_FLOAT_EQ(per_step.at(k).q01()[d], own_fit.q01()[d]);
+        EXPECT_FLOAT_EQ(per_step.at(k).q99()[d], own_fit.q99()[d]);
+      }
+    }
+  }
+  EXPECT_TRUE(floored);
+  EXPECT_TRUE(own);
+  // Round trips: a step's values through its own normaliser, and the JSON.
+  float row[kActionDim] = {0.05f, -0.1f, 0.2f, 0.0f, 0.01f, -0.02f, 1.0f};
+  float back[kActionDim];
+  std::copy_n(row, kActionDim, back);
+  per_step.normalize(back, 3);
+  per_step.unnormalize(back, 3);
+  for (int d = 0; d < kActionDim; ++d) EXPECT_NEAR(back[d], row[d], 1e-5);
+  const auto again = ChunkNormalizer::from_json(per_step.to_json());
+  ASSERT_EQ(again.steps(), c.chunk);
+  EXPECT_EQ(again.at(last).q99(), per_step.at(last).q99());
+  EXPECT_THROW((void)per_step.at(c.chunk), std::out_of_range);
+  // Pooled keeps the form checkpoints before per-step scaling hold.
+  const auto pooled_json = pooled.to_json();
+  EXPECT_TRUE(pooled_json.contains("q01"));
+  EXPECT_FALSE(pooled_json.contains("per_step"));
+  EXPECT_EQ(ChunkNormalizer::from_json(pooled_json).at(17).q01(), pooled.at(0).q01());
+  EXPECT_THROW(ChunkNormalizer::from_json({{"pooled", pooled_json}, {"per_step", nlohmann::json::array()}}),
+               std::invalid_argument);
+  EXPECT_THROW((void)ds.action_rows_at(c.chunk), std::out_of_range);
+  // Steps no episode reaches (40 frames, stride 4: the last sample is frame 36) keep the pooled range.
+  const ChunkDataset short_ds({synthetic_episode(5, 40, 32)}, variant_by_name("full"), c, 4, "");
+  const auto short_fit = ChunkNormalizer::fit(short_ds, ActionNormalisation::kPerStep);
+  EXPECT_EQ(short_fit.at(45).q99(), ChunkNormalizer::fit(short_ds, ActionNormalisation::kPooled).at(0).q99());
+  EXPECT_NE(short_fit.at(20).q99(), short_fit.at(45).q99());
+  EXPECT_EQ(action_normalisation_from_string("per-step"), ActionNormalisation::kPerStep);
+  EXPECT_THROW((void)action_normalisation_from_string("per_step"), std::invalid_argument);
+}
+
+// Companded, a small move takes more of the normalised range than pooled
+// gives it, and a large one less; values round-trip, and an output far past
+// the fitted range unnormalises to a bounded move rather than an exponential one.
+TEST(ChunkNormalizer, CompandedGivesSmallMovesTheResolution) {
+  const auto c = model_preset("tiny");
+  const auto ds = long_chunk_dataset(c);
+  const auto pooled = ChunkNormalizer::fit(ds, ActionNormalisation::kPooled);
+  const auto companded = ChunkNormalizer::fit(ds, ActionNormalisation::kCompanded);
+  EXPECT_EQ(companded.how(), ActionNormalisation::kCompanded);
+  EXPECT_FALSE(companded.per_step());
+  const auto normalised_span = [](const ChunkNormalizer& n, float move) {
+    float a[kActionDim] = {}, b[kActionDim] = {};
+    a[0] = 0.0f, b[0] = move;
+    n.normalize(a, 0);
+    n.normalize(b, 0);
+    return b[0] - a[0];
+  };
+  const float small = 0.01f;  // 0.6 degrees
+  EXPECT_GT(normalised_span(companded, small), 3 * normalised_span(pooled, small));
+  const float big = 0.5f * static_cast<float>(pooled.range(0, 0));
+  EXPECT_LT(normalised_span(companded, big) - normalised_span(companded, big - small),
+            normalised_span(pooled, big) - normalised_span(pooled, big - small));
+  // The range is reported in radians either way, and spans the same data.
+  EXPECT_NEAR(companded.range(0, 0), pooled.range(0, 0), 0.05 * pooled.range(0, 0));
+  // Within the fitted range (compand is monotonic, so the pooled quantiles bound it too) values round-trip.
+  const auto& lo = pooled.at(0).q01();
+  const auto& hi = pooled.at(0).q99();
+  for (const float t : {0.0f, 0.05f, 0.5f, 0.93f, 1.0f}) {
+    float row[kActionDim], want[kActionDim];
+    for (int d = 0; d < kActionDim; ++d) want[d] = row[d] = lo[d] + t * (hi[d] - lo[d]);
+    companded.normalize(row, 9);
+    companded.unnormalize(row, 9);
+    for (int d = 0; d < kActionDim; ++d) EXPECT_NEAR(row[d], want[d], 1e-4) << "t " << t << " dim " << d;
+  }
+  float wild[kActionDim] = {50, -50, 50, -50, 50, -50, 0};
+  companded.unnormalize(wild, 0);
+  for (int j = 0; j < kNumArmJoints; ++j) {
+    EXPECT_TRUE(std::isfinite(wild[j]));
+    EXPECT_LT(std::abs(wild[j]), 4 * companded.range(0, j)) << "joint " << j;
+  }
+  const auto again = ChunkNormalizer::from_json(companded.to_json());
+  EXPECT_EQ(again.how(), ActionNormalisation::kCompanded);
+  EXPECT_EQ(again.at(0).q99(), companded.at(0).q99());
+  auto bad = companded.to_json();
+  bad["compand_rad"] = -1.0;
+  EXPECT_THROW(ChunkNormalizer::from_json(bad), std::invalid_argument);
+  auto both = companded.to_json();  // a hand-edited checkpoint: one normalisation or the other
+  both["per_step"] = nlohmann::json::array({companded.at(0).to_json()});
+  EXPECT_THROW(ChunkNormalizer::from_json(both), std::invalid_argument);
+}
+
 // The steps that end an approach (up to and with a change of the suction
 // target) get the weight; padding stays out whatever its target does.
 TEST(ApproachWeights, WeighTheWindowBeforeEachSuctionChangeAndKeepPaddingOut) {
@@ -851,10 +970,16 @@ TEST(ApproachWeights, WeighTheWindowBeforeEachSuctionChangeAndKeepPaddingOut) {
 
 // --- training, checkpoints, inference ----------------------------------------
 
-TEST(Training, LossFallsAndSampledChunksMatchTargets) {
-  const auto out = temp_dir("fit");
+// The fit criteria hold whichever way the chunk targets are scaled: a
+// per-step normaliser that unscaled a step by another step's range would
+// miss the targets.
+class TrainingFit : public ::testing::TestWithParam<ActionNormalisation> {};
+
+TEST_P(TrainingFit, LossFallsAndSampledChunksMatchTargets) {
+  const auto out = temp_dir("fit-" + to_string(GetParam()));
   std::vector<data::Episode> eps = {synthetic_episode(11), synthetic_episode(12)};
   auto o = smoke_options(out);
+  o.config.action_normalisation = GetParam();
   o.config.steps = 500;
   o.config.decay_steps = 500;
   o.config.warmup = 20;
@@ -896,8 +1021,20 @@ TEST(Training, LossFallsAndSampledChunksMatchTargets) {
   EXPECT_TRUE(fs::exists(out / "loss.csv"));
   EXPECT_TRUE(fs::exists(out / "loss.png"));
   EXPECT_TRUE(fs::exists(out / "config.json"));
+  EXPECT_EQ(nlohmann::json::parse(read_text(out / "config.json")).at("train").at("action_normalisation"),
+            to_string(GetParam()));
+  EXPECT_EQ(policy->action_normalizer().how(), GetParam());
   fs::remove_all(out);
 }
+
+INSTANTIATE_TEST_SUITE_P(Normalisations, TrainingFit,
+                         ::testing::Values(ActionNormalisation::kPooled, ActionNormalisation::kPerStep,
+                                           ActionNormalisation::kCompanded),
+                         [](const auto& param_info) {
+                           std::string name = to_string(param_info.param);
+                           std::erase(name, '-');
+                           return name;
+                         });
 
 TEST(Checkpoint, SaveLoadReproducesOutputsExactly) {
   const auto out = temp_dir("saveload");
