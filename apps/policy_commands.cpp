@@ -408,6 +408,10 @@ void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, co
     std::printf("%7zu %21.2f %18.2f %14.2f %6.2f %21.1f\n", j + 1, kDeg * tracking.demonstrated_rms(j),
                 kDeg * tracking.predicted_rms(j), kDeg * tracking.error_rms(j), tracking.slope(j),
                 kDeg * norm.range(step, static_cast<int>(j)));
+  std::printf("# cup tip (forward kinematics of the targets): demonstrated move %.1f mm rms; error %.1f mm "
+              "lateral, %.1f mm vertical (rms)\n",
+              1e3 * tracking.tip_move_rms(), 1e3 * tracking.tip_lateral_error_rms(),
+              1e3 * tracking.tip_vertical_error_rms());
 }
 
 // policy::add_turn_reading over a spread of a folder's episodes; prints how

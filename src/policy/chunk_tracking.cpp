@@ -4,6 +4,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "clap/kinematics/z1_kinematics.h"
 #include "clap/policy/transforms.h"
 
 namespace clap::policy {
@@ -27,6 +28,9 @@ double JointTracking::slope(std::size_t joint) const {
 double JointTracking::demonstrated_rms(std::size_t joint) const { return rms(demonstrated_sq.at(joint), frames); }
 double JointTracking::predicted_rms(std::size_t joint) const { return rms(predicted_sq.at(joint), frames); }
 double JointTracking::error_rms(std::size_t joint) const { return rms(error_sq.at(joint), frames); }
+double JointTracking::tip_move_rms() const { return rms(tip_move_sq, frames); }
+double JointTracking::tip_lateral_error_rms() const { return rms(tip_lateral_error_sq, frames); }
+double JointTracking::tip_vertical_error_rms() const { return rms(tip_vertical_error_sq, frames); }
 
 std::vector<std::size_t> phase_frames(const data::Episode& episode, TrackedPhase phase, int step, int stride) {
   if (step < 0) throw std::invalid_argument("phase_frames: step must be >= 0");
@@ -67,6 +71,15 @@ void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPha
       tracking.cross[j] += p * d;
       tracking.error_sq[j] += (p - d) * (p - d);
     }
+    const auto tip = [](const JointVector& joints) {
+      return kinematics::forward_kinematics(joints, kinematics::Frame::kTool).position;
+    };
+    const auto now = tip(q), predicted = tip(chunk.actions.at(k).q_target), demonstrated = tip(episode.action_arm[t + k]);
+    const double mx = demonstrated.x - now.x, my = demonstrated.y - now.y, mz = demonstrated.z - now.z;
+    const double ex = predicted.x - demonstrated.x, ey = predicted.y - demonstrated.y, ez = predicted.z - demonstrated.z;
+    tracking.tip_move_sq += mx * mx + my * my + mz * mz;
+    tracking.tip_lateral_error_sq += ex * ex + ey * ey;
+    tracking.tip_vertical_error_sq += ez * ez;
     ++tracking.frames;
   }
 }

@@ -4,7 +4,10 @@
 // demonstration moved it by d = action_arm[t + step][j] - q_t[j]. The slope
 // of the fit p = s d through the origin says whether the policy makes a
 // joint's move: s near 1 follows the demonstration, s near 0 holds the joint
-// still whatever the demonstration did.
+// still whatever the demonstration did. The cup tip, by forward kinematics of
+// the predicted and the demonstrated targets at that step, says what the
+// joints' errors add up to where it matters: joints that err against each
+// other (the elbow and the wrist pitch) can leave the tip where it should be.
 #pragma once
 
 #include <array>
@@ -31,11 +34,17 @@ struct JointTracking {
   int frames = 0;
   // Sums over frames, per joint, of d^2, p^2, p d and (p - d)^2 (radians^2).
   std::array<double, kNumArmJoints> demonstrated_sq{}, predicted_sq{}, cross{}, error_sq{};
+  // Sums over frames of the cup tip's squared demonstrated move from q_t, and
+  // of its squared error, lateral (x, y) and vertical (z), at the step (m^2).
+  double tip_move_sq = 0, tip_lateral_error_sq = 0, tip_vertical_error_sq = 0;
 
   double slope(std::size_t joint) const;             // sum p d / sum d^2 (NaN without motion)
   double demonstrated_rms(std::size_t joint) const;  // radians
   double predicted_rms(std::size_t joint) const;
   double error_rms(std::size_t joint) const;
+  double tip_move_rms() const;  // metres
+  double tip_lateral_error_rms() const;
+  double tip_vertical_error_rms() const;
 };
 
 // The phase's frames among t = 0, stride, 2 stride, ... of one episode

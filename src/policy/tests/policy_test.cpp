@@ -598,6 +598,12 @@ TEST(ChunkTracking, SlopeSaysWhetherTheChunkMakesTheDemonstratedMoveInEachPhase)
       EXPECT_NEAR(s.error_rms(j), s.demonstrated_rms(j), 1e-12);
     }
     EXPECT_GT(moving, 0u);
+    // The cup tip: where the demonstration goes, no error; holding still, the error is the whole move.
+    EXPECT_GT(f.tip_move_rms(), 1e-4);
+    EXPECT_NEAR(f.tip_lateral_error_rms(), 0.0, 1e-9);
+    EXPECT_NEAR(f.tip_vertical_error_rms(), 0.0, 1e-9);
+    EXPECT_NEAR(std::hypot(s.tip_lateral_error_rms(), s.tip_vertical_error_rms()), s.tip_move_rms(), 1e-9);
+    EXPECT_GT(h.tip_lateral_error_rms() + h.tip_vertical_error_rms(), 0.0);
     JointTracking strided;
     add_joint_tracking(follows, ep, phase, 5, 4, strided);
     EXPECT_LT(strided.frames, f.frames);
