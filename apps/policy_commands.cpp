@@ -372,11 +372,21 @@ void run_suction_timing(const std::string& ckpt, const std::string& data_dir, in
       [&] { return std::to_string(timing.edges) + " suck edges"; });
   std::printf("# %s: first suck step of the inferred chunk, at L frames before %d recorded suck edges "
               "(%zu episodes); demonstrated: L\n", p->info().name.c_str(), timing.edges, files.size());
-  std::printf("#  L   q25  median   q75\n");
+  std::printf("# landing: the cup tip at the first sucking step's target against the demonstration's on the "
+              "edge, over the chunks that suck (mm)\n");
+  std::printf("#  L   q25  median   q75  sucking  landing_lateral_q25  median  q75  landing_height_median\n");
   for (int lead = 0; lead <= max_lead; ++lead) {
-    const auto q = clap::data::quartiles(timing.first_suck_step[static_cast<std::size_t>(lead)]);
+    const auto L = static_cast<std::size_t>(lead);
+    const auto q = clap::data::quartiles(timing.first_suck_step[L]);
     if (q.count == 0) continue;
-    std::printf("%4d %5.1f %7.1f %5.1f\n", lead, q.q25, q.median, q.q75);
+    const auto lateral = clap::data::quartiles(timing.landing_lateral_m[L]);
+    const auto height = clap::data::quartiles(timing.landing_vertical_m[L]);
+    std::printf("%4d %5.1f %7.1f %5.1f %8zu", lead, q.q25, q.median, q.q75, timing.landing_lateral_m[L].size());
+    if (lateral.count == 0)
+      std::printf("  -\n");
+    else
+      std::printf(" %20.1f %7.1f %4.1f %22.1f\n", 1e3 * lateral.q25, 1e3 * lateral.median, 1e3 * lateral.q75,
+                  1e3 * height.median);
   }
 }
 
@@ -409,8 +419,9 @@ void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, co
                 kDeg * tracking.predicted_rms(j), kDeg * tracking.error_rms(j), tracking.slope(j),
                 kDeg * norm.range(step, static_cast<int>(j)));
   std::printf("# cup tip (forward kinematics of the targets): demonstrated move %.1f mm rms; error %.1f mm "
-              "lateral, %.1f mm vertical (rms)\n",
+              "lateral (%.1f along the demonstrated move, %.1f across it), %.1f mm vertical (rms)\n",
               1e3 * tracking.tip_move_rms(), 1e3 * tracking.tip_lateral_error_rms(),
+              1e3 * tracking.tip_along_error_rms(), 1e3 * tracking.tip_across_error_rms(),
               1e3 * tracking.tip_vertical_error_rms());
 }
 

@@ -1,5 +1,6 @@
 #include "clap/policy/chunk_tracking.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -31,6 +32,8 @@ double JointTracking::error_rms(std::size_t joint) const { return rms(error_sq.a
 double JointTracking::tip_move_rms() const { return rms(tip_move_sq, frames); }
 double JointTracking::tip_lateral_error_rms() const { return rms(tip_lateral_error_sq, frames); }
 double JointTracking::tip_vertical_error_rms() const { return rms(tip_vertical_error_sq, frames); }
+double JointTracking::tip_along_error_rms() const { return rms(tip_along_error_sq, frames); }
+double JointTracking::tip_across_error_rms() const { return rms(tip_across_error_sq, frames); }
 
 std::vector<std::size_t> phase_frames(const data::Episode& episode, TrackedPhase phase, int step, int stride) {
   if (step < 0) throw std::invalid_argument("phase_frames: step must be >= 0");
@@ -80,6 +83,10 @@ void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPha
     tracking.tip_move_sq += mx * mx + my * my + mz * mz;
     tracking.tip_lateral_error_sq += ex * ex + ey * ey;
     tracking.tip_vertical_error_sq += ez * ez;
+    const double planar_move = std::hypot(mx, my);
+    const double along = planar_move < JointTracking::kMinPlanarMoveM ? 0.0 : (ex * mx + ey * my) / planar_move;
+    tracking.tip_along_error_sq += along * along;
+    tracking.tip_across_error_sq += std::max(0.0, ex * ex + ey * ey - along * along);  // rounding can go below 0
     ++tracking.frames;
   }
 }

@@ -36,7 +36,13 @@ struct JointTracking {
   std::array<double, kNumArmJoints> demonstrated_sq{}, predicted_sq{}, cross{}, error_sq{};
   // Sums over frames of the cup tip's squared demonstrated move from q_t, and
   // of its squared error, lateral (x, y) and vertical (z), at the step (m^2).
+  // The lateral error splits into along the demonstrated move in the plane
+  // (ahead of it or behind: the pace) and across it (the aim); a frame whose
+  // demonstrated move in the plane is under kMinPlanarMoveM has no direction
+  // to be ahead on, and its whole lateral error counts as across.
+  static constexpr double kMinPlanarMoveM = 1e-3;
   double tip_move_sq = 0, tip_lateral_error_sq = 0, tip_vertical_error_sq = 0;
+  double tip_along_error_sq = 0, tip_across_error_sq = 0;  // sum to tip_lateral_error_sq
 
   double slope(std::size_t joint) const;             // sum p d / sum d^2 (NaN without motion)
   double demonstrated_rms(std::size_t joint) const;  // radians
@@ -45,6 +51,8 @@ struct JointTracking {
   double tip_move_rms() const;  // metres
   double tip_lateral_error_rms() const;
   double tip_vertical_error_rms() const;
+  double tip_along_error_rms() const;
+  double tip_across_error_rms() const;
 };
 
 // The phase's frames among t = 0, stride, 2 stride, ... of one episode

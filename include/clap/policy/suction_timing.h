@@ -4,6 +4,11 @@
 // edge - L should first suck at step L. A Markov policy cannot time an onset
 // that follows a stretch of frames which all look alike (the cup held still
 // on the face): there its onset comes out flat in L.
+//
+// Where the chunk first sucks also says where it aims the press, whatever its
+// pace: the cup tip at that step's target (forward kinematics) against the
+// tip at the demonstration's target on the edge. Lateral, that is the press
+// offset the chunk plans from L frames out.
 #pragma once
 
 #include <vector>
@@ -18,6 +23,11 @@ struct SuctionTiming {
   // first_suck_step[L]: per edge with edge >= L, the first step of the chunk
   // inferred L frames before it that sucks (the chunk's length when none does).
   std::vector<std::vector<double>> first_suck_step;
+  // landing_lateral_m[L], landing_vertical_m[L]: for the chunks inferred L
+  // frames before an edge that suck within the chunk, the cup tip at the
+  // first sucking step's target less the tip at the demonstration's target
+  // on the edge: its distance in the plane, and its height (up positive).
+  std::vector<std::vector<double>> landing_lateral_m, landing_vertical_m;
 };
 
 // Adds one episode's edges to `timing` (sized to max_lead + 1 on first use).

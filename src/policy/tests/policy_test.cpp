@@ -517,7 +517,8 @@ TEST(SuctionTiming, LeadBeforeEachEdgeAgainstTheFirstSuckingStep) {
 }
 
 // Replays an episode's own targets (scaled by `gain` about the current
-// joints): gain 1 follows the demonstration, gain 0 holds every joint still.
+// joints) and its suction: gain 1 follows the demonstration, gain 0 holds
+// every joint still.
 class ScaledReplay final : public Policy {
  public:
   ScaledReplay(const data::Episode& episode, double gain) : episode_(episode), gain_(gain) {}
@@ -530,6 +531,7 @@ class ScaledReplay final : public Policy {
       const auto& target = episode_.action_arm[std::min(t + k, episode_.length() - 1)];
       for (std::size_t j = 0; j < target.size(); ++j)
         chunk.actions[k].q_target[j] = episode_.qpos[t][j] + gain_ * (target[j] - episode_.qpos[t][j]);
+      chunk.actions[k].suction = static_cast<SuctionCode>(episode_.action_suction[std::min(t + k, episode_.length() - 1)]);
     }
     return chunk;
   }
@@ -538,6 +540,37 @@ class ScaledReplay final : public Policy {
   const data::Episode& episode_;
   double gain_;
 };
+
+// Following the demonstration, the press lands where it pressed; holding
+// still, it lands where the cup was L frames out, and no farther off.
+TEST(SuctionTiming, LandingIsWhereTheFirstSuckingTargetPutsTheCup) {
+  const auto ep = synthetic_episode(9, 40, 32);
+  const std::size_t edge = last_suck_edge(ep);
+  ASSERT_GT(edge, 5u);
+  ScaledReplay follows(ep, 1.0), still(ep, 0.0);
+  SuctionTiming f, s;
+  add_suction_timing(follows, ep, 5, f);
+  add_suction_timing(still, ep, 5, s);
+  const auto tip = [](const JointVector& q) { return kinematics::forward_kinematics(q, kinematics::Frame::kTool).position; };
+  const auto pressed = tip(ep.action_arm[edge]);
+  for (std::size_t lead = 0; lead <= 5; ++lead) {
+    SCOPED_TRACE(lead);
+    ASSERT_EQ(f.landing_lateral_m[lead].size(), 1u);
+    EXPECT_EQ(f.first_suck_step[lead][0], static_cast<double>(lead));
+    EXPECT_NEAR(f.landing_lateral_m[lead][0], 0.0, 1e-9);
+    EXPECT_NEAR(f.landing_vertical_m[lead][0], 0.0, 1e-9);
+    const auto from = tip(ep.qpos[edge - lead]);
+    ASSERT_EQ(s.landing_lateral_m[lead].size(), 1u);
+    EXPECT_NEAR(s.landing_lateral_m[lead][0], std::hypot(from.x - pressed.x, from.y - pressed.y), 1e-9);
+    EXPECT_NEAR(s.landing_vertical_m[lead][0], from.z - pressed.z, 1e-9);
+  }
+  // A chunk that never sucks plans no press: timed, not landed.
+  ScheduledSuction never(kChunkSize);
+  SuctionTiming n;
+  add_suction_timing(never, ep, 2, n);
+  EXPECT_EQ(n.first_suck_step[2].size(), 1u);
+  EXPECT_TRUE(n.landing_lateral_m[2].empty());
+}
 
 TEST(TurnReading, TurnsAreFourFoldAndTheSummariesSayHowCloseTheReadingIs) {
   EXPECT_NEAR(four_fold_turn(0.2, 0.3), 0.1, 1e-12);
@@ -604,6 +637,12 @@ TEST(ChunkTracking, SlopeSaysWhetherTheChunkMakesTheDemonstratedMoveInEachPhase)
     EXPECT_NEAR(f.tip_vertical_error_rms(), 0.0, 1e-9);
     EXPECT_NEAR(std::hypot(s.tip_lateral_error_rms(), s.tip_vertical_error_rms()), s.tip_move_rms(), 1e-9);
     EXPECT_GT(h.tip_lateral_error_rms() + h.tip_vertical_error_rms(), 0.0);
+    // Holding still is all pace: the error is the move itself, along it
+    // (but for frames that move under a millimetre in the plane).
+    EXPECT_LT(s.tip_across_error_rms(), JointTracking::kMinPlanarMoveM);
+    EXPECT_GT(s.tip_along_error_rms(), 0.9 * s.tip_lateral_error_rms());
+    EXPECT_NEAR(s.tip_along_error_sq + s.tip_across_error_sq, s.tip_lateral_error_sq, 1e-12);
+    EXPECT_NEAR(h.tip_along_error_sq + h.tip_across_error_sq, h.tip_lateral_error_sq, 1e-12);
     JointTracking strided;
     add_joint_tracking(follows, ep, phase, 5, 4, strided);
     EXPECT_LT(strided.frames, f.frames);
