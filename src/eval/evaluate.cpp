@@ -58,6 +58,7 @@ nlohmann::json to_json(const TrialResult& t) {
   j["best_press_lateral_mm"] = optional_json(t.best_press_lateral_mm);
   j["first_press_lateral_speed_mm_s"] = optional_json(t.first_press_lateral_speed_mm_s);
   j["first_press_lateral_before_mm"] = optional_json(t.first_press_lateral_before_mm);
+  j["first_press_lateral_commanded_mm"] = optional_json(t.first_press_lateral_commanded_mm);
   j["central_presses"] = t.central_presses;
   j["central_presses_sealed"] = t.central_presses_sealed;
   j["central_presses_lifted_clear"] = t.central_presses_lifted;
@@ -99,6 +100,7 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.best_press_lateral_mm = optional_from(j, "best_press_lateral_mm");
   t.first_press_lateral_speed_mm_s = optional_from(j, "first_press_lateral_speed_mm_s");
   t.first_press_lateral_before_mm = optional_from(j, "first_press_lateral_before_mm");
+  t.first_press_lateral_commanded_mm = optional_from(j, "first_press_lateral_commanded_mm");
   t.central_presses = j.value("central_presses", 0);
   t.central_presses_sealed = j.value("central_presses_sealed", 0);
   t.central_presses_lifted = j.value("central_presses_lifted_clear", 0);
@@ -136,7 +138,7 @@ nlohmann::json summary_json(const SettingResult& r) {
   if (r.summary.error_mm_std) j["error_mm_std"] = *r.summary.error_mm_std;
   // Where the first press of each trial landed (medians over the trials that
   // sucked at all): what a missed grasp (N) comes from.
-  std::vector<double> lateral, height, tilt, best, approach_speed, approach_before;
+  std::vector<double> lateral, height, tilt, best, approach_speed, approach_before, commanded;
   int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0, pressed = 0;
   std::vector<double> lowest, lowest_commanded, set_down_lateral, set_down_height, set_down_yaw, grasp_yaw;
   int drops = 0;
@@ -160,6 +162,7 @@ nlohmann::json summary_json(const SettingResult& r) {
     if (t.first_press_tilt_deg) tilt.push_back(*t.first_press_tilt_deg);
     if (t.first_press_lateral_speed_mm_s) approach_speed.push_back(*t.first_press_lateral_speed_mm_s);
     if (t.first_press_lateral_before_mm) approach_before.push_back(*t.first_press_lateral_before_mm);
+    if (t.first_press_lateral_commanded_mm) commanded.push_back(*t.first_press_lateral_commanded_mm);
   }
   j["first_press_lateral_mm_median"] = optional_json(median(lateral));
   j["first_press_height_mm_median"] = optional_json(median(height));
@@ -167,6 +170,7 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["best_press_lateral_mm_median"] = optional_json(median(best));
   j["first_press_lateral_speed_mm_s_median"] = optional_json(median(approach_speed));
   j["first_press_lateral_before_mm_median"] = optional_json(median(approach_before));
+  j["first_press_lateral_commanded_mm_median"] = optional_json(median(commanded));
   // Totals over the trials: how often a press that could seal did.
   j["central_presses"] = central;
   j["central_presses_sealed"] = central_sealed;

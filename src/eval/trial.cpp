@@ -119,6 +119,7 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.first_press_tilt_deg = presses.front().tilt_deg;
     r.first_press_lateral_speed_mm_s = presses.front().lateral_speed_mm_s;
     r.first_press_lateral_before_mm = presses.front().lateral_before_mm;
+    r.first_press_lateral_commanded_mm = presses.front().lateral_commanded_mm;
     r.best_press_lateral_mm =
         std::min_element(presses.begin(), presses.end(), [](const auto& a, const auto& b) {
           return a.lateral_mm < b.lateral_mm;

@@ -363,14 +363,16 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
       }
     }
     const Vec3 face_centre = geom::add(block.position, geom::scale(normal, kHalfEdgeM));
-    // The lip's offset from the face centre in the face plane, at tick k.
-    const auto in_plane = [&](std::size_t k) {
-      const Vec3 d = geom::sub(r.steps[k].tool.position, face_centre);
+    // A point's offset from the face centre in the face plane; the lip's at tick k.
+    const auto plane_offset = [&](const Vec3& p) {
+      const Vec3 d = geom::sub(p, face_centre);
       return geom::sub(d, geom::scale(normal, geom::dot(d, normal)));
     };
+    const auto in_plane = [&](std::size_t k) { return plane_offset(r.steps[k].tool.position); };
     const double height = geom::dot(geom::sub(step.tool.position, face_centre), normal);
     press.height_mm = 1000.0 * height;
     press.lateral_mm = 1000.0 * geom::norm(in_plane(t));
+    press.lateral_commanded_mm = 1000.0 * geom::norm(plane_offset(step.commanded_tool.position));
     // The cup's axis is the tool frame's x, as in the flange body of sim/scene_mjcf.cpp;
     // either sense, only the angle to the face normal matters.
     const Vec3 cup_axis = geom::rotate(geom::quat_to_mat(step.tool.quat_wxyz), {1, 0, 0});

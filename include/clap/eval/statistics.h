@@ -40,6 +40,9 @@ struct TrialResult {
   // How the lip came to the first press (PressGeometry::lateral_speed_mm_s,
   // lateral_before_mm): on the move, or at rest off centre.
   std::optional<double> first_press_lateral_speed_mm_s, first_press_lateral_before_mm;
+  // Where the applied targets put the lip at the first press
+  // (PressGeometry::lateral_commanded_mm): aimed off, or kept off.
+  std::optional<double> first_press_lateral_commanded_mm;
   // Presses whose geometry allows a seal (the whole lip on the face: lateral
   // within half the face less the lip radius; tilt under the cup's limit), how
   // many of them sealed, and the same for those that first rose the relift

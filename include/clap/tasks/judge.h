@@ -129,6 +129,10 @@ struct PressGeometry {
   double time_s = 0.0;     // the first tick with the suck command
   int block = -1;          // the nearest block
   double lateral_mm = 0.0; // lip centre to the top face's centre, in the face plane
+  // ... and where the applied joint targets put the lip on that tick
+  // (TrialStep::commanded_tool): a lip off centre whose command is central
+  // was kept off by the arm or the contact; one commanded off was aimed off.
+  double lateral_commanded_mm = 0.0;
   double height_mm = 0.0;  // lip centre above the face plane (negative: pressed in)
   double tilt_deg = 0.0;   // cup axis vs the face normal
   bool sealed = false;     // the cup held a block before the command went back to release

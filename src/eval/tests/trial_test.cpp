@@ -158,6 +158,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.best_press_lateral_mm = 9.0;
   t.first_press_lateral_speed_mm_s = 42.0;
   t.first_press_lateral_before_mm = 55.5;
+  t.first_press_lateral_commanded_mm = 12.5;
   t.central_presses = 4, t.central_presses_sealed = 1, t.central_presses_lifted = 2, t.central_presses_lifted_sealed = 1;
   t.central_presses_pressed = 3;
   t.central_press_lowest_mm = {-0.5, 4.0, 1.0, -1.5};
@@ -195,10 +196,11 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.best_press_lateral_mm, 9.0);
   EXPECT_EQ(back.first_press_lateral_speed_mm_s, 42.0);
   EXPECT_EQ(back.first_press_lateral_before_mm, 55.5);
+  EXPECT_EQ(back.first_press_lateral_commanded_mm, 12.5);
   nlohmann::json old = to_json(TrialResult{});
   for (const char* key : {"presses", "first_press_lateral_mm", "first_press_height_mm",
                           "first_press_tilt_deg", "best_press_lateral_mm", "first_press_lateral_speed_mm_s",
-                          "first_press_lateral_before_mm", "central_presses",
+                          "first_press_lateral_before_mm", "first_press_lateral_commanded_mm", "central_presses",
                           "central_presses_sealed", "central_presses_lifted_clear",
                           "central_presses_lifted_clear_sealed", "central_presses_pressed",
                           "central_press_lowest_mm", "central_press_lowest_commanded_mm",

@@ -365,6 +365,11 @@ TEST(PressGeometry, SaysHowTheLipCameToThePress) {
   presses = press_geometry(r);
   EXPECT_NEAR(presses.at(0).lateral_speed_mm_s, 0.0, 1e-6);
   EXPECT_NEAR(presses[0].lateral_before_mm, 5.0, 1e-6);
+  // Kept off: the targets asked for the face centre, 3 mm into the face; aimed off: 12 mm beside it.
+  r.steps.back().commanded_tool.position = {0.3, 0.0, 2 * kHalfEdgeM - 0.003};
+  EXPECT_NEAR(press_geometry(r).at(0).lateral_commanded_mm, 0.0, 1e-6);
+  r.steps.back().commanded_tool.position = {0.312, 0.0, 2 * kHalfEdgeM + 0.02};
+  EXPECT_NEAR(press_geometry(r).at(0).lateral_commanded_mm, 12.0, 1e-6);
 }
 
 // An upright block on the table at x = 0.3 m, and its top face's height.
