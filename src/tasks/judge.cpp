@@ -336,6 +336,20 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
   return set_downs;
 }
 
+Vec3 top_face_centre(const Pose& block, Vec3* normal_out) {
+  const geom::Mat3 rot = geom::quat_to_mat(block.quat_wxyz);
+  Vec3 normal{0, 0, 1};
+  double best = -2.0;
+  for (const Vec3& local : {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}}) {
+    const Vec3 column = geom::rotate(rot, local);
+    for (double sign : {1.0, -1.0}) {
+      if (sign * column.z > best) best = sign * column.z, normal = geom::scale(column, sign);
+    }
+  }
+  if (normal_out) *normal_out = normal;
+  return geom::add(block.position, geom::scale(normal, kHalfEdgeM));
+}
+
 std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
   std::vector<PressGeometry> presses;
   std::size_t previous_onset = 0;
@@ -351,18 +365,8 @@ std::vector<PressGeometry> press_geometry(const TrialRecord& r) {
       const double d = geom::dist(step.blocks[b].position, step.tool.position);
       if (d < nearest) nearest = d, press.block = static_cast<int>(b);
     }
-    // The block's top face: of its six face normals, the one most along +z.
-    const Pose& block = step.blocks[static_cast<std::size_t>(press.block)];
-    const geom::Mat3 rot = geom::quat_to_mat(block.quat_wxyz);
-    Vec3 normal{0, 0, 1};
-    double best = -2.0;
-    for (const Vec3& local : {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}}) {
-      const Vec3 column = geom::rotate(rot, local);
-      for (double sign : {1.0, -1.0}) {
-        if (sign * column.z > best) best = sign * column.z, normal = geom::scale(column, sign);
-      }
-    }
-    const Vec3 face_centre = geom::add(block.position, geom::scale(normal, kHalfEdgeM));
+    Vec3 normal;
+    const Vec3 face_centre = top_face_centre(step.blocks[static_cast<std::size_t>(press.block)], &normal);
     // A point's offset from the face centre in the face plane; the lip's at tick k.
     const auto plane_offset = [&](const Vec3& p) {
       const Vec3 d = geom::sub(p, face_centre);

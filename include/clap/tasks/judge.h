@@ -162,6 +162,10 @@ struct PressGeometry {
 inline constexpr double kPressApproachSpeedS = 0.1;
 inline constexpr double kPressApproachLeadS = 0.5;
 
+// The centre of a block's face that points most up (of its six, the one
+// whose normal is most along +z), and that normal: the face a press meets.
+Vec3 top_face_centre(const Pose& block, Vec3* normal = nullptr);
+
 // One entry per release -> suck switch in `record.steps` (the first tick
 // counts when it sucks). Empty for a record without blocks.
 std::vector<PressGeometry> press_geometry(const TrialRecord& record);
