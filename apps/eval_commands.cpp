@@ -12,11 +12,14 @@
 #include <nlohmann/json.hpp>
 
 #include "clap/common/files.h"
+#include "clap/data/analysis.h"
+#include "clap/eval/aim_probe.h"
 #include "clap/eval/compare.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/study.h"
 #include "clap/eval/tables.h"
 #include "clap/policy/native_policy.h"
+#include "clap/tasks/expert.h"
 #include "clap/viz/plot.h"
 #include "command_registry.h"
 
@@ -219,6 +222,104 @@ void run_demo(const DemoArgs& a) {
   std::printf("table:         %s\n", (fs::path(a.out) / "results.md").c_str());
 }
 
+struct AimProbeArgs {
+  std::string checkpoint, task = "P1", colours = "mono", out;
+  bool expert = false;
+  int scenes = 10, lead = 10, threads = 1;
+  double offset_mm = 15.0;
+  std::uint64_t seed = 0;
+};
+
+// eval::probe_aim: where the policy plans the press from the expert's hover
+// and from it moved sideways; prints each hover and the medians.
+void run_aim_probe(const AimProbeArgs& a) {
+  if (a.expert == !a.checkpoint.empty()) throw CommandError("give exactly one of --checkpoint CKPT or --expert");
+  if (!(a.offset_mm > 0)) throw CommandError("--offset must be > 0 mm");
+  eval::AimProbeSpec spec;
+  try {
+    spec.task = clap::sim::task_from_string(a.task);
+    spec.colours = clap::sim::colours_from_string(a.colours);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  spec.scenes = a.scenes;
+  spec.seed = a.seed;
+  spec.lead = a.lead;
+  spec.offset_m = a.offset_mm * 1e-3;
+  std::unique_ptr<clap::policy::NativePolicy> native;
+  std::unique_ptr<clap::tasks::ScriptedExpert> expert;
+  std::string name = "expert";
+  if (!a.expert) {
+    clap::policy::NativePolicy::Options opt;
+    opt.threads = a.threads;
+    opt.seed = a.seed;
+    try {
+      native = clap::policy::NativePolicy::load(clap::policy::checkpoint_file(a.checkpoint), opt);
+    } catch (const clap::policy::CheckpointError& e) {
+      throw CommandError(e.what());
+    }
+    name = native->info().name;
+    spec.sim.image_width = spec.sim.image_height = native->summary().model.image_size;
+    spec.sim.fovea_zoom = native->summary().model.fovea_zoom;
+  }
+  const eval::PolicyProvider provider = [&](const clap::sim::SimRobot& robot) -> clap::policy::Policy& {
+    if (native) return *native;
+    expert = std::make_unique<clap::tasks::ScriptedExpert>(robot);
+    return *expert;
+  };
+  const eval::AimProbeResult r = eval::probe_aim(provider, spec);
+  std::printf("# %s, %s %s: the planned press (the chunk's first sucking target) from the expert's hover %d "
+              "frames before its first press, and from it moved %.0f mm along +-x and +-y; mm from the face "
+              "centre\n", name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead, a.offset_mm);
+  std::printf("# scene  move_x  move_y   cup_x   cup_y  press_step  press_x  press_y  press_lateral\n");
+  std::ostringstream jsonl;
+  for (const auto& s : r.samples) {
+    std::printf("%7d %7.1f %7.1f %7.1f %7.1f", s.scene, 1e3 * s.offset.x, 1e3 * s.offset.y, 1e3 * s.cup.x, 1e3 * s.cup.y);
+    if (s.planned_press)
+      std::printf(" %11d %8.1f %8.1f %14.1f\n", s.press_step, 1e3 * s.press.x, 1e3 * s.press.y,
+                  1e3 * std::hypot(s.press.x, s.press.y));
+    else
+      std::printf(" %11s\n", "none");
+    jsonl << nlohmann::json{{"scene", s.scene}, {"move_mm", {1e3 * s.offset.x, 1e3 * s.offset.y}},
+                            {"cup_mm", {1e3 * s.cup.x, 1e3 * s.cup.y, 1e3 * s.cup.z}},
+                            {"planned_press", s.planned_press}, {"press_step", s.press_step},
+                            {"press_mm", {1e3 * s.press.x, 1e3 * s.press.y, 1e3 * s.press.z}}}
+                 .dump()
+          << "\n";
+  }
+  const auto scaled = [](std::vector<double> v) {
+    for (auto& x : v) x *= 1e3;
+    return clap::data::quartiles(std::move(v));
+  };
+  const auto unmoved = scaled(r.press_lateral(false)), moved = scaled(r.press_lateral(true));
+  const auto follow = clap::data::quartiles(r.follow());
+  std::printf("# planned press from the face centre (median, q25-q75): from the hover %.1f mm (%.1f-%.1f, %zu "
+              "presses), moved %.1f mm (%.1f-%.1f, %zu)\n",
+              unmoved.median, unmoved.q25, unmoved.q75, unmoved.count, moved.median, moved.q25, moved.q75, moved.count);
+  std::printf("# follow (1: the press moves with the arm, 0: it stays on the block): median %.2f (%.2f-%.2f, %zu "
+              "moves); %d scenes without a press to probe, %d moves out of reach\n",
+              follow.median, follow.q25, follow.q75, follow.count, r.scenes_without_press, r.unreachable);
+  if (!a.out.empty()) {
+    const fs::path out(a.out);
+    fs::create_directories(out);
+    clap::write_text_atomically(out / "samples.jsonl", jsonl.str());
+    const nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert}, {"task", a.task},
+                                   {"colours", a.colours},       {"scenes", a.scenes}, {"seed", a.seed},
+                                   {"lead", a.lead},             {"offset_mm", a.offset_mm},
+                                   {"settle_s", spec.settle_s}};
+    clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
+    const nlohmann::json summary = {{"press_lateral_mm_median", unmoved.median},
+                                    {"moved_press_lateral_mm_median", moved.median},
+                                    {"follow_median", follow.median},
+                                    {"follow_q25", follow.q25},
+                                    {"follow_q75", follow.q75},
+                                    {"moves", follow.count},
+                                    {"scenes_without_press", r.scenes_without_press},
+                                    {"unreachable", r.unreachable}};
+    clap::write_text_atomically(out / "summary.json", summary.dump(2) + "\n");
+  }
+}
+
 struct PerceptionSweepArgs {
   std::string tasks = "P1,P2,P4", errors = "0,2,4,6,8,10,12,15,20", colours = "mono", out;
   int trials = 20;
@@ -412,6 +513,25 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--trials", a.trials, "scenes per point")->capture_default_str()->check(CLI::PositiveNumber);
     c->add_option("--seed", a.seed, "scene, simulator and error seed")->capture_default_str();
     c->callback([] { run_perception_sweep(a); });
+  }
+  {
+    static AimProbeArgs a;
+    auto* c = app.add_subcommand(
+        "aim-probe",
+        "Does the policy aim the press at the block or below the cup: its planned press from the expert's hover "
+        "and from that hover moved sideways");
+    c->add_option("--checkpoint", a.checkpoint, "checkpoint file or training output folder");
+    c->add_flag("--expert", a.expert, "probe the scripted expert instead (it aims: follow 0)");
+    c->add_option("--task", a.task, "P1, P2 or P4")->capture_default_str();
+    c->add_option("--colours", a.colours, "mono or poly")->capture_default_str();
+    c->add_option("--scenes", a.scenes, "evaluation scenes from --seed")->capture_default_str()->check(CLI::PositiveNumber);
+    c->add_option("--seed", a.seed, "scene and flow-noise seed")->capture_default_str();
+    c->add_option("--lead", a.lead, "frames before the expert's first press to take its hover at")
+        ->capture_default_str()->check(CLI::Range(1, 90));
+    c->add_option("--offset", a.offset_mm, "how far the hover is moved sideways, mm")->capture_default_str();
+    c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
+    c->add_option("--out", a.out, "write samples.jsonl, summary.json and config.json here");
+    c->callback([] { run_aim_probe(a); });
   }
   {
     static std::vector<std::string> runs;

@@ -5,7 +5,7 @@ target_link_libraries(clap_eval PUBLIC clap_common clap_runtime nlohmann_json::n
                       PRIVATE clap_warnings)
 if(TARGET clap_sim AND TARGET clap_tasks AND TARGET clap_policy AND TARGET clap_viz
    AND TARGET clap_render AND TARGET clap_collect)
-  target_sources(clap_eval PRIVATE trial.cpp evaluate.cpp study_runner.cpp compare.cpp)
+  target_sources(clap_eval PRIVATE trial.cpp evaluate.cpp study_runner.cpp compare.cpp aim_probe.cpp)
   target_link_libraries(clap_eval PUBLIC clap_sim clap_tasks clap_policy clap_viz clap_render
                         clap_collect)
 endif()

@@ -2,6 +2,7 @@
 // judge together.
 #include <gtest/gtest.h>
 
+#include "clap/eval/aim_probe.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/trial.h"
 #include "clap/sim/sim_robot.h"
@@ -144,6 +145,57 @@ TEST(Trial, AbortReactsWithinNPlusOneSteps) {
 
 // trials.jsonl carries where the presses landed and the blocks were let go,
 // and a line written before those fields existed still reads back, without them.
+// Presses where the cup already is: holds the measured joints and sucks from step 3.
+class PressBelowItself final : public policy::Policy {
+ public:
+  policy::PolicyInfo info() const override { return {"press-below", "full", policy::StateSemantics::kPressure, policy::kChunkSize}; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    policy::ActionChunk c;
+    for (int k = 0; k < policy::kChunkSize; ++k)
+      c.actions.push_back({obs.q, k >= 3 ? SuctionCode::kSuck : SuctionCode::kRelease});
+    return c;
+  }
+};
+
+// The probe tells the two apart: the expert aims at the block from anywhere
+// (follow 0), a policy that presses below itself moves its press with the
+// arm (follow 1). Both press on the expert's own hover.
+TEST(AimProbe, FollowIsZeroForAimAndOneForPressingBelowTheCup) {
+  AimProbeSpec spec;
+  spec.scenes = 1;
+  spec.seed = 11;
+  spec.sim.image_width = spec.sim.image_height = 32;
+  std::unique_ptr<tasks::ScriptedExpert> expert;
+  const auto expert_result = probe_aim(
+      [&](const sim::SimRobot& robot) -> policy::Policy& {
+        expert = std::make_unique<tasks::ScriptedExpert>(robot);
+        return *expert;
+      },
+      spec);
+  PressBelowItself below;
+  const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
+  for (const auto* r : {&expert_result, &below_result}) {
+    EXPECT_EQ(r->scenes_without_press, 0);
+    EXPECT_EQ(r->unreachable, 0);
+    ASSERT_EQ(r->samples.size(), 5u);  // the hover and four moves
+    ASSERT_EQ(r->follow().size(), 4u);
+    // The expert's hover: 10 frames before its press, the lip within millimetres of the centre.
+    EXPECT_LT(std::hypot(r->samples[0].cup.x, r->samples[0].cup.y), 0.003);
+    for (const auto& s : r->samples) {
+      ASSERT_TRUE(s.planned_press);
+      EXPECT_NEAR(s.cup.x - r->samples[0].cup.x, s.offset.x, 0.002);  // the cup came to rest moved
+      EXPECT_NEAR(s.cup.y - r->samples[0].cup.y, s.offset.y, 0.002);
+    }
+  }
+  for (double f : expert_result.follow()) EXPECT_NEAR(f, 0.0, 0.05);
+  for (double f : below_result.follow()) EXPECT_NEAR(f, 1.0, 0.1);
+  for (double d : expert_result.press_lateral(true)) EXPECT_LT(d, 0.002);
+  for (double d : below_result.press_lateral(true)) EXPECT_GT(d, 0.012);
+  EXPECT_EQ(below_result.samples[0].press_step, 3);
+  spec.lead = 0;
+  EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec), std::invalid_argument);
+}
+
 TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   TrialResult t;
   t.method = "full";

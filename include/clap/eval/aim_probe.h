@@ -1,0 +1,73 @@
+// Does a policy aim the press at the block, or where the cup already is?
+//
+// Open loop on demonstrations, a chunk's first sucking target lands a few
+// millimetres from the demonstrated press (policy::add_suction_timing); closed
+// loop the cup comes to rest 20-30 mm beside the block and presses there. A
+// reversed demonstration's approach ends exactly over the press point, so the
+// cup's own position predicts the press as well as the block does, and the
+// two cannot be told apart on demonstration frames. The probe tells them apart
+// in the simulator: it runs the scripted expert on a scene to `lead` frames
+// before its first suction onset, then puts the arm there again and moved
+// sideways by +-offset along x and y (same tool orientation, by inverse
+// kinematics), lets it come to rest, and asks the policy for a chunk from each.
+// Where each chunk first sucks is its planned press (forward kinematics of that
+// step's joint targets), measured from the centre of the top face the expert
+// pressed.
+//
+//   follow = (press_moved - press_unmoved) . offset / |offset|^2
+//
+// is 1 when the planned press moves with the arm (the policy presses below
+// itself) and 0 when it stays on the block (it aims).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "clap/common/types.h"
+#include "clap/eval/trial.h"
+#include "clap/sim/scene_spec.h"
+#include "clap/sim/sim_config.h"
+
+namespace clap::eval {
+
+struct AimProbeSpec {
+  sim::Task task = sim::Task::kP1;
+  sim::Colours colours = sim::Colours::kMono;
+  int scenes = 10;           // evaluation scenes (tasks::evaluation_scenes) from `seed`
+  std::uint64_t seed = 0;
+  int lead = 10;             // frames before the expert's first suction onset
+  double offset_m = 0.015;   // the sideways move of the cup
+  double settle_s = 0.2;     // at rest there, suction released, before observing
+  sim::SimConfig sim;        // cameras as the policy reads them (image size, fovea)
+};
+
+// One hover the policy planned from: the expert's own (offset zero) or moved.
+struct AimProbeSample {
+  int scene = 0;
+  Vec3 offset;                 // the cup's move from the expert's hover (m, world)
+  Vec3 cup;                    // the lip centre it came to rest at, from the face centre (m)
+  bool planned_press = false;  // some step of the chunk sucks
+  int press_step = -1;         // the first that does
+  Vec3 press;                  // that step's lip target, from the face centre (m)
+};
+
+struct AimProbeResult {
+  std::vector<AimProbeSample> samples;
+  int scenes_without_press = 0;  // the expert never sucked, or too early for `lead`
+  int unreachable = 0;           // moved hovers the inverse kinematics could not reach
+
+  // Lateral distances (x, y) of the planned presses from the face centre, of
+  // the unmoved (moved = false) or the moved hovers; metres.
+  std::vector<double> press_lateral(bool moved) const;
+  // The follow ratio of each moved hover whose scene's unmoved hover and
+  // itself both planned a press.
+  std::vector<double> follow() const;
+};
+
+// The policy comes from `provider` once per scene's robot (the scripted
+// expert reads that robot; a learned policy ignores it) and is reset before
+// each chunk. Throws std::invalid_argument for scenes < 1, lead < 1 or
+// offset <= 0.
+AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spec);
+
+}  // namespace clap::eval
