@@ -28,6 +28,8 @@ struct CollectArgs {
   bool patches = false;
   int episodes = 1;
   PatchCounts patches_counts{16, 48, 0, 0, 0};
+  std::vector<double> correction_offsets_mm{1e3 * clap::collect::kCorrectionOffsetMinM,
+                                            1e3 * clap::collect::kCorrectionOffsetMaxM};
   int image_px = 96;
   double fovea_zoom = 0.0;
   double max_seconds = 0.0;
@@ -61,6 +63,7 @@ nlohmann::json to_json(const CollectArgs& a) {
     const PatchCounts& n = a.patches_counts;
     j["patches"] = {{"picks", n.picks}, {"placements", n.placements}, {"recoveries", n.recoveries},
                     {"corrections", n.corrections}, {"place_corrections", n.place_corrections}};
+    if (n.corrections > 0 || n.place_corrections > 0) j["correction_offsets_mm"] = a.correction_offsets_mm;
   } else {
     j["direction"] = a.direction;
     j["episodes"] = a.episodes;
@@ -197,11 +200,18 @@ void add_collect(CLI::App& app) {
                   "recovery patches (with --patches): a missed press, then lift, re-press, seal")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--corrections", a.patches_counts.corrections,
-                  "correction patches (with --patches): the approach ends 8-35 mm off, the descent moves back "
-                  "over the press point, seal, lift")
+                  "correction patches (with --patches): the approach ends off (--correction-offsets), the "
+                  "descent moves back over the press point, seal, lift")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--correction-offsets", a.correction_offsets_mm,
+                  "MIN,MAX: how far off, in mm, the correction patches' approach and the placement corrections' "
+                  "hover end, drawn uniformly per take")
+      ->expected(2)
+      ->delimiter(',')
+      ->capture_default_str();
   cmd->add_option("--place-corrections", a.patches_counts.place_corrections,
-                  "placement correction patches (with --patches): the hover over the slot ends 8-35 mm off, "
+                  "placement correction patches (with --patches): the hover over the slot ends off "
+                  "(--correction-offsets), "
                   "the block is moved back over the set-down point, set down, released")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
@@ -215,6 +225,10 @@ void add_collect(CLI::App& app) {
     base.image_px = a.image_px;
     base.fovea_zoom = a.fovea_zoom;
     base.max_seconds = a.max_seconds;
+    base.correction_offset_min_m = 1e-3 * a.correction_offsets_mm.at(0);
+    base.correction_offset_max_m = 1e-3 * a.correction_offsets_mm.at(1);
+    if (!(base.correction_offset_min_m > 0 && base.correction_offset_min_m <= base.correction_offset_max_m))
+      throw CommandError("--correction-offsets: need 0 < MIN <= MAX (mm)");
     // Validate names before anything touches the disk.
     if (!a.preset.empty()) {
       try {

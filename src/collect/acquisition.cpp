@@ -67,6 +67,8 @@ JointVector varied_start(std::uint64_t seed, const kinematics::ToolGeometry& too
 
 RecordResult record_demonstration(const RecordOptions& o) {
   if (o.image_px < 0) throw std::invalid_argument("record_demonstration: image_px must be >= 0");
+  if (!(o.correction_offset_min_m > 0 && o.correction_offset_min_m <= o.correction_offset_max_m))
+    throw std::invalid_argument("record_demonstration: the correction offsets need 0 < min <= max");
   const auto wall0 = std::chrono::steady_clock::now();
   RecordResult result;
 
@@ -103,12 +105,12 @@ RecordResult record_demonstration(const RecordOptions& o) {
   }
   if (correction) {
     Rng rng = make_rng(o.seed, "hover-offset");
-    op.hover_offset_m = std::uniform_real_distribution<double>(kCorrectionOffsetMinM, kCorrectionOffsetMaxM)(rng);
+    op.hover_offset_m = std::uniform_real_distribution<double>(o.correction_offset_min_m, o.correction_offset_max_m)(rng);
   }
   if (place_correction) {
     Rng rng = make_rng(o.seed, "place-hover-offset");
     op.place_hover_offset_m =
-        std::uniform_real_distribution<double>(kCorrectionOffsetMinM, kCorrectionOffsetMaxM)(rng);
+        std::uniform_real_distribution<double>(o.correction_offset_min_m, o.correction_offset_max_m)(rng);
     op.place_correction_block = std::uniform_int_distribution<int>(0, int(scene.blocks.size()) - 1)(rng);
   }
   auto human = std::make_shared<HumanLikeOperator>(robot, op);

@@ -62,9 +62,11 @@ inline constexpr int kRecoveryLeadFrames = 3;
 // it still touches the face.
 inline constexpr double kRecoveryMissMinM = 0.028, kRecoveryMissMaxM = 0.046;
 // Frames a correction patch keeps before the descent, and how far off the
-// approach (or the hover over the slot) ends, drawn per take: the misses a
-// learned policy's first presses and set-downs make (10-35 mm;
-// docs/results.md, runs TO and TC).
+// approach (or the hover over the slot) ends by default, drawn per take: the
+// misses a learned policy's first presses and set-downs make (10-35 mm;
+// docs/results.md, runs TO and TC). Within about 15 mm of the press point a
+// learned policy plans the press below the cup (docs/results.md, "Where the
+// press is aimed"), so RecordOptions can draw smaller offsets.
 inline constexpr int kCorrectionLeadFrames = 5;
 inline constexpr double kCorrectionOffsetMinM = 0.008, kCorrectionOffsetMaxM = 0.035;
 const char* to_string(Recording r);
@@ -80,6 +82,10 @@ struct RecordOptions {
   // sim_config.h) loses the block in transport in most takes, which a person
   // would redo, so the default stops 6 mm short of the edge. 0 = the limit.
   double off_centre_m = 0.018;
+  // How far off the approach (kCorrectionPatch) or the hover over the slot
+  // (kPlaceCorrectionPatch) ends, drawn uniformly per take; 0 < min <= max.
+  double correction_offset_min_m = kCorrectionOffsetMinM;
+  double correction_offset_max_m = kCorrectionOffsetMaxM;
   int image_px = 96;                 // both cameras; 0 = none
   double fovea_zoom = 0.0;           // > 0: also the "fovea" camera (sim/fovea.h) at image_px
   double max_seconds = 0.0;          // 0: 40 s a block + 20 s (forward hunting is slow)

@@ -191,6 +191,33 @@ TEST(Acquisition, CorrectionPatchStartsOffThePointAndCorrectsOnTheWayDown) {
   EXPECT_EQ(e.contact_regime.back(), CLAP_REGIME_SEALED);
 }
 
+// The offsets are the caller's: drawn small, the approach ends a few
+// millimetres off and still comes down over the centre.
+TEST(Acquisition, CorrectionPatchOffsetsAreTheOnesAskedFor) {
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    RecordOptions o = fast(Recording::kCorrectionPatch, s);
+    o.correction_offset_min_m = 0.003, o.correction_offset_max_m = 0.004;
+    r = record_demonstration(o);
+  }
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  const auto lateral = [&](std::size_t t) { return cup_off_first_block(e, t); };
+  // The hover, just before the descent (the first frames may still be closing on it).
+  const std::size_t hover = kCorrectionLeadFrames - 1;
+  EXPECT_LT(lateral(hover), 0.004 + 0.0015);  // the default draws 8-35 mm
+  EXPECT_GT(lateral(hover), 0.003 - 0.0015);
+  std::size_t press = 0;
+  while (press < e.length() && e.action_suction[press] != std::uint8_t(SuctionCode::kSuck)) ++press;
+  ASSERT_LT(press, e.length());
+  EXPECT_LT(lateral(press), 0.006);
+  RecordOptions bad = fast(Recording::kCorrectionPatch, 1);
+  bad.correction_offset_min_m = 0.01, bad.correction_offset_max_m = 0.005;
+  EXPECT_THROW(record_demonstration(bad), std::invalid_argument);
+  bad.correction_offset_min_m = 0.0;
+  EXPECT_THROW(record_demonstration(bad), std::invalid_argument);
+}
+
 // A placement correction patch starts holding the block above the pad but off
 // the set-down point, moves back over it on the way down, and ends let go
 // with the block on its goal.
