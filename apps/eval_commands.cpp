@@ -7,6 +7,8 @@
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -19,7 +21,6 @@
 #include "clap/eval/study.h"
 #include "clap/eval/tables.h"
 #include "clap/policy/native_policy.h"
-#include "clap/tasks/expert.h"
 #include "clap/viz/plot.h"
 #include "command_registry.h"
 
@@ -43,6 +44,15 @@ fs::path find_shipped_checkpoint() {
          dir = dir.parent_path())
       if (fs::exists(dir / kShippedCheckpoint)) return dir / kShippedCheckpoint;
   return {};
+}
+
+// A task and a colour scheme by name; a bad name is the command's error.
+std::pair<clap::sim::Task, clap::sim::Colours> parse_setting(const std::string& task, const std::string& colours) {
+  try {
+    return {clap::sim::task_from_string(task), clap::sim::colours_from_string(colours)};
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
 }
 
 struct EvalArgs {
@@ -75,12 +85,7 @@ void run_eval(const EvalArgs& a) {
   if (a.perception_error_mm > 0 && !a.expert) throw CommandError("--perception-error is the scripted expert's: give --expert");
   source.expert_perception_error_m = a.perception_error_mm * 1e-3;
   eval::SettingSpec setting;
-  try {
-    setting.task = clap::sim::task_from_string(a.task);
-    setting.colours = clap::sim::colours_from_string(a.colours);
-  } catch (const std::invalid_argument& e) {
-    throw CommandError(e.what());
-  }
+  std::tie(setting.task, setting.colours) = parse_setting(a.task, a.colours);
   setting.trials = a.trials;
   setting.seed = a.seed;
   setting.regime = a.regime;
@@ -236,36 +241,27 @@ void run_aim_probe(const AimProbeArgs& a) {
   if (a.expert == !a.checkpoint.empty()) throw CommandError("give exactly one of --checkpoint CKPT or --expert");
   if (!(a.offset_mm > 0)) throw CommandError("--offset must be > 0 mm");
   eval::AimProbeSpec spec;
-  try {
-    spec.task = clap::sim::task_from_string(a.task);
-    spec.colours = clap::sim::colours_from_string(a.colours);
-  } catch (const std::invalid_argument& e) {
-    throw CommandError(e.what());
-  }
+  std::tie(spec.task, spec.colours) = parse_setting(a.task, a.colours);
   spec.scenes = a.scenes;
   spec.seed = a.seed;
   spec.lead = a.lead;
   spec.offset_m = a.offset_mm * 1e-3;
-  std::unique_ptr<clap::policy::NativePolicy> native;
-  std::unique_ptr<clap::tasks::ScriptedExpert> expert;
-  std::string name = "expert";
-  if (!a.expert) {
-    clap::policy::NativePolicy::Options opt;
-    opt.threads = a.threads;
-    opt.seed = a.seed;
-    try {
-      native = clap::policy::NativePolicy::load(clap::policy::checkpoint_file(a.checkpoint), opt);
-    } catch (const clap::policy::CheckpointError& e) {
-      throw CommandError(e.what());
-    }
-    name = native->info().name;
-    spec.sim.image_width = spec.sim.image_height = native->summary().model.image_size;
-    spec.sim.fovea_zoom = native->summary().model.fovea_zoom;
+  eval::PolicySource source;
+  source.expert = a.expert;
+  source.checkpoint = a.checkpoint.empty() ? fs::path() : clap::policy::checkpoint_file(a.checkpoint);
+  source.threads = a.threads;
+  source.seed = a.seed;
+  std::unique_ptr<eval::PolicyFactory> factory;
+  try {
+    factory = std::make_unique<eval::PolicyFactory>(source);
+  } catch (const clap::policy::CheckpointError& e) {
+    throw CommandError(e.what());
   }
+  const std::string name = factory->native() ? factory->native()->info().name : factory->method();
+  if (factory->native()) spec.sim.image_width = spec.sim.image_height = factory->native()->summary().model.image_size;
+  spec.sim.fovea_zoom = factory->fovea_zoom();
   const eval::PolicyProvider provider = [&](const clap::sim::SimRobot& robot) -> clap::policy::Policy& {
-    if (native) return *native;
-    expert = std::make_unique<clap::tasks::ScriptedExpert>(robot);
-    return *expert;
+    return factory->for_robot(robot);
   };
   const eval::AimProbeResult r = eval::probe_aim(provider, spec);
   std::printf("# %s, %s %s: the planned press (the chunk's first sucking target) from the expert's hover %d "

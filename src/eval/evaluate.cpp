@@ -235,57 +235,43 @@ void write_contact_trace_png(const fs::path& path, const std::vector<TraceSample
   both.save_png(path);
 }
 
-namespace {
-
-// Owns whichever policy a trial uses.
-class PolicyFactory {
- public:
-  explicit PolicyFactory(const PolicySource& source) : source_(source) {
-    if (!source.expert) {
-      policy::NativePolicy::Options opt;
-      opt.threads = source.threads;
-      opt.seed = source.seed;
-      opt.noise_scale = source.noise_scale;
-      opt.euler_steps = source.euler_steps;
-      native_ = policy::NativePolicy::load(source.checkpoint, opt);
-      variant_ = native_->variant().name;
-      if (!source.variant_override.empty() && source.variant_override != variant_) {
-        const auto& over = policy::variant_by_name(source.variant_override);
-        const auto& own = native_->variant();
-        // Only a runtime difference can be switched on a trained model.
-        if (over.semantics != own.semantics || over.fusion != own.fusion)
-          throw std::invalid_argument("variant '" + over.name + "' needs its own model; '" +
-                                      source.checkpoint.string() + "' was trained as '" +
-                                      own.name + "'");
-        variant_ = over.name;
-      }
-    } else {
-      variant_ = source.variant_override.empty() ? "full" : source.variant_override;
+PolicyFactory::PolicyFactory(const PolicySource& source) : source_(source) {
+  if (!source.expert) {
+    policy::NativePolicy::Options opt;
+    opt.threads = source.threads;
+    opt.seed = source.seed;
+    opt.noise_scale = source.noise_scale;
+    opt.euler_steps = source.euler_steps;
+    native_ = policy::NativePolicy::load(source.checkpoint, opt);
+    variant_ = native_->variant().name;
+    if (!source.variant_override.empty() && source.variant_override != variant_) {
+      const auto& over = policy::variant_by_name(source.variant_override);
+      const auto& own = native_->variant();
+      // Only a runtime difference can be switched on a trained model.
+      if (over.semantics != own.semantics || over.fusion != own.fusion)
+        throw std::invalid_argument("variant '" + over.name + "' needs its own model; '" +
+                                    source.checkpoint.string() + "' was trained as '" + own.name + "'");
+      variant_ = over.name;
     }
+  } else {
+    variant_ = source.variant_override.empty() ? "full" : source.variant_override;
   }
+}
 
-  const std::string& variant() const { return variant_; }
-  // The fovea zoom the checkpoint reads (0: none): the simulator renders it.
-  double fovea_zoom() const { return native_ ? native_->summary().model.fovea_zoom : 0.0; }
-  std::string method() const { return source_.expert ? "expert" : variant_; }
+PolicyFactory::~PolicyFactory() = default;
 
-  policy::Policy& for_robot(const sim::SimRobot& robot) {
-    if (native_) return *native_;
-    tasks::ExpertConfig cfg;
-    cfg.seed = source_.seed;
-    cfg.perception_error_m = source_.expert_perception_error_m;
-    expert_ = std::make_unique<tasks::ScriptedExpert>(robot, cfg);
-    return *expert_;
-  }
+double PolicyFactory::fovea_zoom() const { return native_ ? native_->summary().model.fovea_zoom : 0.0; }
 
- private:
-  PolicySource source_;
-  std::string variant_;
-  std::unique_ptr<policy::NativePolicy> native_;
-  std::unique_ptr<tasks::ScriptedExpert> expert_;
-};
+std::string PolicyFactory::method() const { return source_.expert ? "expert" : variant_; }
 
-}  // namespace
+policy::Policy& PolicyFactory::for_robot(const sim::SimRobot& robot) {
+  if (native_) return *native_;
+  tasks::ExpertConfig cfg;
+  cfg.seed = source_.seed;
+  cfg.perception_error_m = source_.expert_perception_error_m;
+  expert_ = std::make_unique<tasks::ScriptedExpert>(robot, cfg);
+  return *expert_;
+}
 
 SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& setting,
                                const ArtefactOptions& artefacts) {

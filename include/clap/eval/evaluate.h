@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,13 @@
 #include "clap/eval/statistics.h"
 #include "clap/policy/policy.h"
 #include "clap/eval/trial.h"
+
+namespace clap::policy {
+class NativePolicy;
+}
+namespace clap::tasks {
+class ScriptedExpert;
+}
 
 namespace clap::eval {
 
@@ -36,6 +44,32 @@ struct PolicySource {
   double noise_scale = 1.0;          // policy::NativePolicy::Options::noise_scale
   int euler_steps = 0;               // policy::NativePolicy::Options::euler_steps (0: the checkpoint's)
   double expert_perception_error_m = 0.0;  // tasks::ExpertConfig::perception_error_m
+};
+
+// Owns whichever policy a trial uses: the checkpoint's NativePolicy, loaded
+// once, or a scripted expert made for each trial's robot (it reads that
+// robot's privileged state). Throws CheckpointError for a bad checkpoint and
+// std::invalid_argument for a variant the checkpoint cannot run as.
+class PolicyFactory {
+ public:
+  explicit PolicyFactory(const PolicySource& source);
+  ~PolicyFactory();
+  PolicyFactory(const PolicyFactory&) = delete;
+  PolicyFactory& operator=(const PolicyFactory&) = delete;
+
+  const std::string& variant() const { return variant_; }
+  // The fovea zoom the checkpoint reads (0: none): the simulator renders it.
+  double fovea_zoom() const;
+  std::string method() const;  // "expert" or the variant
+  // The loaded checkpoint (null for the expert).
+  const policy::NativePolicy* native() const { return native_.get(); }
+  policy::Policy& for_robot(const sim::SimRobot& robot);
+
+ private:
+  PolicySource source_;
+  std::string variant_;
+  std::unique_ptr<policy::NativePolicy> native_;
+  std::unique_ptr<tasks::ScriptedExpert> expert_;
 };
 
 // The joint-target low-pass every evaluation runs with (ExecutorConfig::
