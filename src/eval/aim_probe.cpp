@@ -1,5 +1,6 @@
 #include "clap/eval/aim_probe.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -35,7 +36,7 @@ std::optional<Hover> expert_hover(const sim::SceneSpec& scene, const AimProbeSpe
   tasks::run_expert_trial(scene, options, [&](const sim::SimRobot& robot, const tasks::ExpertTick& tick) {
     const int t = static_cast<int>(q_after.size());
     if (!hover && !sucking && tick.command == SuctionCode::kSuck && t - spec.lead >= 1) {
-      // The face nearest the lip at the onset, as the judge measures presses.
+      // The top face whose centre is nearest the lip at the onset: the one pressed.
       double nearest = std::numeric_limits<double>::infinity();
       for (const Pose& block : robot.block_poses()) {
         const Vec3 c = tasks::top_face_centre(block);
