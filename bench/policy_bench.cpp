@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <unistd.h>
 
+#include "clap/common/cpu.h"
 #include "clap/policy/native_policy.h"
 #include "clap/policy/transforms.h"
 #include "clap/policy/synthetic.h"
@@ -65,6 +66,11 @@ void BM_TrainStep(benchmark::State& state) {
   o.config.batch = static_cast<int>(state.range(0));
   o.config.encoder = state.range(1) ? EncoderMode::kPretrained : EncoderMode::kEndToEnd;
   o.config.bf16 = state.range(2) != 0;
+  if (o.config.bf16 && clap::cpu_has_native_bf16() == false) {
+    // The trainer would run these in fp32 (trainer.cpp); bf16:0 rows are the figure here.
+    state.SkipWithError("no native bf16 on this CPU: the trainer trains in fp32");
+    return;
+  }
   const std::int64_t steps = 40;
   o.config.steps = steps;
   const auto eps = episodes(2);

@@ -11,11 +11,13 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <functional>
 #include <limits>
 #include <sstream>
 
+#include "clap/common/cpu.h"
 #include "clap/common/files.h"
 #include "clap/data/episode_io.h"
 #include "clap/kinematics/z1_kinematics.h"
@@ -368,7 +370,9 @@ std::filesystem::path checkpoint_file(const std::filesystem::path& p) {
 
 namespace {
 
-// Enables bf16 autocast on the CPU for a scope (FACTS §7: 2-5x faster here).
+// Enables bf16 autocast on the CPU for a scope: 2-5x faster than fp32 on a
+// CPU with native bf16 (FACTS §7), 15x slower on one without (train_impl
+// falls back there).
 struct AutocastScope {
   explicit AutocastScope(bool on) : on_(on) {
     if (!on_) return;
@@ -882,6 +886,13 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     cfg.steps = std::max(steps, cfg.steps);
     cfg.kill_after_step = opt.config.kill_after_step;
     cfg.poison_loss_at_step = opt.config.poison_loss_at_step;
+  }
+  // bf16 pays only where the CPU does it natively; emulated (AVX2 only) a
+  // batch-32 step measured 4.3 s against 0.29 s in fp32 (docs/results.md,
+  // "Speed"). The run's config.json records what it ran with.
+  if (cfg.bf16 && cpu_has_native_bf16() == false) {
+    std::fprintf(stderr, "train: this CPU has no native bf16 (AVX-512 BF16 or AMX); training in fp32\n");
+    cfg.bf16 = false;
   }
   ModelConfig mc = opt.resume ? resume_meta.at("model").get<ModelConfig>() : model_preset(cfg.model);
   if (!opt.resume && cfg.keypoints >= 0) mc.keypoints = cfg.keypoints;

@@ -251,7 +251,7 @@ struct TrainConfig {
   std::uint64_t seed = 0;        // root seed: batches, flow noise, init
   int stride = 3;                // observation subsampling (frames between samples)
   int threads = 1;               // at::set_num_threads (1: the machine is shared, see bench)
-  bool bf16 = true;              // CPU autocast to bfloat16
+  bool bf16 = true;              // CPU autocast to bfloat16, where the CPU has it natively (cpu.h)
   EncoderMode encoder = EncoderMode::kEndToEnd;
   std::int64_t pretrain_steps = 400;  // encoder pretraining on privileged labels
   // With keypoints: also teach the wrist camera's maps, from the labels

@@ -1,13 +1,30 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
+#include "clap/common/cpu.h"
 #include "clap/common/files.h"
 #include "clap/common/rng.h"
 #include "clap/common/types.h"
 
 namespace clap {
 namespace {
+
+// cpuid agrees with the kernel's own reading of the CPU's flags.
+TEST(Cpu, NativeBf16AsTheKernelListsIt) {
+  std::ifstream cpuinfo("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(cpuinfo, line) && line.rfind("flags", 0) != 0) {
+  }
+  const auto native = cpu_has_native_bf16();
+  if (line.empty() || !native) GTEST_SKIP() << "no /proc/cpuinfo flags, or not x86-64";
+  std::istringstream words(line);
+  bool listed = false;
+  for (std::string w; words >> w;) listed = listed || w == "avx512_bf16" || w == "amx_bf16";
+  EXPECT_EQ(*native, listed);
+}
 
 TEST(Regime, Eq1BoundariesAreHalfOpen) {
   const clap_thresholds t = clap_default_thresholds();

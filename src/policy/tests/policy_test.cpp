@@ -8,6 +8,7 @@
 #include <numbers>
 #include <random>
 
+#include "clap/common/cpu.h"
 #include "clap/common/files.h"
 #include "clap/data/episode_io.h"
 #include "clap/policy/chunk_tracking.h"
@@ -1019,6 +1020,18 @@ TEST(ApproachWeights, WeighTheWindowBeforeEachSuctionChangeAndKeepPaddingOut) {
 // per-step normaliser that unscaled a step by another step's range would
 // miss the targets.
 class TrainingFit : public ::testing::TestWithParam<ActionNormalisation> {};
+
+// bf16 asked for runs only where the CPU has it natively; the run says what it ran.
+TEST(Trainer, Bf16WhereTheCpuHasItAndFp32Elsewhere) {
+  const auto out = temp_dir("bf16");
+  auto o = smoke_options(out);
+  o.config.bf16 = true;
+  o.config.steps = 2;
+  train_on_episodes(o, {synthetic_episode(11)});
+  const auto ran = nlohmann::json::parse(read_text(out / "config.json")).at("train").at("bf16").get<bool>();
+  EXPECT_EQ(ran, cpu_has_native_bf16().value_or(true));
+  fs::remove_all(out);
+}
 
 TEST_P(TrainingFit, LossFallsAndSampledChunksMatchTargets) {
   const auto out = temp_dir("fit-" + to_string(GetParam()));

@@ -1,0 +1,14 @@
+// What the CPU this runs on can do, where the project's choices depend on it.
+#pragma once
+
+#include <optional>
+
+namespace clap {
+
+// Whether the CPU does bfloat16 arithmetic natively (x86-64: AVX-512 BF16 or
+// AMX-BF16, by cpuid). Without it oneDNN emulates bf16, and autocast to it
+// is many times slower than float32 instead of faster (docs/results.md,
+// "Speed"). Empty where the architecture gives no answer (not x86-64).
+std::optional<bool> cpu_has_native_bf16();
+
+}  // namespace clap
