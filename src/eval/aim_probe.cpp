@@ -82,8 +82,7 @@ AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const Joi
 std::vector<double> AimProbeResult::press_lateral(bool moved) const {
   std::vector<double> out;
   for (const auto& s : samples) {
-    const bool is_moved = s.offset.x != 0 || s.offset.y != 0;
-    if (is_moved == moved && s.planned_press) out.push_back(std::hypot(s.press.x, s.press.y));
+    if (s.moved() == moved && s.planned_press) out.push_back(std::hypot(s.press.x, s.press.y));
   }
   return out;
 }
@@ -92,8 +91,7 @@ std::vector<double> AimProbeResult::follow() const {
   std::vector<double> out;
   const AimProbeSample* unmoved = nullptr;
   for (const auto& s : samples) {
-    const bool is_moved = s.offset.x != 0 || s.offset.y != 0;
-    if (!is_moved) {
+    if (!s.moved()) {
       unmoved = &s;
       continue;
     }

@@ -49,6 +49,7 @@ struct AimProbeSample {
   bool planned_press = false;  // some step of the chunk sucks
   int press_step = -1;         // the first that does
   Vec3 press;                  // that step's lip target, from the face centre (m)
+  bool moved() const { return offset.x != 0 || offset.y != 0; }
 };
 
 struct AimProbeResult {
