@@ -30,6 +30,7 @@ struct CollectArgs {
   PatchCounts patches_counts{16, 48, 0, 0, 0};
   std::vector<double> correction_offsets_mm{1e3 * clap::collect::kCorrectionOffsetMinM,
                                             1e3 * clap::collect::kCorrectionOffsetMaxM};
+  double correction_dwell_s = 0.0;
   int image_px = 96;
   double fovea_zoom = 0.0;
   double max_seconds = 0.0;
@@ -64,6 +65,7 @@ nlohmann::json to_json(const CollectArgs& a) {
     j["patches"] = {{"picks", n.picks}, {"placements", n.placements}, {"recoveries", n.recoveries},
                     {"corrections", n.corrections}, {"place_corrections", n.place_corrections}};
     if (n.corrections > 0 || n.place_corrections > 0) j["correction_offsets_mm"] = a.correction_offsets_mm;
+    if (n.corrections > 0) j["correction_dwell_s"] = a.correction_dwell_s;
   } else {
     j["direction"] = a.direction;
     j["episodes"] = a.episodes;
@@ -209,6 +211,11 @@ void add_collect(CLI::App& app) {
       ->expected(2)
       ->delimiter(',')
       ->capture_default_str();
+  cmd->add_option("--correction-dwell", a.correction_dwell_s,
+                  "seconds the correction patches' cup rests at its off hover before the descent moves it back "
+                  "(0 = at once)")
+      ->check(CLI::Range(0.0, 5.0))
+      ->capture_default_str();
   cmd->add_option("--place-corrections", a.patches_counts.place_corrections,
                   "placement correction patches (with --patches): the hover over the slot ends off "
                   "(--correction-offsets), "
@@ -227,6 +234,7 @@ void add_collect(CLI::App& app) {
     base.max_seconds = a.max_seconds;
     base.correction_offset_min_m = 1e-3 * a.correction_offsets_mm.at(0);
     base.correction_offset_max_m = 1e-3 * a.correction_offsets_mm.at(1);
+    base.correction_dwell_s = a.correction_dwell_s;
     if (!(base.correction_offset_min_m > 0 && base.correction_offset_min_m <= base.correction_offset_max_m))
       throw CommandError("--correction-offsets: need 0 < MIN <= MAX (mm)");
     // Validate names before anything touches the disk.

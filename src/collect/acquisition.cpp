@@ -69,6 +69,8 @@ RecordResult record_demonstration(const RecordOptions& o) {
   if (o.image_px < 0) throw std::invalid_argument("record_demonstration: image_px must be >= 0");
   if (!(o.correction_offset_min_m > 0 && o.correction_offset_min_m <= o.correction_offset_max_m))
     throw std::invalid_argument("record_demonstration: the correction offsets need 0 < min <= max");
+  if (!(o.correction_dwell_s >= 0 && o.correction_dwell_s <= 5.0))
+    throw std::invalid_argument("record_demonstration: the correction dwell must be in [0, 5] s");
   const auto wall0 = std::chrono::steady_clock::now();
   RecordResult result;
 
@@ -106,6 +108,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   if (correction) {
     Rng rng = make_rng(o.seed, "hover-offset");
     op.hover_offset_m = std::uniform_real_distribution<double>(o.correction_offset_min_m, o.correction_offset_max_m)(rng);
+    op.hover_dwell_s = o.correction_dwell_s;
   }
   if (place_correction) {
     Rng rng = make_rng(o.seed, "place-hover-offset");

@@ -120,6 +120,14 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
         // The approach ended off: the way down moves back over the press point.
         start_ = add(add(contact_, miss_), hover_);
         end_ = add(contact_, miss_);
+        const int dwell = int(std::lround(config_.hover_dwell_s / kDt));
+        if (dwell > 0) {
+          // Rest at the off hover first, then go down and back as above.
+          keys_.push_back({0, add(s.from.position(), start_)});
+          keys_.push_back({dwell, add(s.from.position(), start_)});
+          keys_.push_back({dwell + std::max(1, s.ticks), add(s.to.position(), end_)});
+          s.ticks = keys_.back().tick;
+        }
         hover_ = {};
         break;
       }

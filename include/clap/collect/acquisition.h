@@ -86,6 +86,9 @@ struct RecordOptions {
   // (kPlaceCorrectionPatch) ends, drawn uniformly per take; 0 < min <= max.
   double correction_offset_min_m = kCorrectionOffsetMinM;
   double correction_offset_max_m = kCorrectionOffsetMaxM;
+  // kCorrectionPatch: seconds the cup rests at the off hover before moving
+  // back (OperatorConfig::hover_dwell_s); 0 = it moves back at once.
+  double correction_dwell_s = 0.0;
   int image_px = 96;                 // both cameras; 0 = none
   double fovea_zoom = 0.0;           // > 0: also the "fovea" camera (sim/fovea.h) at image_px
   double max_seconds = 0.0;          // 0: 40 s a block + 20 s (forward hunting is slow)

@@ -20,7 +20,8 @@
 //     re-press go straight back to the contact point.
 //   - an approach that ends off for correction patches: the approach to each
 //     block ends `hover_offset_m` from above its contact point, in a drawn
-//     direction, and the descent moves back over the point on its way down;
+//     direction, and the descent moves back over the point on its way down
+//     (after holding the cup still there for `hover_dwell_s`, when set);
 //   - the same for one placement (`place_hover_offset_m`, for the
 //     `place_correction_block`-th block the task places): the carry and the
 //     hover end off the set-down point; the block is moved back over it at the
@@ -74,6 +75,10 @@ struct OperatorConfig {
   double miss_offset_m = 0.0;
   // Correction patches: how far off the approach ends (0 = on the point).
   double hover_offset_m = 0.0;
+  // Correction patches: how long the cup rests at that off hover before the
+  // descent moves it back (0 = it moves back at once). A cup at rest beside a
+  // block is where a learned policy plans its press below itself (clap aim-probe).
+  double hover_dwell_s = 0.0;
   // Placement correction patches: how far off the hover over the slot ends
   // (0 = on the point), and for which block, counted in the order placed.
   double place_hover_offset_m = 0.0;

@@ -218,6 +218,50 @@ TEST(Acquisition, CorrectionPatchOffsetsAreTheOnesAskedFor) {
   EXPECT_THROW(record_demonstration(bad), std::invalid_argument);
 }
 
+// With a dwell, the correction patch's cup rests at its off hover before the
+// descent moves it back; without one it is already going down and back there.
+TEST(Acquisition, CorrectionPatchDwellRestsAtTheOffHoverFirst) {
+  constexpr double kDwellS = 0.3;  // 9 frames
+  const auto record = [](double dwell_s) {
+    RecordResult r;
+    for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+      RecordOptions o = fast(Recording::kCorrectionPatch, s);
+      o.correction_offset_min_m = o.correction_offset_max_m = 0.012;
+      o.correction_dwell_s = dwell_s;
+      r = record_demonstration(o);
+    }
+    return r;
+  };
+  const RecordResult rested = record(kDwellS), direct = record(0.0);
+  ASSERT_TRUE(rested.ok) << rested.why;
+  ASSERT_TRUE(direct.ok) << direct.why;
+  ASSERT_EQ(rested.episode.meta.seed, direct.episode.meta.seed);
+  // The leader arm's latency and the controller's lag let the rest, and the
+  // move, show a few frames late: compare 10 frames on.
+  const std::size_t hover = kCorrectionLeadFrames - 1, later = hover + 10;
+  const auto lateral = [](const data::Episode& e, std::size_t t) { return cup_off_first_block(e, t); };
+  const auto height = [](const data::Episode& e, std::size_t t) { return e.privileged_state[t][2]; };
+  ASSERT_GT(rested.episode.length(), later);
+  // At rest: still off by the offset and at the hover's height.
+  EXPECT_GT(lateral(rested.episode, later), 0.012 - 0.002);
+  EXPECT_NEAR(height(rested.episode, later), height(rested.episode, hover), 0.002);
+  // No dwell: by then well on the way down and back.
+  EXPECT_LT(lateral(direct.episode, later), lateral(rested.episode, later) - 0.003);
+  EXPECT_LT(height(direct.episode, later), height(direct.episode, hover) - 0.005);
+  // Either way the press is made over the point, and the rest adds its frames.
+  for (const RecordResult* r : {&rested, &direct}) {
+    const data::Episode& e = r->episode;
+    std::size_t press = 0;
+    while (press < e.length() && e.action_suction[press] != std::uint8_t(SuctionCode::kSuck)) ++press;
+    ASSERT_LT(press, e.length());
+    EXPECT_LT(lateral(e, press), 0.006);
+  }
+  EXPECT_GE(rested.episode.length(), direct.episode.length() + 6);
+  RecordOptions bad = fast(Recording::kCorrectionPatch, 1);
+  bad.correction_dwell_s = -0.1;
+  EXPECT_THROW(record_demonstration(bad), std::invalid_argument);
+}
+
 // A placement correction patch starts holding the block above the pad but off
 // the set-down point, moves back over it on the way down, and ends let go
 // with the block on its goal.
