@@ -29,7 +29,7 @@ using clap::cli::CommandError;
 namespace policy = clap::policy;
 
 struct TrainArgs {
-  std::string data, validation, out, variant = "full", preset = "quick", task, model, encoder, action_norm;
+  std::string data, validation, out, variant = "full", preset = "quick", task, model, encoder, action_norm, init_from;
   std::int64_t steps = 0, pretrain_steps = -1;
   int batch = 0, threads = 0, keypoints = -1, object_tokens = -1, tool_state = -1, object_yaw = -1,
       object_turn = -1;
@@ -43,6 +43,26 @@ struct TrainArgs {
 
 void run_train(const TrainArgs& a) {
   policy::TrainOptions o;
+  if (!a.init_from.empty()) {
+    if (a.resume)
+      throw CommandError("--init-from starts a new run from a checkpoint; --resume continues OUT's own: give one");
+    // What builds the model, and what the weights' inputs and outputs mean, come with the checkpoint.
+    const bool shapes_model = !a.model.empty() || !a.encoder.empty() || !a.action_norm.empty() ||
+                              a.variant != "full" || a.keypoints >= 0 || a.object_tokens >= 0 ||
+                              a.tool_state >= 0 || a.object_yaw >= 0 || a.object_turn >= 0 || a.fovea_zoom > 0 ||
+                              a.wrist_keypoints || a.true_object_positions || a.true_object_offsets;
+    if (shapes_model)
+      throw CommandError(
+          "--init-from: the model, variant, encoder, action normalisation and object-token options come with the "
+          "checkpoint; leave them out");
+    try {
+      o.init_from = clap::policy::checkpoint_file(a.init_from);
+    } catch (const std::exception& e) {
+      throw CommandError(std::string("--init-from: ") + e.what());
+    }
+    if (!std::filesystem::exists(o.init_from))
+      throw CommandError("--init-from: no checkpoint at '" + o.init_from.string() + "'");
+  }
   try {
     o.config = policy::train_preset(a.preset);
     o.config.variant = policy::variant_by_name(a.variant).name;
@@ -96,6 +116,9 @@ void run_train(const TrainArgs& a) {
   if (a.resume && r.encoder_pretrain_seconds > 0) {
     std::printf(", token caching %.1f s (the encoder was pretrained by the first run: its figures are in config.json)",
                 r.encoder_pretrain_seconds);
+  } else if (!o.init_from.empty() && r.encoder_pretrain_seconds > 0) {
+    std::printf(", token caching %.1f s (the encoder came pretrained with %s)", r.encoder_pretrain_seconds,
+                o.init_from.c_str());
   } else if (r.encoder_pretrain_seconds > 0) {
     std::printf(", encoder pretraining and caching %.1f s (block x/y RMS error %.1f mm on training frames",
                 r.encoder_pretrain_seconds, r.encoder_block_rmse_mm);
@@ -557,6 +580,10 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--seed", args->seed, "Root seed");
   train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");
   train->add_flag("--resume", args->resume, "Continue from OUT/checkpoint.pt");
+  train->add_option("--init-from", args->init_from,
+                    "Fine-tune: start from this checkpoint's weights (file or training folder), with its model, "
+                    "variant, encoder, tokenizer and normalisers, and a fresh optimiser and schedule "
+                    "(--steps, --lr); a pretrained encoder is not pretrained again");
   train->callback([args] { run_train(*args); });
 
   auto* pol = app.add_subcommand("policy", "Inspect and run native policy checkpoints");

@@ -866,6 +866,15 @@ void write_loss_png(const std::filesystem::path& path, const std::vector<LossRow
   plot.save_png(path);
 }
 
+// Copies every parameter and buffer of `from` into `to`, of the same build.
+void copy_weights(const PolicyModel& from, PolicyModel& to) {
+  torch::NoGradGuard no_grad;
+  const auto src = from->named_parameters(), dst = to->named_parameters();
+  for (const auto& p : src) dst[p.key()].copy_(p.value());
+  const auto src_buffers = from->named_buffers(), dst_buffers = to->named_buffers();
+  for (const auto& b : src_buffers) dst_buffers[b.key()].copy_(b.value());
+}
+
 // `fill` adds the training episodes (one in memory at a time when read from
 // files); `fill_validation`, when set, the held-out ones.
 TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDataset&)>& fill,
@@ -873,11 +882,14 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   namespace fs = std::filesystem;
   TrainConfig cfg = opt.config;
   validate(cfg);
-  const auto& variant = variant_by_name(cfg.variant);
   const fs::path ckpt = opt.out_dir / "checkpoint.pt";
   at::set_num_threads(cfg.threads);
 
-  nlohmann::json resume_meta;
+  // What the model, tokenizer and normalisers are taken from rather than
+  // built: the run's own checkpoint when resuming, the one fine-tuned from
+  // when initialising (--init-from); null when training from scratch.
+  nlohmann::json resume_meta, init_meta;
+  const bool initialising = !opt.resume && !opt.init_from.empty();
   if (opt.resume) {
     resume_meta = detail::read_checkpoint_meta(ckpt);
     // The resumed run keeps the configuration it started with.
@@ -886,7 +898,27 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     cfg.steps = std::max(steps, cfg.steps);
     cfg.kill_after_step = opt.config.kill_after_step;
     cfg.poison_loss_at_step = opt.config.poison_loss_at_step;
+  } else if (initialising) {
+    init_meta = detail::read_checkpoint_meta(opt.init_from);
+    // The weights' meaning comes with them: what built the model and what its
+    // inputs and outputs are normalised by. The schedule is this run's own.
+    const auto built = init_meta.at("train").get<TrainConfig>();
+    cfg.variant = init_meta.at("variant").get<std::string>();
+    cfg.model = built.model;
+    cfg.encoder = built.encoder;
+    cfg.keypoints = built.keypoints;
+    cfg.object_tokens = built.object_tokens;
+    cfg.tool_state = built.tool_state;
+    cfg.object_yaw = built.object_yaw;
+    cfg.object_turn = built.object_turn;
+    cfg.fovea_zoom = built.fovea_zoom;
+    cfg.true_object_positions = built.true_object_positions;
+    cfg.true_object_offsets = built.true_object_offsets;
+    cfg.wrist_keypoints = built.wrist_keypoints;
+    cfg.action_normalisation = built.action_normalisation;
   }
+  const nlohmann::json* inherited = opt.resume ? &resume_meta : initialising ? &init_meta : nullptr;
+  const auto& variant = variant_by_name(cfg.variant);
   // bf16 pays only where the CPU does it natively; emulated (AVX2 only) a
   // batch-32 step measured 4.3 s against 0.29 s in fp32 (docs/results.md,
   // "Speed"). The run's config.json records what it ran with.
@@ -894,33 +926,33 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     std::fprintf(stderr, "train: this CPU has no native bf16 (AVX-512 BF16 or AMX); training in fp32\n");
     cfg.bf16 = false;
   }
-  ModelConfig mc = opt.resume ? resume_meta.at("model").get<ModelConfig>() : model_preset(cfg.model);
-  if (!opt.resume && cfg.keypoints >= 0) mc.keypoints = cfg.keypoints;
+  ModelConfig mc = inherited ? inherited->at("model").get<ModelConfig>() : model_preset(cfg.model);
+  if (!inherited && cfg.keypoints >= 0) mc.keypoints = cfg.keypoints;
   // Object tokens read the trained maps: fewer than three keypoint maps
   // turn them off unless they were asked for (then validation says why not).
-  if (!opt.resume && mc.keypoints < 3) mc.object_tokens = 0;
-  if (!opt.resume && cfg.object_tokens >= 0) mc.object_tokens = cfg.object_tokens;
+  if (!inherited && mc.keypoints < 3) mc.object_tokens = 0;
+  if (!inherited && cfg.object_tokens >= 0) mc.object_tokens = cfg.object_tokens;
   // Yaw is read at the object tokens' peaks: none, no yaw, unless asked for.
-  if (!opt.resume && mc.object_tokens == 0) mc.object_yaw = false;
-  if (!opt.resume && cfg.object_yaw >= 0) mc.object_yaw = cfg.object_yaw != 0;
-  if (!opt.resume && !mc.object_yaw) mc.object_turn = false;  // the turn is a difference of yaws
-  if (!opt.resume && cfg.object_turn >= 0) mc.object_turn = cfg.object_turn != 0;
-  if (!opt.resume && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
-  if (!opt.resume) mc.fovea_zoom = cfg.fovea_zoom;
-  if (!opt.resume) mc.true_object_positions = cfg.true_object_positions;
-  if (!opt.resume) mc.true_object_offsets = cfg.true_object_offsets;
+  if (!inherited && mc.object_tokens == 0) mc.object_yaw = false;
+  if (!inherited && cfg.object_yaw >= 0) mc.object_yaw = cfg.object_yaw != 0;
+  if (!inherited && !mc.object_yaw) mc.object_turn = false;  // the turn is a difference of yaws
+  if (!inherited && cfg.object_turn >= 0) mc.object_turn = cfg.object_turn != 0;
+  if (!inherited && cfg.tool_state >= 0) mc.tool_state = cfg.tool_state != 0;
+  if (!inherited) mc.fovea_zoom = cfg.fovea_zoom;
+  if (!inherited) mc.true_object_positions = cfg.true_object_positions;
+  if (!inherited) mc.true_object_offsets = cfg.true_object_offsets;
   validate(mc);
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);
   ds.finish();
 
-  const auto tok = opt.resume ? WordTokenizer::from_json(resume_meta.at("tokenizer"))
-                              : WordTokenizer::build(ds.instructions());
+  const auto tok = inherited ? WordTokenizer::from_json(inherited->at("tokenizer"))
+                             : WordTokenizer::build(ds.instructions());
   detail::require_distinct_instructions(tok, ds.instructions(), mc.max_text_tokens);
-  const auto state_norm = opt.resume ? QuantileNormalizer::from_json(resume_meta.at("state_norm"))
-                                     : QuantileNormalizer::fit(ds.state_rows(), kStateDim);
-  const auto action_norm = opt.resume ? ChunkNormalizer::from_json(resume_meta.at("action_norm"))
-                                      : ChunkNormalizer::fit(ds, cfg.action_normalisation);
+  const auto state_norm = inherited ? QuantileNormalizer::from_json(inherited->at("state_norm"))
+                                    : QuantileNormalizer::fit(ds.state_rows(), kStateDim);
+  const auto action_norm = inherited ? ChunkNormalizer::from_json(inherited->at("action_norm"))
+                                     : ChunkNormalizer::fit(ds, cfg.action_normalisation);
   TensorData td = to_tensors(ds, state_norm, action_norm, tok, mc);
   td.loss_weight = approach_weighted_mask(ds, cfg, td.mask);
   // The validation set is normalised and tokenised as the training set is.
@@ -947,6 +979,13 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                          {"ema", cfg.ema_decay > 0},
                          {"step", 0},
                          {"last_loss", 0.0}};
+  if (initialising) {
+    meta["initialised_from"] = opt.init_from.string();
+    meta["initialised_from_step"] = init_meta.value("step", std::int64_t{0});
+  } else if (opt.resume && resume_meta.contains("initialised_from")) {
+    meta["initialised_from"] = resume_meta.at("initialised_from");
+    meta["initialised_from_step"] = resume_meta.value("initialised_from_step", std::int64_t{0});
+  }
 
   torch::manual_seed(derive_seed(cfg.seed, "init"));
   PolicyModel model = detail::build_model(meta);
@@ -963,10 +1002,15 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     detail::load_checkpoint_into(ckpt, model, nullptr, ema.is_empty() ? nullptr : &ema);
     start = resume_meta.at("step").get<std::int64_t>();
     rows = read_loss_csv(opt.out_dir / "loss.csv", start - 1);
+  } else if (initialising) {
+    const auto from = detail::load_checkpoint(opt.init_from);
+    const PolicyModel& served = from.ema.is_empty() ? from.model : from.ema;
+    copy_weights(served, model);
+    if (!ema.is_empty()) copy_weights(served, ema);
   }
   if (cfg.encoder == EncoderMode::kPretrained) {
     torch::manual_seed(derive_seed(cfg.seed, "encoder-pretrain"));
-    pretrain_and_cache_encoder(model, td, cfg, !opt.resume, report, opt.show_progress);
+    pretrain_and_cache_encoder(model, td, cfg, inherited == nullptr, report, opt.show_progress);
     if (validating) cache_tokens(model, vtd, opt.show_progress ? "cache validation tokens" : "");
   }
   std::vector<Tensor> params;
@@ -1001,6 +1045,8 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"parameters", report.parameters},
                           {"trainable_parameters", report.trainable_parameters},
                           {"resumed_from_step", start},
+                          {"initialised_from", meta.value("initialised_from", "")},
+                          {"initialised_from_step", meta.value("initialised_from_step", std::int64_t{0})},
                           {"encoder_pretrain_seconds", report.encoder_pretrain_seconds},
                           {"encoder_pretrain_label_loss", report.encoder_pretrain_loss},
                           {"encoder_block_rmse_mm_held_out_episodes", report.encoder_block_rmse_mm_held_out},

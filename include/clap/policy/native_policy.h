@@ -151,6 +151,13 @@ struct TrainOptions {
   // between the two is what the policy memorised rather than learnt.
   std::filesystem::path validation_dir;
   bool resume = false;             // continue from out_dir/checkpoint.pt
+  // Fine-tuning: start from this checkpoint's weights (its served ones: the
+  // EMA's when kept). Its model, variant, encoder mode, tokenizer and
+  // normalisers come with it, whatever `config` says of them; the optimiser
+  // and the learning-rate schedule start afresh, and a pretrained encoder is
+  // not pretrained again. Ignored when resuming (the run's own checkpoint
+  // remembers where it started).
+  std::filesystem::path init_from;
   bool show_progress = true;       // clap::Progress on stderr
 };
 

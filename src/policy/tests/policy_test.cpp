@@ -1346,6 +1346,62 @@ TEST(Training, PretrainedFrozenEncoderTrainsOnCachedTokens) {
   fs::remove_all(out);
 }
 
+// Fine-tuning starts from the checkpoint's served weights, with its model,
+// tokenizer and normalisers whatever the new config says, and does not
+// pretrain its frozen encoder again.
+TEST(Training, InitFromStartsWhereTheCheckpointEndedWithItsModel) {
+  const auto eps = std::vector<data::Episode>{synthetic_episode(71), synthetic_episode(72)};
+  const auto held_out = std::vector<data::Episode>{synthetic_episode(73)};
+  const auto first = temp_dir("init-first"), tuned = temp_dir("init-tuned"), fresh = temp_dir("init-fresh");
+  auto o = smoke_options(first);
+  o.config.encoder = EncoderMode::kPretrained;
+  o.config.object_yaw = 1;
+  o.config.steps = 10;
+  o.config.checkpoint_every = 5;
+  (void)train_on_episodes(o, eps, held_out);
+  const double first_last_probe = csv_rows(first / "validation.csv").back().at(2);
+
+  auto t = smoke_options(tuned);
+  t.config = o.config;
+  t.config.object_yaw = 0;             // ignored: the model comes with the checkpoint
+  t.config.variant = "no-fusion";      // likewise
+  t.config.encoder = EncoderMode::kEndToEnd;
+  t.config.steps = 4;
+  t.init_from = first / "checkpoint.pt";
+  const auto r = train_on_episodes(t, {synthetic_episode(74)}, held_out);
+  EXPECT_EQ(r.final_step, 4);
+  const auto summary = read_checkpoint_summary(tuned);
+  EXPECT_TRUE(summary.model.object_yaw);
+  EXPECT_EQ(summary.variant, "full");
+  const auto meta = detail::read_checkpoint_meta(tuned / "checkpoint.pt");
+  const auto base = detail::read_checkpoint_meta(first / "checkpoint.pt");
+  EXPECT_EQ(meta.at("state_norm"), base.at("state_norm"));
+  EXPECT_EQ(meta.at("action_norm"), base.at("action_norm"));
+  EXPECT_EQ(meta.at("tokenizer"), base.at("tokenizer"));
+  const auto config = nlohmann::json::parse(read_text(tuned / "config.json"));
+  EXPECT_EQ(config.at("initialised_from"), (first / "checkpoint.pt").string());
+  EXPECT_EQ(config.at("initialised_from_step"), 10);
+  EXPECT_EQ(config.at("resumed_from_step"), 0);
+  // Before its first step it is the first run's last model, on the same probe.
+  EXPECT_NEAR(csv_rows(tuned / "validation.csv").front().at(2), first_last_probe, 1e-6 * std::max(1.0, first_last_probe));
+  // The encoder is frozen as it came; the rest trained on.
+  const auto a = detail::load_checkpoint(first / "checkpoint.pt"), b = detail::load_checkpoint(tuned / "checkpoint.pt");
+  const auto enc_a = a.model->encoder->parameters(), enc_b = b.model->encoder->parameters();
+  ASSERT_EQ(enc_a.size(), enc_b.size());
+  for (std::size_t i = 0; i < enc_a.size(); ++i) EXPECT_TRUE(torch::equal(enc_a[i], enc_b[i])) << i;
+  EXPECT_FALSE(torch::equal(a.model->parameters().back(), b.model->parameters().back()));
+
+  // From scratch, the same data starts elsewhere.
+  auto f = smoke_options(fresh);
+  f.config = t.config;
+  f.config.variant = "full";
+  (void)train_on_episodes(f, {synthetic_episode(74)}, held_out);
+  EXPECT_GT(std::abs(csv_rows(fresh / "validation.csv").front().at(2) - first_last_probe), 1e-4);
+  fs::remove_all(first);
+  fs::remove_all(tuned);
+  fs::remove_all(fresh);
+}
+
 // An episode with a fovea recorded at `zoom`: the head frames turned
 // upside down, so that the fovea's pixels differ from the head camera's.
 data::Episode with_fovea(data::Episode ep, double zoom) {
