@@ -228,7 +228,7 @@ void run_demo(const DemoArgs& a) {
 }
 
 struct AimProbeArgs {
-  std::string checkpoint, task = "P1", colours = "mono", out;
+  std::string checkpoint, task = "P1", colours = "mono", out, move = "cup";
   bool expert = false;
   int scenes = 10, lead = 10, threads = 1;
   double offset_mm = 15.0;
@@ -246,6 +246,8 @@ void run_aim_probe(const AimProbeArgs& a) {
   spec.seed = a.seed;
   spec.lead = a.lead;
   spec.offset_m = a.offset_mm * 1e-3;
+  spec.move = eval::aim_move_from_string(a.move);
+  const bool block = spec.move == eval::AimMove::kBlock;
   eval::PolicySource source;
   source.expert = a.expert;
   source.checkpoint = a.checkpoint.empty() ? fs::path() : clap::policy::checkpoint_file(a.checkpoint);
@@ -265,8 +267,9 @@ void run_aim_probe(const AimProbeArgs& a) {
   };
   const eval::AimProbeResult r = eval::probe_aim(provider, spec);
   std::printf("# %s, %s %s: the planned press (the chunk's first sucking target) from the expert's hover %d "
-              "frames before its first press, and from it moved %.0f mm along +-x and +-y; mm from the face "
-              "centre\n", name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead, a.offset_mm);
+              "frames before its first press, and with %s moved %.0f mm along +-x and +-y; mm from the face "
+              "centre as it lies\n", name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead,
+              block ? "the pressed block" : "the cup", a.offset_mm);
   std::printf("# scene  move_x  move_y   cup_x   cup_y  press_step  press_x  press_y  press_lateral\n");
   std::ostringstream jsonl;
   for (const auto& s : r.samples) {
@@ -292,9 +295,11 @@ void run_aim_probe(const AimProbeArgs& a) {
   std::printf("# planned press from the face centre (median, q25-q75): from the hover %.1f mm (%.1f-%.1f, %zu "
               "presses), moved %.1f mm (%.1f-%.1f, %zu)\n",
               unmoved.median, unmoved.q25, unmoved.q75, unmoved.count, moved.median, moved.q25, moved.q75, moved.count);
-  std::printf("# follow (1: the press moves with the arm, 0: it stays on the block): median %.2f (%.2f-%.2f, %zu "
-              "moves); %d scenes without a press to probe, %d moves out of reach\n",
-              follow.median, follow.q25, follow.q75, follow.count, r.scenes_without_press, r.unreachable);
+  std::printf("# follow (%s): median %.2f (%.2f-%.2f, %zu moves); %d scenes without a press to probe, %d moves %s\n",
+              block ? "1: the press moves with the block, it aims; 0: it stays below the cup"
+                    : "1: the press moves with the arm, 0: it stays on the block",
+              follow.median, follow.q25, follow.q75, follow.count, r.scenes_without_press, r.unreachable,
+              block ? "into another block" : "out of reach");
   if (!a.out.empty()) {
     const fs::path out(a.out);
     fs::create_directories(out);
@@ -302,6 +307,7 @@ void run_aim_probe(const AimProbeArgs& a) {
     const nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert}, {"task", a.task},
                                    {"colours", a.colours},       {"scenes", a.scenes}, {"seed", a.seed},
                                    {"lead", a.lead},             {"offset_mm", a.offset_mm},
+                                   {"move", a.move},
                                    {"settle_s", spec.settle_s}};
     clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
     const nlohmann::json summary = {{"press_lateral_mm_median", unmoved.median},
@@ -524,7 +530,13 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--seed", a.seed, "scene and flow-noise seed")->capture_default_str();
     c->add_option("--lead", a.lead, "frames before the expert's first press to take its hover at")
         ->capture_default_str()->check(CLI::Range(1, 90));
-    c->add_option("--offset", a.offset_mm, "how far the hover is moved sideways, mm")->capture_default_str();
+    c->add_option("--offset", a.offset_mm, "how far the hover (or the block) is moved sideways, mm")
+        ->capture_default_str();
+    c->add_option("--move", a.move,
+                  "what is moved: cup (the arm beside its hover; follow 1 = presses below itself) or block (the "
+                  "pressed block beside the cup, arm unmoved; follow 1 = sees it and aims)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"cup", "block"}));
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_option("--out", a.out, "write samples.jsonl, summary.json and config.json here");
     c->callback([] { run_aim_probe(a); });

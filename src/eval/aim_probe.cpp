@@ -22,6 +22,7 @@ Vec3 minus(const Vec3& a, const Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b
 struct Hover {
   JointVector q{};
   Vec3 face_centre;
+  int block = -1;
 };
 
 std::optional<Hover> expert_hover(const sim::SceneSpec& scene, const AimProbeSpec& spec) {
@@ -38,11 +39,13 @@ std::optional<Hover> expert_hover(const sim::SceneSpec& scene, const AimProbeSpe
     if (!hover && !sucking && tick.command == SuctionCode::kSuck && t - spec.lead >= 1) {
       // The top face whose centre is nearest the lip at the onset: the one pressed.
       double nearest = std::numeric_limits<double>::infinity();
-      for (const Pose& block : robot.block_poses()) {
-        const Vec3 c = tasks::top_face_centre(block);
+      const auto blocks = robot.block_poses();
+      for (std::size_t b = 0; b < blocks.size(); ++b) {
+        const Vec3 c = tasks::top_face_centre(blocks[b]);
         const Vec3 d = minus(c, robot.tool_pose().position);
         const double r = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
-        if (r < nearest) nearest = r, hover = Hover{q_after[static_cast<std::size_t>(t - spec.lead - 1)], c};
+        if (r < nearest)
+          nearest = r, hover = Hover{q_after[static_cast<std::size_t>(t - spec.lead - 1)], c, static_cast<int>(b)};
       }
     }
     sucking = sucking || tick.command == SuctionCode::kSuck;  // the first onset only
@@ -51,10 +54,29 @@ std::optional<Hover> expert_hover(const sim::SceneSpec& scene, const AimProbeSpe
   return hover;
 }
 
-// The chunk's planned press from the arm at rest at q, relative to `centre`.
-AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const JointVector& q,
-                         const Vec3& centre, const AimProbeSpec& spec) {
+// Blocks are cubes of this edge (tasks); a moved block whose centre comes
+// closer than its diagonal to another's could overlap it.
+bool clear_of_other_blocks(const sim::SimRobot& robot, int moved, const Vec3& centre) {
+  const double diagonal = std::sqrt(2.0) * sim::kBlockEdgeM;
+  const auto blocks = robot.block_poses();
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    if (static_cast<int>(b) == moved) continue;
+    if (std::hypot(blocks[b].position.x - centre.x, blocks[b].position.y - centre.y) < diagonal) return false;
+  }
+  return true;
+}
+
+// The chunk's planned press from the arm at rest at q, relative to the
+// pressed face's centre; `block_move` teleports that block first.
+AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const JointVector& q, const Hover& hover,
+                         const Vec3& block_move, const AimProbeSpec& spec) {
   robot.reset(q);
+  if (block_move.x != 0 || block_move.y != 0) {
+    Pose moved = robot.block_pose(hover.block);
+    moved.position.x += block_move.x;
+    moved.position.y += block_move.y;
+    robot.set_block_pose(hover.block, moved);
+  }
   robot::Action hold;
   hold.q_target = q;
   hold.suction = SuctionCode::kRelease;
@@ -64,6 +86,8 @@ AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const Joi
   policy.reset();
   const policy::ActionChunk chunk = policy.infer(observation);
   AimProbeSample s;
+  const Vec3 centre = tasks::top_face_centre(robot.block_pose(hover.block));
+  s.face_shift = minus(centre, hover.face_centre);
   s.cup = minus(robot.tool_pose().position, centre);
   for (std::size_t k = 0; k < chunk.actions.size(); ++k) {
     if (chunk.actions[k].suction != SuctionCode::kSuck) continue;
@@ -78,6 +102,14 @@ AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const Joi
 }
 
 }  // namespace
+
+const char* to_string(AimMove move) { return move == AimMove::kBlock ? "block" : "cup"; }
+
+AimMove aim_move_from_string(const std::string& name) {
+  if (name == "cup") return AimMove::kCup;
+  if (name == "block") return AimMove::kBlock;
+  throw std::invalid_argument("aim probe: move '" + name + "' is neither cup nor block");
+}
 
 std::vector<double> AimProbeResult::press_lateral(bool moved) const {
   std::vector<double> out;
@@ -96,8 +128,11 @@ std::vector<double> AimProbeResult::follow() const {
       continue;
     }
     if (!unmoved || unmoved->scene != s.scene || !unmoved->planned_press || !s.planned_press) continue;
+    // Each press in the world: from the face as it lay, plus where that face had moved to.
+    const double dx = (s.press.x + s.face_shift.x) - (unmoved->press.x + unmoved->face_shift.x);
+    const double dy = (s.press.y + s.face_shift.y) - (unmoved->press.y + unmoved->face_shift.y);
     const double o2 = s.offset.x * s.offset.x + s.offset.y * s.offset.y;
-    out.push_back(((s.press.x - unmoved->press.x) * s.offset.x + (s.press.y - unmoved->press.y) * s.offset.y) / o2);
+    out.push_back((dx * s.offset.x + dy * s.offset.y) / o2);
   }
   return out;
 }
@@ -122,20 +157,30 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
     const double o = spec.offset_m;
     for (const Vec3& offset : {Vec3{0, 0, 0}, Vec3{o, 0, 0}, Vec3{-o, 0, 0}, Vec3{0, o, 0}, Vec3{0, -o, 0}}) {
       JointVector q = hover->q;
-      if (offset.x != 0 || offset.y != 0) {
-        kinematics::Transform moved = at;
-        moved.position.x += offset.x;
-        moved.position.y += offset.y;
+      const bool moved = offset.x != 0 || offset.y != 0;
+      Vec3 block_move{0, 0, 0};
+      if (moved && spec.move == AimMove::kBlock) {
+        // The block as the expert found it (the robot may hold the last sample's move).
+        const Vec3 to{hover->face_centre.x + offset.x, hover->face_centre.y + offset.y, hover->face_centre.z};
+        if (!clear_of_other_blocks(robot, hover->block, to)) {
+          ++result.unreachable;
+          continue;
+        }
+        block_move = offset;
+      } else if (moved) {
+        kinematics::Transform beside = at;
+        beside.position.x += offset.x;
+        beside.position.y += offset.y;
         kinematics::IkOptions ik;
         ik.tool = tool;
-        const auto solved = kinematics::inverse_kinematics(moved, hover->q, ik);
+        const auto solved = kinematics::inverse_kinematics(beside, hover->q, ik);
         if (!solved.success) {
           ++result.unreachable;
           continue;
         }
         q = solved.q;
       }
-      AimProbeSample s = plan_from(policy, robot, q, hover->face_centre, spec);
+      AimProbeSample s = plan_from(policy, robot, q, *hover, block_move, spec);
       s.scene = i;
       s.offset = offset;
       result.samples.push_back(s);

@@ -18,9 +18,18 @@
 //
 // is 1 when the planned press moves with the arm (the policy presses below
 // itself) and 0 when it stays on the block (it aims).
+//
+// With AimMove::kBlock the arm stays at the expert's hover and the pressed
+// block is moved instead (teleported by +-offset, then let settle): the
+// cameras see the block elsewhere while the joints read the same. The same
+// ratio is then 1 when the press follows the block (the policy sees where it
+// is and aims) and 0 when it stays below the cup (it does not see the move, or
+// trusts the joints over it). Moving the cup moves both what the joints read
+// and what the cameras see; moving the block, only the latter.
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "clap/common/types.h"
@@ -30,13 +39,21 @@
 
 namespace clap::eval {
 
+enum class AimMove {
+  kCup,    // the arm is moved beside its hover (follow 1: presses below itself)
+  kBlock,  // the pressed block is moved beside it (follow 1: aims at the block)
+};
+const char* to_string(AimMove move);
+AimMove aim_move_from_string(const std::string& name);  // "cup" or "block"; throws std::invalid_argument
+
 struct AimProbeSpec {
   sim::Task task = sim::Task::kP1;
   sim::Colours colours = sim::Colours::kMono;
   int scenes = 10;           // evaluation scenes (tasks::evaluation_scenes) from `seed`
   std::uint64_t seed = 0;
   int lead = 10;             // frames before the expert's first suction onset
-  double offset_m = 0.015;   // the sideways move of the cup
+  double offset_m = 0.015;   // the sideways move of the cup (or the block)
+  AimMove move = AimMove::kCup;
   double settle_s = 0.2;     // at rest there, suction released, before observing
   sim::SimConfig sim;        // cameras as the policy reads them (image size, fovea)
 };
@@ -44,24 +61,29 @@ struct AimProbeSpec {
 // One hover the policy planned from: the expert's own (offset zero) or moved.
 struct AimProbeSample {
   int scene = 0;
-  Vec3 offset;                 // the cup's move from the expert's hover (m, world)
+  Vec3 offset;                 // the move of the cup (or the block) from the expert's scene (m, world)
+  // Where the pressed face's centre ended up from where the expert pressed it
+  // (m): zero when the cup was moved, about `offset` when the block was.
+  Vec3 face_shift;
   Vec3 cup;                    // the lip centre it came to rest at, from the face centre (m)
   bool planned_press = false;  // some step of the chunk sucks
   int press_step = -1;         // the first that does
-  Vec3 press;                  // that step's lip target, from the face centre (m)
+  Vec3 press;                  // that step's lip target, from the face centre as it lies (m)
   bool moved() const { return offset.x != 0 || offset.y != 0; }
 };
 
 struct AimProbeResult {
   std::vector<AimProbeSample> samples;
   int scenes_without_press = 0;  // the expert never sucked, or too early for `lead`
-  int unreachable = 0;           // moved hovers the inverse kinematics could not reach
+  int unreachable = 0;           // moved hovers the inverse kinematics could not reach,
+                                 // or (kBlock) moves that would put the block into another
 
   // Lateral distances (x, y) of the planned presses from the face centre, of
   // the unmoved (moved = false) or the moved hovers; metres.
   std::vector<double> press_lateral(bool moved) const;
   // The follow ratio of each moved hover whose scene's unmoved hover and
-  // itself both planned a press.
+  // itself both planned a press: how far its press moved, in the world, along
+  // what was moved, over the move.
   std::vector<double> follow() const;
 };
 

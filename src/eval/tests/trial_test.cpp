@@ -196,6 +196,42 @@ TEST(AimProbe, FollowIsZeroForAimAndOneForPressingBelowTheCup) {
   EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec), std::invalid_argument);
 }
 
+// Moving the block instead of the cup turns the ratio round: the expert's
+// press follows the block it sees (1), a press below the cup stays (0).
+TEST(AimProbe, MovingTheBlockTellsAimFromPressingBelowTheCupTheOtherWayRound) {
+  AimProbeSpec spec;
+  spec.scenes = 1;
+  spec.seed = 11;
+  spec.move = AimMove::kBlock;
+  spec.sim.image_width = spec.sim.image_height = 32;
+  std::unique_ptr<tasks::ScriptedExpert> expert;
+  const auto expert_result = probe_aim(
+      [&](const sim::SimRobot& robot) -> policy::Policy& {
+        expert = std::make_unique<tasks::ScriptedExpert>(robot);
+        return *expert;
+      },
+      spec);
+  PressBelowItself below;
+  const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
+  for (const auto* r : {&expert_result, &below_result}) {
+    EXPECT_EQ(r->unreachable, 0);
+    ASSERT_EQ(r->samples.size(), 5u);
+    ASSERT_EQ(r->follow().size(), 4u);
+    for (const auto& s : r->samples) {
+      EXPECT_NEAR(s.face_shift.x, s.offset.x, 0.002);  // the block lies moved
+      EXPECT_NEAR(s.face_shift.y, s.offset.y, 0.002);
+      EXPECT_NEAR(s.cup.x + s.face_shift.x, r->samples[0].cup.x, 0.002);  // the cup did not move
+      EXPECT_NEAR(s.cup.y + s.face_shift.y, r->samples[0].cup.y, 0.002);
+    }
+  }
+  for (double f : expert_result.follow()) EXPECT_NEAR(f, 1.0, 0.1);
+  for (double f : below_result.follow()) EXPECT_NEAR(f, 0.0, 0.1);
+  for (double d : expert_result.press_lateral(true)) EXPECT_LT(d, 0.002);
+  for (double d : below_result.press_lateral(true)) EXPECT_GT(d, 0.012);
+  EXPECT_EQ(aim_move_from_string("block"), AimMove::kBlock);
+  EXPECT_THROW(aim_move_from_string("pad"), std::invalid_argument);
+}
+
 TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   TrialResult t;
   t.method = "full";
