@@ -520,10 +520,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     static AimProbeArgs a;
     auto* c = app.add_subcommand(
         "aim-probe",
-        "Does the policy aim the press at the block or below the cup: its planned press from the expert's hover "
-        "and from that hover moved sideways");
+        "Does the policy aim the press at the block or below the cup: its planned press from the expert's hover, "
+        "and with the cup (or the block) moved sideways");
     c->add_option("--checkpoint", a.checkpoint, "checkpoint file or training output folder");
-    c->add_flag("--expert", a.expert, "probe the scripted expert instead (it aims: follow 0)");
+    c->add_flag("--expert", a.expert, "probe the scripted expert instead (it aims: follow 0 moving the cup, 1 moving the block)");
     c->add_option("--task", a.task, "P1, P2 or P4")->capture_default_str();
     c->add_option("--colours", a.colours, "mono or poly")->capture_default_str();
     c->add_option("--scenes", a.scenes, "evaluation scenes from --seed")->capture_default_str()->check(CLI::PositiveNumber);
