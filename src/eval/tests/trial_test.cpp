@@ -157,21 +157,31 @@ class PressBelowItself final : public policy::Policy {
   }
 };
 
-// The probe tells the two apart: the expert aims at the block from anywhere
-// (follow 0), a policy that presses below itself moves its press with the
-// arm (follow 1). Both press on the expert's own hover.
-TEST(AimProbe, FollowIsZeroForAimAndOneForPressingBelowTheCup) {
+// One scene probed with the scripted expert and with PressBelowItself.
+AimProbeSpec one_scene_probe(AimMove move) {
   AimProbeSpec spec;
   spec.scenes = 1;
   spec.seed = 11;
+  spec.move = move;
   spec.sim.image_width = spec.sim.image_height = 32;
+  return spec;
+}
+AimProbeResult probe_expert(const AimProbeSpec& spec) {
   std::unique_ptr<tasks::ScriptedExpert> expert;
-  const auto expert_result = probe_aim(
+  return probe_aim(
       [&](const sim::SimRobot& robot) -> policy::Policy& {
         expert = std::make_unique<tasks::ScriptedExpert>(robot);
         return *expert;
       },
       spec);
+}
+
+// The probe tells the two apart: the expert aims at the block from anywhere
+// (follow 0), a policy that presses below itself moves its press with the
+// arm (follow 1). Both press on the expert's own hover.
+TEST(AimProbe, FollowIsZeroForAimAndOneForPressingBelowTheCup) {
+  AimProbeSpec spec = one_scene_probe(AimMove::kCup);
+  const auto expert_result = probe_expert(spec);
   PressBelowItself below;
   const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
   for (const auto* r : {&expert_result, &below_result}) {
@@ -199,18 +209,8 @@ TEST(AimProbe, FollowIsZeroForAimAndOneForPressingBelowTheCup) {
 // Moving the block instead of the cup turns the ratio round: the expert's
 // press follows the block it sees (1), a press below the cup stays (0).
 TEST(AimProbe, MovingTheBlockTellsAimFromPressingBelowTheCupTheOtherWayRound) {
-  AimProbeSpec spec;
-  spec.scenes = 1;
-  spec.seed = 11;
-  spec.move = AimMove::kBlock;
-  spec.sim.image_width = spec.sim.image_height = 32;
-  std::unique_ptr<tasks::ScriptedExpert> expert;
-  const auto expert_result = probe_aim(
-      [&](const sim::SimRobot& robot) -> policy::Policy& {
-        expert = std::make_unique<tasks::ScriptedExpert>(robot);
-        return *expert;
-      },
-      spec);
+  const AimProbeSpec spec = one_scene_probe(AimMove::kBlock);
+  const auto expert_result = probe_expert(spec);
   PressBelowItself below;
   const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
   for (const auto* r : {&expert_result, &below_result}) {
