@@ -214,7 +214,7 @@ void add_collect(CLI::App& app) {
   cmd->add_option("--correction-dwell", a.correction_dwell_s,
                   "seconds the correction patches' cup rests at its off hover before the descent moves it back "
                   "(0 = at once)")
-      ->check(CLI::Range(0.0, 5.0))
+      ->check(CLI::Range(0.0, clap::collect::kMaxCorrectionDwellS))
       ->capture_default_str();
   cmd->add_option("--place-corrections", a.patches_counts.place_corrections,
                   "placement correction patches (with --patches): the hover over the slot ends off "

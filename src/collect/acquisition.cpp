@@ -69,8 +69,9 @@ RecordResult record_demonstration(const RecordOptions& o) {
   if (o.image_px < 0) throw std::invalid_argument("record_demonstration: image_px must be >= 0");
   if (!(o.correction_offset_min_m > 0 && o.correction_offset_min_m <= o.correction_offset_max_m))
     throw std::invalid_argument("record_demonstration: the correction offsets need 0 < min <= max");
-  if (!(o.correction_dwell_s >= 0 && o.correction_dwell_s <= 5.0))
-    throw std::invalid_argument("record_demonstration: the correction dwell must be in [0, 5] s");
+  if (!(o.correction_dwell_s >= 0 && o.correction_dwell_s <= kMaxCorrectionDwellS))
+    throw std::invalid_argument("record_demonstration: the correction dwell must be 0 to " +
+                                std::to_string(static_cast<int>(kMaxCorrectionDwellS)) + " s");
   const auto wall0 = std::chrono::steady_clock::now();
   RecordResult result;
 

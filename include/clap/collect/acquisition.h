@@ -69,6 +69,8 @@ inline constexpr double kRecoveryMissMinM = 0.028, kRecoveryMissMaxM = 0.046;
 // press is aimed"), so RecordOptions can draw smaller offsets.
 inline constexpr int kCorrectionLeadFrames = 5;
 inline constexpr double kCorrectionOffsetMinM = 0.008, kCorrectionOffsetMaxM = 0.035;
+// The longest rest RecordOptions::correction_dwell_s allows.
+inline constexpr double kMaxCorrectionDwellS = 5.0;
 const char* to_string(Recording r);
 
 struct RecordOptions {
