@@ -35,7 +35,7 @@ struct TrainArgs {
       object_turn = -1;
   std::uint64_t seed = 0;
   double ema = -1, lr = 0, head_grid_dropout = -1, fovea_zoom = 0;
-  std::optional<double> approach_weight;
+  std::optional<double> approach_weight, state_offset_rad, state_offset_share;
   std::optional<int> approach_window;
   bool resume = false, fp32 = false, wrist_keypoints = false, true_object_positions = false,
        true_object_offsets = false;
@@ -81,6 +81,8 @@ void run_train(const TrainArgs& a) {
     if (a.lr > 0) o.config.peak_lr = a.lr, o.config.end_lr = a.lr / 10;
     if (a.ema >= 0) o.config.ema_decay = a.ema;
     if (a.head_grid_dropout >= 0) o.config.head_grid_dropout = a.head_grid_dropout;
+    if (a.state_offset_rad) o.config.state_offset_rad = *a.state_offset_rad;
+    if (a.state_offset_share) o.config.state_offset_share = *a.state_offset_share;
     if (a.approach_weight) o.config.approach_weight = *a.approach_weight;
     if (a.approach_window) o.config.approach_window = *a.approach_window;
     if (!a.action_norm.empty()) o.config.action_normalisation = policy::action_normalisation_from_string(a.action_norm);
@@ -556,6 +558,13 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--head-grid-dropout", args->head_grid_dropout,
                     "Chance per training sample that the head camera's grid tokens are hidden, so the sample "
                     "is learnt from the object tokens and the wrist camera (0 = off, the default)");
+  train->add_option("--state-offset", args->state_offset_rad,
+                    "Standard deviation, rad per joint, of a joint offset added to the state of a share of each "
+                    "batch, the targets moved to end where the demonstration went, so the aim must come from "
+                    "the images (0 = off, the default; 0.03 moves the cup about 20 mm)");
+  train->add_option("--state-offset-share", args->state_offset_share,
+                    "Share of each batch that --state-offset moves (default " +
+                        std::to_string(policy::TrainConfig{}.state_offset_share).substr(0, 4) + ")");
   train->add_option("--approach-weight", args->approach_weight,
                     "Loss weight of the chunk steps that end an approach: those within --approach-window steps "
                     "before a change of the suction target (1 = every step alike, the default)");

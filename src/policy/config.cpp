@@ -205,6 +205,9 @@ void validate(const TrainConfig& c) {
   need(c.grad_clip > 0, "grad_clip must be > 0");
   need(c.ema_decay >= 0 && c.ema_decay < 1, "ema_decay must be in [0, 1)");
   need(c.head_grid_dropout >= 0 && c.head_grid_dropout < 1, "head_grid_dropout must be in [0, 1)");
+  need(c.state_offset_rad >= 0 && c.state_offset_rad <= kMaxStateOffsetRad,
+       "state_offset_rad must be in [0, " + std::to_string(kMaxStateOffsetRad) + "] rad");
+  need(c.state_offset_share > 0 && c.state_offset_share <= 1, "state_offset_share must be in (0, 1]");
   need(c.approach_weight > 0, "approach_weight must be > 0 (1: every step alike)");
   need(c.approach_window >= 0, "approach_window must be >= 0 steps");
   need(sim::is_valid_fovea_zoom(c.fovea_zoom),
@@ -290,6 +293,8 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"object_yaw", c.object_yaw},       {"object_turn", c.object_turn},
        {"wrist_keypoints", c.wrist_keypoints},
        {"head_grid_dropout", c.head_grid_dropout},
+       {"state_offset_rad", c.state_offset_rad},
+       {"state_offset_share", c.state_offset_share},
        {"approach_weight", c.approach_weight},
        {"approach_window", c.approach_window},
        {"action_normalisation", to_string(c.action_normalisation)},
@@ -329,6 +334,8 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.object_turn = j.value("object_turn", -1);
   c.wrist_keypoints = j.value("wrist_keypoints", false);
   c.head_grid_dropout = j.value("head_grid_dropout", 0.0);  // runs before it had none
+  c.state_offset_rad = j.value("state_offset_rad", 0.0);  // runs before it had none
+  c.state_offset_share = j.value("state_offset_share", 0.5);
   c.approach_weight = j.value("approach_weight", 1.0);  // runs before it had none
   c.approach_window = j.value("approach_window", 15);
   c.action_normalisation =  // runs before it were pooled

@@ -430,18 +430,13 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   auto jq = td.joints.accessor<float, 2>();
   auto pv = td.privileged.accessor<float, 2>();
   for (std::int64_t i = 0; i < N; ++i) {
-    auto s = ds.state(i);
+    const auto& s = ds.state(i);
     uu[i][0] = s[kNumArmJoints];
-    JointVector q{};
-    for (int j = 0; j < kNumArmJoints; ++j) jq[i][j] = s[j], q[j] = s[j];
-    state_norm.normalize(s.data());
-    const std::vector<float> row = state_token_input(s, q, mc, ds.privileged(i));
-    for (std::size_t d = 0; d < row.size(); ++d) st[i][static_cast<std::int64_t>(d)] = row[d];
+    for (int j = 0; j < kNumArmJoints; ++j) jq[i][j] = s[j];
+    const auto sample = normalised_sample(ds, static_cast<std::size_t>(i), JointVector{}, state_norm, action_norm, mc);
+    for (std::size_t d = 0; d < sample.state.size(); ++d) st[i][static_cast<std::int64_t>(d)] = sample.state[d];
     for (int k = 0; k < K; ++k) {
-      float a[kActionDim];
-      std::copy_n(ds.actions(i) + k * kActionDim, kActionDim, a);
-      action_norm.normalize(a, k);
-      for (int d = 0; d < kActionDim; ++d) ac[i][k][d] = a[d];
+      for (int d = 0; d < kActionDim; ++d) ac[i][k][d] = sample.chunk[static_cast<std::size_t>(k * kActionDim + d)];
       mk[i][k] = ds.mask(i)[k];
     }
     std::vector<std::uint8_t> m;
@@ -505,6 +500,49 @@ Tensor head_grid_keep(const TrainConfig& cfg, const ModelConfig& mc, std::int64_
   auto keep = torch::ones({batch, mc.visual_tokens()}, torch::kBool);
   keep.narrow(1, 0, mc.tokens_per_camera()).masked_fill_(hidden.unsqueeze(1), false);
   return keep;
+}
+
+// TrainConfig::state_offset_rad: on a drawn share of the batch, the state
+// rows and targets of normalised_sample with a Gaussian joint offset, written
+// over the batch's `state` and `actions` (rows in idx order).
+void offset_states(const ChunkDataset& ds, const QuantileNormalizer& state_norm, const ChunkNormalizer& action_norm,
+                   const ModelConfig& mc, const TrainConfig& cfg, std::int64_t step, const Tensor& idx,
+                   Tensor& state, Tensor& actions) {
+  auto rng = make_rng(cfg.seed + static_cast<std::uint64_t>(step), "state-offset");
+  std::uniform_real_distribution<double> share(0.0, 1.0);
+  std::normal_distribution<double> offset(0.0, cfg.state_offset_rad);
+  const int K = ds.chunk();
+  auto st = state.accessor<float, 2>();
+  auto ac = actions.accessor<float, 3>();
+  for (std::int64_t b = 0; b < idx.size(0); ++b) {
+    if (share(rng) >= cfg.state_offset_share) continue;
+    JointVector d{};
+    for (auto& x : d) x = offset(rng);
+    const auto sample = normalised_sample(ds, static_cast<std::size_t>(idx[b].item<std::int64_t>()), d,
+                                          state_norm, action_norm, mc);
+    for (std::size_t c = 0; c < sample.state.size(); ++c) st[b][static_cast<std::int64_t>(c)] = sample.state[c];
+    for (int k = 0; k < K; ++k)
+      for (int c = 0; c < kActionDim; ++c) ac[b][k][c] = sample.chunk[static_cast<std::size_t>(k * kActionDim + c)];
+  }
+}
+
+// How far the offsets of TrainConfig::state_offset_rad move the cup tip, the
+// median over up to 512 of the dataset's states (a fixed draw): the size, in
+// millimetres, of the corrections the offset samples teach.
+double state_offset_tip_shift_mm(const ChunkDataset& ds, const TrainConfig& cfg) {
+  auto rng = make_rng(cfg.seed, "state-offset-shift");
+  std::normal_distribution<double> offset(0.0, cfg.state_offset_rad);
+  const std::size_t n = std::min<std::size_t>(ds.size(), 512);
+  std::vector<double> shifts;
+  for (std::size_t s = 0; s < n; ++s) {
+    const auto& state = ds.state(s * ds.size() / n);
+    JointVector q{}, moved{};
+    for (int j = 0; j < kNumArmJoints; ++j) q[j] = state[j], moved[j] = state[j] + offset(rng);
+    const auto a = kinematics::forward_kinematics(q).position, b = kinematics::forward_kinematics(moved).position;
+    shifts.push_back(1000.0 * std::hypot(a.x - b.x, a.y - b.y, a.z - b.z));
+  }
+  std::nth_element(shifts.begin(), shifts.begin() + static_cast<std::ptrdiff_t>(shifts.size() / 2), shifts.end());
+  return shifts[shifts.size() / 2];
 }
 
 Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size_t n) {
@@ -1030,6 +1068,12 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   }
 
   report.samples = ds.size();
+  if (cfg.state_offset_rad > 0) {
+    report.state_offset_tip_shift_mm = state_offset_tip_shift_mm(ds, cfg);
+    if (opt.show_progress)
+      std::fprintf(stderr, "train: joint offsets of %.3f rad on %.0f %% of each batch move the cup tip %.1f mm (median)\n",
+                   cfg.state_offset_rad, 100.0 * cfg.state_offset_share, report.state_offset_tip_shift_mm);
+  }
   report.parameters = detail::count_parameters(*model);
   report.trainable_parameters = detail::count_parameters(*model, true);
   fs::create_directories(opt.out_dir);
@@ -1072,6 +1116,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"encoder_object_pad_yaw_deg_p90_held_out_episodes",
                            report.encoder_object_pad_yaw_deg90_held_out},
                           {"encoder_block_rmse_mm_train_frames", report.encoder_block_rmse_mm}};
+    if (cfg.state_offset_rad > 0) run["state_offset_tip_shift_mm_median"] = report.state_offset_tip_shift_mm;
     if (mc.fovea_zoom > 0) {
       run["encoder_fovea_block_px_median_held_out_episodes"] = report.encoder_fovea_block_px_held_out;
       run["encoder_fovea_block_px_p90_held_out_episodes"] = report.encoder_fovea_block_px90_held_out;
@@ -1124,9 +1169,11 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     {
       AutocastScope autocast(cfg.bf16);
       auto in = batch_inputs(td, model, idx);
+      auto targets = td.actions.index_select(0, idx);
+      if (cfg.state_offset_rad > 0) offset_states(ds, state_norm, action_norm, mc, cfg, step, idx, in.state, targets);
       if (cfg.head_grid_dropout > 0) in.visual_keep = head_grid_keep(cfg, mc, step, in.visual.size(0));
       const auto prefix = model->encode_prefix(in);
-      loss = model->flow_loss(prefix, td.actions.index_select(0, idx), td.loss_weight.index_select(0, idx), gen);
+      loss = model->flow_loss(prefix, targets, td.loss_weight.index_select(0, idx), gen);
     }
     if (step + 1 == cfg.poison_loss_at_step) loss = loss * std::numeric_limits<float>::quiet_NaN();
     const double value = loss.item<double>();

@@ -219,6 +219,27 @@ std::vector<float> state_token_input(const std::array<float, kStateDim>& normali
   return row;
 }
 
+NormalisedSample normalised_sample(const ChunkDataset& dataset, std::size_t i, const JointVector& offset,
+                                   const QuantileNormalizer& state_norm, const ChunkNormalizer& action_norm,
+                                   const ModelConfig& config) {
+  auto s = dataset.state(i);
+  JointVector q{};
+  for (int j = 0; j < kNumArmJoints; ++j) {
+    s[j] += static_cast<float>(offset[j]);
+    q[j] = s[j];
+  }
+  state_norm.normalize(s.data());
+  NormalisedSample out{state_token_input(s, q, config, dataset.privileged(i)), {}};
+  const int K = dataset.chunk();
+  out.chunk.assign(dataset.actions(i), dataset.actions(i) + static_cast<std::size_t>(K) * kActionDim);
+  for (int k = 0; k < K; ++k) {
+    float* row = out.chunk.data() + static_cast<std::size_t>(k) * kActionDim;
+    for (int j = 0; j < kNumArmJoints; ++j) row[j] -= static_cast<float>(offset[j]);
+    action_norm.normalize(row, k);
+  }
+  return out;
+}
+
 std::array<float, kStateDim> make_state(const JointVector& q, double u) {
   std::array<float, kStateDim> s{};
   for (int j = 0; j < kNumArmJoints; ++j) s[j] = static_cast<float>(q[j]);

@@ -199,6 +199,11 @@ enum class ActionNormalisation {
 std::string to_string(ActionNormalisation how);
 ActionNormalisation action_normalisation_from_string(const std::string& name);
 
+// The largest joint offset TrainConfig::state_offset_rad takes (about 6
+// degrees, 60-70 mm at the cup): beyond it the targets stop looking like a
+// correction and the images no longer show the block near the cup.
+inline constexpr double kMaxStateOffsetRad = 0.1;
+
 struct TrainConfig {
   std::string preset = "quick";  // name of the training preset
   std::string model = "small";   // model size preset
@@ -231,6 +236,17 @@ struct TrainConfig {
   // the policy recognise a training scene and recall its moves rather than
   // read them (docs/results.md, run M). 0 = off (the paper has no such thing).
   double head_grid_dropout = 0.0;
+  // Joint-offset augmentation (normalised_sample, transforms.h): on a drawn
+  // share of each batch, the state reads the measured joints plus a Gaussian
+  // offset of this standard deviation per joint, and the targets are moved
+  // so that the chunk still ends where the demonstration went. The
+  // demonstrations always hover right above the block, so a policy can fit
+  // them by pressing straight below its cup, which is where its closed-loop
+  // presses land (docs/results.md, "Where the press is aimed"); offset
+  // samples can only be fitted by reading the target from the images.
+  // 0 = off (the paper has no such thing). 0.03 rad moves the cup about 20 mm.
+  double state_offset_rad = 0.0;
+  double state_offset_share = 0.5;  // of the samples in a batch, when state_offset_rad > 0
   // The flow-matching loss weight of the chunk steps that end an approach:
   // the approach_window steps before a change of the suction target, and the
   // change (approach_loss_weights, transforms.h). The policy comes to rest

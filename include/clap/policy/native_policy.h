@@ -220,6 +220,9 @@ struct TrainReport {
   double validation_training_loss = 0.0;
   double best_validation_loss = 0.0;
   std::int64_t best_validation_step = 0;
+  // With TrainConfig::state_offset_rad: how far its offsets move the cup tip,
+  // median over the dataset's states, millimetres.
+  double state_offset_tip_shift_mm = 0.0;
   std::size_t samples = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;

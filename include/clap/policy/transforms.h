@@ -236,6 +236,23 @@ class ChunkNormalizer {
 std::vector<float> approach_loss_weights(const float* actions, const float* mask, int K, double weight,
                                          int window);
 
+// One training sample's model inputs and targets, normalised: the state
+// token's row (state_token_input) and the chunk (K x kActionDim). With a
+// joint offset d (TrainConfig::state_offset_rad) the sample is read as if
+// the joints had measured q_t + d while the cameras still show q_t: the
+// state row is made from q_t + d, and each arm target, a displacement from
+// the measured joints, becomes a_k - d, so the chunk still ends where the
+// demonstration went. A policy that copies its state into its aim cannot
+// fit such samples; it has to find the target in the images. A zero offset
+// gives the sample as recorded.
+struct NormalisedSample {
+  std::vector<float> state;  // ModelConfig::state_width() values
+  std::vector<float> chunk;  // K x kActionDim
+};
+NormalisedSample normalised_sample(const ChunkDataset& dataset, std::size_t i, const JointVector& offset,
+                                   const QuantileNormalizer& state_norm, const ChunkNormalizer& action_norm,
+                                   const ModelConfig& config);
+
 // The observation a policy would have seen at frame t of a recording
 // (replay, `clap policy infer`). Throws std::out_of_range past the end and
 // std::invalid_argument when a camera is missing.

@@ -875,6 +875,47 @@ TEST(ChunkDataset, DisplacementTargetsPaddingAndSemantics) {
   EXPECT_THROW(ChunkDataset({ep}, variant_by_name("full"), c, 4, "P4"), std::invalid_argument);
 }
 
+// A joint offset reads the state as q + d and moves every arm target by -d,
+// so the chunk still ends at the demonstrated joints; the suction targets and
+// the recorded sample (zero offset) stay as they were.
+TEST(ChunkDataset, JointOffsetMovesTheStateAndKeepsWhereTheChunkEnds) {
+  const auto ep = synthetic_episode(5, 40, 32);
+  auto c = model_preset("tiny");
+  c.tool_state = true;  // the tool pose must come from the offset joints too
+  const ChunkDataset ds({ep}, variant_by_name("full"), c, 4, "");
+  const auto state_norm = QuantileNormalizer::fit(ds.state_rows(), kStateDim);
+  for (const auto how : {ActionNormalisation::kPooled, ActionNormalisation::kPerStep, ActionNormalisation::kCompanded}) {
+    const auto action_norm = ChunkNormalizer::fit(ds, how);
+    const std::size_t i = 3, t = 12;
+    const JointVector d{0.03, -0.02, 0.01, 0.0, 0.05, -0.04};
+    const auto plain = normalised_sample(ds, i, JointVector{}, state_norm, action_norm, c);
+    const auto moved = normalised_sample(ds, i, d, state_norm, action_norm, c);
+    ASSERT_EQ(moved.state.size(), static_cast<std::size_t>(c.state_width()));
+    ASSERT_EQ(moved.chunk.size(), static_cast<std::size_t>(c.chunk * kActionDim));
+    auto raw = ds.state(i);
+    JointVector q{};
+    for (int j = 0; j < kNumArmJoints; ++j) raw[j] += static_cast<float>(d[j]), q[j] = raw[j];
+    state_norm.normalize(raw.data());
+    const auto expected_state = state_token_input(raw, q, c, {});
+    for (std::size_t k = 0; k < expected_state.size(); ++k) EXPECT_NEAR(moved.state[k], expected_state[k], 1e-6) << k;
+    EXPECT_NE(moved.state[kStateDim], plain.state[kStateDim]);  // the tool pose moved
+    EXPECT_EQ(moved.state[kNumArmJoints], plain.state[kNumArmJoints]);  // the pressure reading did not
+    // Each target, normalised, is the move from q + d to the demonstrated
+    // joints (companded unnormalising clamps, so the check goes this way).
+    for (int k = 0; k < c.chunk; ++k) {
+      const std::size_t frame = std::min<std::size_t>(t + k, 39);
+      float expected[kActionDim];
+      for (int j = 0; j < kNumArmJoints; ++j)
+        expected[j] = static_cast<float>(ep.action_arm[frame][j] - (ds.state(i)[j] + d[j]));
+      expected[6] = ds.actions(i)[k * kActionDim + 6];  // the suction target as recorded
+      action_norm.normalize(expected, k);
+      for (int j = 0; j < kActionDim; ++j)
+        EXPECT_NEAR(moved.chunk[static_cast<std::size_t>(k * kActionDim + j)], expected[j], 2e-4)
+            << to_string(how) << " step " << k << " dim " << j;
+    }
+  }
+}
+
 // Two episodes longer than a chunk, so every chunk step has targets to fit.
 ChunkDataset long_chunk_dataset(const ModelConfig& c) {
   return ChunkDataset({synthetic_episode(5, 120, 32), synthetic_episode(6, 120, 32)}, variant_by_name("full"), c, 2, "");
@@ -1206,6 +1247,37 @@ TEST(Training, ApproachWeightGoesIntoTheTrainingLossOnly) {
   EXPECT_EQ(csv_rows(out / "validation.csv").at(0).at(2), plain_probe);
   EXPECT_EQ(nlohmann::json::parse(read_text(out / "config.json")).at("train").at("approach_weight"), 8.0);
   fs::remove_all(out);
+}
+
+// The offsets change what the training batches ask, not what validation
+// probes; the run records them and how far they move the cup.
+TEST(Training, StateOffsetsGoIntoTheTrainingBatchesOnly) {
+  const auto out = temp_dir("state-offset");
+  auto o = smoke_options(out);
+  o.config.steps = 1;
+  o.config.checkpoint_every = 1;
+  const std::vector<data::Episode> scene{synthetic_episode(94)};
+  const auto plain = train_on_episodes(o, scene, scene);
+  const auto plain_probe = csv_rows(out / "validation.csv").at(0).at(2);
+  EXPECT_EQ(plain.state_offset_tip_shift_mm, 0.0);
+  fs::remove_all(out);
+  o.config.state_offset_rad = 0.03;
+  o.config.state_offset_share = 1.0;
+  const auto moved = train_on_episodes(o, scene, scene);
+  EXPECT_NE(moved.first_loss, plain.first_loss);
+  EXPECT_EQ(csv_rows(out / "validation.csv").at(0).at(2), plain_probe);
+  // 0.03 rad on each of six joints: some 10-40 mm at the Z1's cup.
+  EXPECT_GT(moved.state_offset_tip_shift_mm, 10.0);
+  EXPECT_LT(moved.state_offset_tip_shift_mm, 40.0);
+  const auto config = nlohmann::json::parse(read_text(out / "config.json"));
+  EXPECT_EQ(config.at("train").at("state_offset_rad"), 0.03);
+  EXPECT_EQ(config.at("state_offset_tip_shift_mm_median"), moved.state_offset_tip_shift_mm);
+  fs::remove_all(out);
+  o.config.state_offset_rad = kMaxStateOffsetRad * 1.5;
+  EXPECT_THROW(validate(o.config), std::invalid_argument);
+  o.config.state_offset_rad = 0.03;
+  o.config.state_offset_share = 0.0;
+  EXPECT_THROW(validate(o.config), std::invalid_argument);
 }
 
 TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
