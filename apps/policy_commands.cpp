@@ -561,7 +561,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--state-offset", args->state_offset_rad,
                     "Standard deviation, rad per joint, of a joint offset added to the state of a share of each "
                     "batch, the targets moved to end where the demonstration went, so the aim must come from "
-                    "the images (0 = off, the default; 0.03 moves the cup about 20 mm)");
+                    "the images (0 = off, the default; 0.02 moves the cup about 12 mm, and measured there it does "
+                    "not teach the aim: docs/results.md, run SO2)");
   train->add_option("--state-offset-share", args->state_offset_share,
                     "Share of each batch that --state-offset moves (default " +
                         std::to_string(policy::TrainConfig{}.state_offset_share).substr(0, 4) + ")");

@@ -244,7 +244,11 @@ struct TrainConfig {
   // them by pressing straight below its cup, which is where its closed-loop
   // presses land (docs/results.md, "Where the press is aimed"); offset
   // samples can only be fitted by reading the target from the images.
-  // 0 = off (the paper has no such thing). 0.03 rad moves the cup about 20 mm.
+  // Measured at 0.02 rad, 11.5 mm at the cup (run SO2, docs/results.md): the
+  // policy does not learn to aim from it; its press still follows the cup,
+  // and from the demonstrations' own hover it lands 6 mm off instead of 2,
+  // since the offsets it cannot see in the images read as noise on the
+  // targets. 0 = off (the paper has no such thing).
   double state_offset_rad = 0.0;
   double state_offset_share = 0.5;  // of the samples in a batch, when state_offset_rad > 0
   // The flow-matching loss weight of the chunk steps that end an approach:
