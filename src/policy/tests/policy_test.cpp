@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <numbers>
 #include <random>
 
@@ -1229,55 +1230,64 @@ TEST(Training, ValidationProbesOneDrawOnTrainingAndHeldOutSamples) {
   fs::remove_all(out);
 }
 
+// One training step on one scene, as the smoke options say and again with
+// `change` made: both reports, each run's probe before its step (the first
+// row of validation.csv) and the changed run's config.json.
+struct OneStepRuns {
+  TrainReport plain, changed;
+  double plain_probe = 0.0, changed_probe = 0.0;
+  nlohmann::json changed_config;
+};
+OneStepRuns one_step_with_and_without(const std::string& name, std::uint64_t scene_seed,
+                                      const std::function<void(TrainConfig&)>& change) {
+  const auto out = temp_dir(name);
+  auto o = smoke_options(out);
+  o.config.steps = 1;
+  o.config.checkpoint_every = 1;
+  const std::vector<data::Episode> scene{synthetic_episode(scene_seed)};
+  OneStepRuns runs;
+  runs.plain = train_on_episodes(o, scene, scene);
+  runs.plain_probe = csv_rows(out / "validation.csv").at(0).at(2);
+  fs::remove_all(out);
+  change(o.config);
+  runs.changed = train_on_episodes(o, scene, scene);
+  runs.changed_probe = csv_rows(out / "validation.csv").at(0).at(2);
+  runs.changed_config = nlohmann::json::parse(read_text(out / "config.json"));
+  fs::remove_all(out);
+  return runs;
+}
+
 // The weighting changes what the training step minimises and nothing else:
 // the same first draw gives another training loss, while the probe before
 // training, which keeps the plain mask, is the same figure.
 TEST(Training, ApproachWeightGoesIntoTheTrainingLossOnly) {
-  const auto out = temp_dir("approach");
-  auto o = smoke_options(out);
-  o.config.steps = 1;
-  o.config.checkpoint_every = 1;
-  const std::vector<data::Episode> scene{synthetic_episode(93)};
-  const auto plain = train_on_episodes(o, scene, scene);
-  const auto plain_probe = csv_rows(out / "validation.csv").at(0).at(2);
-  fs::remove_all(out);
-  o.config.approach_weight = 8.0;
-  const auto weighted = train_on_episodes(o, scene, scene);
-  EXPECT_NE(weighted.first_loss, plain.first_loss);
-  EXPECT_EQ(csv_rows(out / "validation.csv").at(0).at(2), plain_probe);
-  EXPECT_EQ(nlohmann::json::parse(read_text(out / "config.json")).at("train").at("approach_weight"), 8.0);
-  fs::remove_all(out);
+  const auto runs = one_step_with_and_without("approach", 93, [](TrainConfig& c) { c.approach_weight = 8.0; });
+  EXPECT_NE(runs.changed.first_loss, runs.plain.first_loss);
+  EXPECT_EQ(runs.changed_probe, runs.plain_probe);
+  EXPECT_EQ(runs.changed_config.at("train").at("approach_weight"), 8.0);
 }
 
 // The offsets change what the training batches ask, not what validation
 // probes; the run records them and how far they move the cup.
 TEST(Training, StateOffsetsGoIntoTheTrainingBatchesOnly) {
-  const auto out = temp_dir("state-offset");
-  auto o = smoke_options(out);
-  o.config.steps = 1;
-  o.config.checkpoint_every = 1;
-  const std::vector<data::Episode> scene{synthetic_episode(94)};
-  const auto plain = train_on_episodes(o, scene, scene);
-  const auto plain_probe = csv_rows(out / "validation.csv").at(0).at(2);
-  EXPECT_EQ(plain.state_offset_tip_shift_mm, 0.0);
-  fs::remove_all(out);
-  o.config.state_offset_rad = 0.03;
-  o.config.state_offset_share = 1.0;
-  const auto moved = train_on_episodes(o, scene, scene);
-  EXPECT_NE(moved.first_loss, plain.first_loss);
-  EXPECT_EQ(csv_rows(out / "validation.csv").at(0).at(2), plain_probe);
+  const auto runs = one_step_with_and_without("state-offset", 94, [](TrainConfig& c) {
+    c.state_offset_rad = 0.03;
+    c.state_offset_share = 1.0;
+  });
+  EXPECT_EQ(runs.plain.state_offset_tip_shift_mm, 0.0);
+  EXPECT_NE(runs.changed.first_loss, runs.plain.first_loss);
+  EXPECT_EQ(runs.changed_probe, runs.plain_probe);
   // 0.03 rad on each of six joints: some 10-40 mm at the Z1's cup.
-  EXPECT_GT(moved.state_offset_tip_shift_mm, 10.0);
-  EXPECT_LT(moved.state_offset_tip_shift_mm, 40.0);
-  const auto config = nlohmann::json::parse(read_text(out / "config.json"));
-  EXPECT_EQ(config.at("train").at("state_offset_rad"), 0.03);
-  EXPECT_EQ(config.at("state_offset_tip_shift_mm_median"), moved.state_offset_tip_shift_mm);
-  fs::remove_all(out);
-  o.config.state_offset_rad = kMaxStateOffsetRad * 1.5;
-  EXPECT_THROW(validate(o.config), std::invalid_argument);
-  o.config.state_offset_rad = 0.03;
-  o.config.state_offset_share = 0.0;
-  EXPECT_THROW(validate(o.config), std::invalid_argument);
+  EXPECT_GT(runs.changed.state_offset_tip_shift_mm, 10.0);
+  EXPECT_LT(runs.changed.state_offset_tip_shift_mm, 40.0);
+  EXPECT_EQ(runs.changed_config.at("train").at("state_offset_rad"), 0.03);
+  EXPECT_EQ(runs.changed_config.at("state_offset_tip_shift_mm_median"), runs.changed.state_offset_tip_shift_mm);
+  auto c = train_preset("smoke");
+  c.state_offset_rad = kMaxStateOffsetRad * 1.5;
+  EXPECT_THROW(validate(c), std::invalid_argument);
+  c.state_offset_rad = 0.03;
+  c.state_offset_share = 0.0;
+  EXPECT_THROW(validate(c), std::invalid_argument);
 }
 
 TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
