@@ -1,5 +1,8 @@
 #include "clap/common/cpu.h"
 
+#include <fstream>
+#include <string>
+
 #if defined(__x86_64__) || defined(__i386__)
 #include <cpuid.h>
 #endif
@@ -19,6 +22,17 @@ std::optional<bool> cpu_has_native_bf16() {
 #else
   return std::nullopt;
 #endif
+}
+
+std::optional<std::uint64_t> available_memory_bytes() {
+  std::ifstream in("/proc/meminfo");
+  std::string key, unit;
+  std::uint64_t kib = 0;
+  while (in >> key >> kib) {
+    std::getline(in, unit);
+    if (key == "MemAvailable:") return kib * 1024;
+  }
+  return std::nullopt;
 }
 
 }  // namespace clap

@@ -915,8 +915,9 @@ void copy_weights(const PolicyModel& from, PolicyModel& to) {
 
 // `fill` adds the training episodes (one in memory at a time when read from
 // files); `fill_validation`, when set, the held-out ones.
+// planned_samples: at most how many samples `fill` gives (0: unknown, not checked).
 TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDataset&)>& fill,
-                       const std::function<void(ChunkDataset&)>& fill_validation) {
+                       const std::function<void(ChunkDataset&)>& fill_validation, std::size_t planned_samples) {
   namespace fs = std::filesystem;
   TrainConfig cfg = opt.config;
   validate(cfg);
@@ -980,6 +981,11 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (!inherited) mc.true_object_positions = cfg.true_object_positions;
   if (!inherited) mc.true_object_offsets = cfg.true_object_offsets;
   validate(mc);
+  if (planned_samples > 0) {
+    const std::uint64_t per_sample = static_cast<std::uint64_t>(mc.fovea_zoom > 0 ? 3 : 2) *
+                                     static_cast<std::uint64_t>(mc.image_size * mc.image_size * 3);
+    require_memory_for_images(planned_samples * per_sample, available_memory_bytes(), planned_samples);
+  }
   ChunkDataset ds(variant, mc, cfg.stride, cfg.task);
   fill(ds);
   ds.finish();
@@ -1293,7 +1299,7 @@ TrainReport train_on_episodes(const TrainOptions& options, const std::vector<dat
       [&](ChunkDataset& ds) {
         for (const auto& ep : episodes) ds.add(ep);
       },
-      fill_validation);
+      fill_validation, 0);
 }
 
 TrainReport train(const TrainOptions& options) {
@@ -1323,9 +1329,29 @@ TrainReport train(const TrainOptions& options) {
     }
     fill_validation = [held_out, read_all](ChunkDataset& ds) { read_all(held_out, "read validation episodes", ds); };
   }
+  // Each episode gives a sample every stride frames; its length is in the
+  // metadata, so a corpus too large for memory is refused before it is read.
+  std::size_t planned_samples = 0;
+  const auto stride = static_cast<std::size_t>(options.config.stride);
+  for (const auto& f : files) {
+    std::size_t length = 0;
+    (void)data::read_episode_meta(f, &length);
+    planned_samples += (length + stride - 1) / stride;
+  }
   return train_impl(
       options,
-      [&](ChunkDataset& ds) { read_all(files, "read episodes", ds); }, fill_validation);
+      [&](ChunkDataset& ds) { read_all(files, "read episodes", ds); }, fill_validation, planned_samples);
+}
+
+void require_memory_for_images(std::uint64_t needed, std::optional<std::uint64_t> available, std::size_t samples) {
+  if (!available || static_cast<double>(needed) <= 0.9 * static_cast<double>(*available)) return;
+  constexpr double kGiB = 1024.0 * 1024.0 * 1024.0;
+  char message[400];
+  std::snprintf(message, sizeof message,
+                "the training images need about %.1f GiB (%zu samples), and %.1f GiB of memory is available: "
+                "train on fewer episodes, or stop what else holds the memory (another training?)",
+                static_cast<double>(needed) / kGiB, samples, static_cast<double>(*available) / kGiB);
+  throw std::invalid_argument(message);
 }
 
 }  // namespace clap::policy

@@ -13,6 +13,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -227,6 +228,13 @@ struct TrainReport {
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;
 };
+
+// Training holds every sample's images in memory (cameras x S x S x 3 bytes
+// each; 161,000 samples with the fovea are 12 GiB), and a corpus that does
+// not fit is killed by the kernel with nothing said. Throws
+// std::invalid_argument, saying both figures, when `needed` bytes exceed
+// nine tenths of `available`; an unknown `available` passes.
+void require_memory_for_images(std::uint64_t needed, std::optional<std::uint64_t> available, std::size_t samples);
 
 // Trains from episode files (load_episodes) and writes the output folder.
 // Throws std::invalid_argument for bad configuration / data, TrainingDiverged

@@ -1290,6 +1290,24 @@ TEST(Training, StateOffsetsGoIntoTheTrainingBatchesOnly) {
   EXPECT_THROW(validate(c), std::invalid_argument);
 }
 
+// A corpus whose images do not fit is refused with both figures, before
+// it is read; one that fits, or a machine that cannot tell, passes.
+TEST(Training, ImagesThatDoNotFitInMemoryAreRefusedUpFront) {
+  constexpr std::uint64_t kGiB = 1ull << 30;
+  EXPECT_NO_THROW(require_memory_for_images(8 * kGiB, 16 * kGiB, 1000));
+  EXPECT_NO_THROW(require_memory_for_images(64 * kGiB, std::nullopt, 1000));
+  try {
+    require_memory_for_images(15 * kGiB, 16 * kGiB, 161351);
+    ADD_FAILURE() << "15 GiB of images passed on 16 GiB";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("15.0 GiB (161351 samples)"), std::string::npos) << what;
+    EXPECT_NE(what.find("16.0 GiB of memory is available"), std::string::npos) << what;
+  }
+  EXPECT_TRUE(available_memory_bytes().has_value());  // Linux: /proc/meminfo
+  EXPECT_GT(*available_memory_bytes(), 0u);
+}
+
 TEST(Checkpoint, KilledRunResumesWithAContinuousLossCurve) {
   const auto eps = std::vector<data::Episode>{synthetic_episode(31)};
   const auto held_out = std::vector<data::Episode>{synthetic_episode(32)};
