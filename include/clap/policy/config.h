@@ -200,8 +200,9 @@ std::string to_string(ActionNormalisation how);
 ActionNormalisation action_normalisation_from_string(const std::string& name);
 
 // The largest joint offset TrainConfig::state_offset_rad takes (about 6
-// degrees, 60-70 mm at the cup): beyond it the targets stop looking like a
-// correction and the images no longer show the block near the cup.
+// degrees a joint; 0.05 rad moved the cup 29 mm at the median, so this some
+// 60 mm): beyond it the targets stop looking like a correction and the
+// images no longer show the block near the cup.
 inline constexpr double kMaxStateOffsetRad = 0.1;
 
 struct TrainConfig {
