@@ -403,6 +403,15 @@ struct TensorData {
   Tensor episode;    // (N) int64, the sample's episode ordinal
 };
 
+// Writes a normalised_sample into row `row` of a (N, state width) state and
+// a (N, K, kActionDim) target tensor.
+void put_sample(const NormalisedSample& sample, std::int64_t row, Tensor& state, Tensor& actions) {
+  const auto K = actions.size(1);
+  state[row].copy_(torch::from_blob(const_cast<float*>(sample.state.data()),
+                                    {static_cast<std::int64_t>(sample.state.size())}));
+  actions[row].copy_(torch::from_blob(const_cast<float*>(sample.chunk.data()), {K, kActionDim}));
+}
+
 TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_norm,
                       const ChunkNormalizer& action_norm, const WordTokenizer& tok,
                       const ModelConfig& mc) {
@@ -421,8 +430,6 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   for (std::size_t i = 0; i < ds.size(); ++i) priv_dim = std::max(priv_dim, ds.privileged(i).size());
   td.privileged = torch::full({N, static_cast<std::int64_t>(priv_dim)}, NAN);
   td.episode = torch::empty({N}, torch::kInt64);
-  auto st = td.state.accessor<float, 2>();
-  auto ac = td.actions.accessor<float, 3>();
   auto mk = td.mask.accessor<float, 2>();
   auto tx = td.text.accessor<std::int64_t, 2>();
   auto tm = td.text_mask.accessor<bool, 2>();
@@ -433,12 +440,9 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
     const auto& s = ds.state(i);
     uu[i][0] = s[kNumArmJoints];
     for (int j = 0; j < kNumArmJoints; ++j) jq[i][j] = s[j];
-    const auto sample = normalised_sample(ds, static_cast<std::size_t>(i), JointVector{}, state_norm, action_norm, mc);
-    for (std::size_t d = 0; d < sample.state.size(); ++d) st[i][static_cast<std::int64_t>(d)] = sample.state[d];
-    for (int k = 0; k < K; ++k) {
-      for (int d = 0; d < kActionDim; ++d) ac[i][k][d] = sample.chunk[static_cast<std::size_t>(k * kActionDim + d)];
-      mk[i][k] = ds.mask(i)[k];
-    }
+    put_sample(normalised_sample(ds, static_cast<std::size_t>(i), JointVector{}, state_norm, action_norm, mc), i,
+               td.state, td.actions);
+    for (int k = 0; k < K; ++k) mk[i][k] = ds.mask(i)[k];
     std::vector<std::uint8_t> m;
     const auto ids = tok.encode(ds.instruction(i), T, &m);
     for (int t = 0; t < T; ++t) tx[i][t] = ids[t], tm[i][t] = m[t] != 0;
@@ -511,18 +515,13 @@ void offset_states(const ChunkDataset& ds, const QuantileNormalizer& state_norm,
   auto rng = make_rng(cfg.seed + static_cast<std::uint64_t>(step), "state-offset");
   std::uniform_real_distribution<double> share(0.0, 1.0);
   std::normal_distribution<double> offset(0.0, cfg.state_offset_rad);
-  const int K = ds.chunk();
-  auto st = state.accessor<float, 2>();
-  auto ac = actions.accessor<float, 3>();
   for (std::int64_t b = 0; b < idx.size(0); ++b) {
     if (share(rng) >= cfg.state_offset_share) continue;
     JointVector d{};
     for (auto& x : d) x = offset(rng);
-    const auto sample = normalised_sample(ds, static_cast<std::size_t>(idx[b].item<std::int64_t>()), d,
-                                          state_norm, action_norm, mc);
-    for (std::size_t c = 0; c < sample.state.size(); ++c) st[b][static_cast<std::int64_t>(c)] = sample.state[c];
-    for (int k = 0; k < K; ++k)
-      for (int c = 0; c < kActionDim; ++c) ac[b][k][c] = sample.chunk[static_cast<std::size_t>(k * kActionDim + c)];
+    put_sample(normalised_sample(ds, static_cast<std::size_t>(idx[b].item<std::int64_t>()), d, state_norm,
+                                 action_norm, mc),
+               b, state, actions);
   }
 }
 
