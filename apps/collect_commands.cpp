@@ -3,6 +3,7 @@
 // call (--direction, or --patches), or a whole corpus (--preset).
 #if defined(CLAP_HAVE_COLLECT)
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -12,6 +13,7 @@
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
 #include "clap/data/manifest.h"
+#include "clap/policy/native_policy.h"
 #include "clap/sim/camera_geometry.h"
 #include "command_registry.h"
 
@@ -27,10 +29,14 @@ struct CollectArgs {
   std::string preset;
   bool patches = false;
   int episodes = 1;
-  PatchCounts patches_counts{16, 48, 0, 0, 0};
+  PatchCounts patches_counts{16, 48, 0, 0, 0, 0};
   std::vector<double> correction_offsets_mm{1e3 * clap::collect::kCorrectionOffsetMinM,
                                             1e3 * clap::collect::kCorrectionOffsetMaxM};
   double correction_dwell_s = 0.0;
+  fs::path lead_policy;
+  double lead_max_s = clap::collect::kTakeoverLeadDefaultS;
+  int handover_window = clap::collect::kHandoverWindowDefaultSteps;
+  int threads = 1;
   int image_px = 96;
   double fovea_zoom = 0.0;
   double max_seconds = 0.0;
@@ -63,9 +69,14 @@ nlohmann::json to_json(const CollectArgs& a) {
   if (a.patches) {
     const PatchCounts& n = a.patches_counts;
     j["patches"] = {{"picks", n.picks}, {"placements", n.placements}, {"recoveries", n.recoveries},
-                    {"corrections", n.corrections}, {"place_corrections", n.place_corrections}};
+                    {"corrections", n.corrections}, {"place_corrections", n.place_corrections},
+                    {"takeovers", n.takeovers}};
     if (n.corrections > 0 || n.place_corrections > 0) j["correction_offsets_mm"] = a.correction_offsets_mm;
     if (n.corrections > 0) j["correction_dwell_s"] = a.correction_dwell_s;
+    if (n.takeovers > 0)
+      j["takeover"] = {{"lead_policy", a.lead_policy.string()},
+                       {"lead_max_s", a.lead_max_s},
+                       {"handover_window_steps", a.handover_window}};
   } else {
     j["direction"] = a.direction;
     j["episodes"] = a.episodes;
@@ -112,6 +123,14 @@ void report(const char* what, const CollectSummary& s) {
               "%.1f episodes/min, %.1fx real time\n",
               what, s.written, s.failed_attempts, s.gave_up, s.sim_seconds / 60.0, s.frames,
               minutes > 0 ? s.written / minutes : 0.0, s.wall_seconds > 0 ? s.sim_seconds / s.wall_seconds : 0.0);
+  if (!s.handover_offsets_m.empty()) {
+    std::vector<double> mm;
+    for (double m : s.handover_offsets_m) mm.push_back(1e3 * m);
+    std::sort(mm.begin(), mm.end());
+    const auto at = [&](double q) { return mm[std::size_t(q * double(mm.size() - 1) + 0.5)]; };
+    std::printf("%-22s the cup %.1f mm from block 0's centre at the handover, median (quartiles %.1f-%.1f mm)\n",
+                "takeovers", at(0.5), at(0.25), at(0.75));
+  }
 }
 
 void finish_dir(const fs::path& dir) {
@@ -185,6 +204,27 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
   }
 }
 
+// The lead policy of takeover patches, refused up front when the recording
+// cannot show it what it reads (image size, fovea).
+std::unique_ptr<clap::policy::NativePolicy> load_lead_policy(const CollectArgs& a) {
+  const fs::path file = clap::policy::checkpoint_file(a.lead_policy);
+  try {
+    const clap::policy::CheckpointSummary summary = clap::policy::read_checkpoint_summary(file);
+    if (summary.model.image_size != a.image_px)
+      throw CommandError("--lead-policy reads " + std::to_string(summary.model.image_size) + " px images; give --image-px " +
+                         std::to_string(summary.model.image_size));
+    if (summary.train.fovea_zoom > 0 && summary.train.fovea_zoom != a.fovea_zoom)
+      throw CommandError("--lead-policy reads the fovea at zoom " + std::to_string(summary.train.fovea_zoom) +
+                         "; give the same --fovea-zoom");
+    clap::policy::NativePolicy::Options options;
+    options.threads = a.threads;
+    options.seed = a.seed;
+    return clap::policy::NativePolicy::load(file, options);
+  } catch (const clap::policy::CheckpointError& e) {
+    throw CommandError(std::string("--lead-policy: ") + e.what());
+  }
+}
+
 void add_collect(CLI::App& app) {
   auto* cmd = app.add_subcommand("collect", "Record demonstrations in simulation (Sec. III-D)");
   static CollectArgs a;
@@ -221,6 +261,21 @@ void add_collect(CLI::App& app) {
                   "(--correction-offsets), "
                   "the block is moved back over the set-down point, set down, released")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--takeovers", a.patches_counts.takeovers,
+                  "takeover patches (with --patches; DAgger): --lead-policy drives until it is about to suck, "
+                  "the expert takes over from there and presses, seals, lifts; only the expert's part is kept")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--lead-policy", a.lead_policy, "checkpoint (file or training folder) that drives before a takeover");
+  cmd->add_option("--lead-seconds", a.lead_max_s,
+                  "the longest the lead policy drives before the expert takes over wherever the arm is")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--handover-window", a.handover_window,
+                  "control steps before the lead policy's first suck that the handover is drawn from")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  cmd->add_option("--threads", a.threads, "torch threads of the lead policy")->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--preset", a.preset, "a whole corpus: smoke, quick or paper");
   cmd->add_option("--image-px", a.image_px, "camera image size (both cameras), 0 = none")->check(CLI::NonNegativeNumber);
   cmd->add_option("--fovea-zoom", a.fovea_zoom,
@@ -237,6 +292,16 @@ void add_collect(CLI::App& app) {
     base.correction_dwell_s = a.correction_dwell_s;
     if (!(base.correction_offset_min_m > 0 && base.correction_offset_min_m <= base.correction_offset_max_m))
       throw CommandError("--correction-offsets: need 0 < MIN <= MAX (mm)");
+    std::unique_ptr<clap::policy::NativePolicy> lead;
+    if (a.patches && a.patches_counts.takeovers > 0) {
+      if (a.lead_policy.empty()) throw CommandError("--takeovers needs --lead-policy CKPT");
+      lead = load_lead_policy(a);
+      base.lead_policy = lead.get();
+      base.lead_max_s = a.lead_max_s;
+      base.handover_window_steps = a.handover_window;
+    } else if (!a.lead_policy.empty()) {
+      throw CommandError("--lead-policy drives takeover patches only: give --patches --takeovers N");
+    }
     // Validate names before anything touches the disk.
     if (!a.preset.empty()) {
       try {

@@ -11,7 +11,7 @@ endif()
 
 if(CLAP_COLLECT_OK)
   add_library(clap_collect operator.cpp acquisition.cpp)
-  target_link_libraries(clap_collect PUBLIC clap_data clap_sim clap_tasks clap_kinematics clap_common
+  target_link_libraries(clap_collect PUBLIC clap_data clap_sim clap_tasks clap_kinematics clap_runtime clap_common
                         PRIVATE clap_warnings)
   target_compile_definitions(clap_collect PUBLIC CLAP_HAVE_COLLECT=1)
 

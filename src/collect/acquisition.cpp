@@ -14,6 +14,7 @@
 #include "clap/data/conversion.h"
 #include "clap/data/episode_io.h"
 #include "clap/kinematics/z1_kinematics.h"
+#include "clap/runtime/chunk_executor.h"
 #include "clap/sim/sim_robot.h"
 #include "clap/tasks/judge.h"
 #include "clap/tasks/scene_random.h"
@@ -32,6 +33,7 @@ const char* to_string(Recording r) {
     case Recording::kRecoveryPatch: return "recovery";
     case Recording::kCorrectionPatch: return "correction";
     case Recording::kPlaceCorrectionPatch: return "place-correction";
+    case Recording::kTakeoverPatch: return "takeover";
   }
   return "?";
 }
@@ -63,6 +65,54 @@ JointVector varied_start(std::uint64_t seed, const kinematics::ToolGeometry& too
   return res.success ? res.q : sim::home_joints();
 }
 
+// The lead-in of a takeover patch: `lead` drives as the chunk executor runs
+// it (its executed horizon of each chunk) until a chunk commands suction
+// within that horizon; that chunk runs to a step drawn uniformly from the
+// last `window` before its first suck, and the arm is handed over there,
+// before any suction. With no
+// suction executed, eq. (9) has nothing to abort, so this loop and the
+// executor run the same steps. Past `max_s` the arm is handed over wherever
+// the policy has taken it. Returns why the take failed, or "".
+std::string lead_until_handover(sim::SimRobot& robot, policy::Policy& lead, double max_s, int window,
+                                Rng& rng) {
+  lead.reset();
+  const runtime::ExecutorConfig executor;
+  const long max_ticks = std::lround(max_s / kDt);
+  for (long tick = 0; tick < max_ticks;) {
+    const robot::Observation obs = robot.observe();
+    policy::ActionChunk chunk;
+    try {
+      chunk = lead.infer(obs);
+    } catch (const std::exception& e) {
+      return std::string("the lead policy failed: ") + e.what();
+    }
+    const int horizon = std::min(runtime::executed_horizon(chunk, executor), int(chunk.actions.size()));
+    if (horizon <= 0) return "the lead policy returned an empty chunk";
+    int suck = 0;
+    while (suck < horizon && chunk.actions[std::size_t(suck)].suction != SuctionCode::kSuck) ++suck;
+    const bool presses = suck < horizon;
+    const int run = presses ? std::uniform_int_distribution<int>(std::max(0, suck - window), suck)(rng) : horizon;
+    for (int k = 0; k < run && tick < max_ticks; ++k, ++tick)
+      if (robot.step(chunk.actions[std::size_t(k)]).status == robot::StepStatus::kFault)
+        return "the simulation faulted under the lead policy";
+    if (presses) break;
+  }
+  return "";
+}
+
+// The block whose top face is nearest the cup tip, horizontally.
+int nearest_block(const sim::SimRobot& robot) {
+  const Vec3 tip = robot.tool_pose().position;
+  int best = -1;
+  double best_d = 0.0;
+  const auto poses = robot.block_poses();
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    const double d = std::hypot(poses[i].position.x - tip.x, poses[i].position.y - tip.y);
+    if (best < 0 || d < best_d) best = int(i), best_d = d;
+  }
+  return best;
+}
+
 }  // namespace
 
 RecordResult record_demonstration(const RecordOptions& o) {
@@ -72,6 +122,13 @@ RecordResult record_demonstration(const RecordOptions& o) {
   if (!(o.correction_dwell_s >= 0 && o.correction_dwell_s <= kMaxCorrectionDwellS))
     throw std::invalid_argument("record_demonstration: the correction dwell must be 0 to " +
                                 std::to_string(static_cast<int>(kMaxCorrectionDwellS)) + " s");
+  const bool takeover = o.kind == Recording::kTakeoverPatch;
+  if (takeover && o.lead_policy == nullptr)
+    throw std::invalid_argument("record_demonstration: a takeover patch needs a lead policy");
+  if (takeover && !(o.lead_max_s > 0))
+    throw std::invalid_argument("record_demonstration: the lead policy's time must be > 0 s");
+  if (takeover && o.handover_window_steps < 0)
+    throw std::invalid_argument("record_demonstration: the handover window must be >= 0 steps");
   const auto wall0 = std::chrono::steady_clock::now();
   RecordResult result;
 
@@ -87,7 +144,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   const bool recovery = o.kind == Recording::kRecoveryPatch;
   const bool correction = o.kind == Recording::kCorrectionPatch;
   const bool place_correction = o.kind == Recording::kPlaceCorrectionPatch;
-  const bool pick = o.kind == Recording::kPickPatch || recovery || correction;
+  const bool pick = o.kind == Recording::kPickPatch || recovery || correction || takeover;
   const bool patch = pick || o.kind == Recording::kPlacePatch || place_correction;
   robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
   robot.settle(0.2);  // let a spawned structure come to rest before recording
@@ -121,8 +178,26 @@ RecordResult record_demonstration(const RecordOptions& o) {
   tasks::ExpertConfig ecfg = o.expert;
   ecfg.mode = is_reverse(o.kind) ? tasks::ExpertMode::kDisassemble : tasks::ExpertMode::kAssemble;
   ecfg.seed = derive_seed(o.seed, "expert");
+  ecfg.first_approach_at_cup_height = takeover;
   tasks::ScriptedExpert expert(robot, ecfg, human);
   expert.reset();
+
+  if (takeover) {
+    Rng rng = make_rng(o.seed, "takeover");
+    result.why = lead_until_handover(robot, *o.lead_policy, o.lead_max_s, o.handover_window_steps, rng);
+    if (result.why.empty() && robot.held_block() >= 0) result.why = "a block was held at the handover";
+    const int near = nearest_block(robot);
+    if (result.why.empty() && o.colours == sim::Colours::kMono && near != 0)
+      result.why = "the lead policy went for block " + std::to_string(near) + "; the expert serves block 0 first";
+    const Vec3 tip = robot.tool_pose().position;
+    const Pose block = robot.block_pose(0);
+    result.handover_s = robot.observe().time_s;
+    result.handover_offset_m = std::hypot(tip.x - block.position.x, tip.y - block.position.y);
+    if (!result.why.empty()) {
+      result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+      return result;
+    }
+  }
 
   data::Episode& e = result.episode;
   e.meta.task = sim::to_string(o.task);
@@ -306,6 +381,7 @@ bool record_one(RecordOptions o, std::uint64_t root, const std::string& stream, 
     }
     sink(name, r);
     ++summary.written;
+    if (o.kind == Recording::kTakeoverPatch) summary.handover_offsets_m.push_back(r.handover_offset_m);
     summary.frames += r.episode.length();
     return true;
   }
@@ -355,7 +431,8 @@ CollectSummary collect_patches(sim::Task task, sim::Colours colours, const Patch
         std::tuple{Recording::kPlacePatch, counts.placements, std::string("place")},
         std::tuple{Recording::kRecoveryPatch, counts.recoveries, std::string("recovery")},
         std::tuple{Recording::kCorrectionPatch, counts.corrections, std::string("correction")},
-        std::tuple{Recording::kPlaceCorrectionPatch, counts.place_corrections, std::string("place_correction")}}) {
+        std::tuple{Recording::kPlaceCorrectionPatch, counts.place_corrections, std::string("place_correction")},
+        std::tuple{Recording::kTakeoverPatch, counts.takeovers, std::string("takeover")}}) {
     if (count == 0) continue;
     CollectOptions c;
     c.record = base;
@@ -373,6 +450,8 @@ CollectSummary collect_patches(sim::Task task, sim::Colours colours, const Patch
     total.sim_seconds += s.sim_seconds;
     total.wall_seconds += s.wall_seconds;
     total.frames += s.frames;
+    total.handover_offsets_m.insert(total.handover_offsets_m.end(), s.handover_offsets_m.begin(),
+                                    s.handover_offsets_m.end());
   }
   return total;
 }

@@ -243,7 +243,9 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
   ++attempts_total_;
   const Pose b = seen_block_pose(block);
   const double top = b.position.z + kHalfEdgeM;
-  const double transit = std::max(kEmptyTransitZ, top + kHoverAboveTopM);
+  double transit = std::max(kEmptyTransitZ, top + kHoverAboveTopM);
+  if (first_attempt && attempts_total_ == 1 && config_.first_approach_at_cup_height)
+    transit = std::clamp(from.z, top + kHoverAboveTopM, transit);
   // The cup is round: any yaw seals; keep the wrist unturned, or turned ahead
   // by the yaw the block must turn (ExpertConfig::disassembly_turns_at_pick).
   CupWaypoint above = CupWaypoint::at(b.position.x, b.position.y, transit, 0.0);

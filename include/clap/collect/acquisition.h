@@ -18,9 +18,11 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "clap/collect/operator.h"
 #include "clap/data/episode.h"
+#include "clap/policy/policy.h"
 #include "clap/sim/scene_spec.h"
 #include "clap/sim/sim_config.h"
 #include "clap/tasks/expert.h"
@@ -51,6 +53,17 @@ enum class Recording {
   // and set down; the episode starts kCorrectionLeadFrames before the last
   // descent and ends when the cup has let go and risen clear.
   kPlaceCorrectionPatch,
+  // Forward, the policy's own states labelled by the expert (DAgger): a
+  // learned policy (RecordOptions::lead_policy) drives the arm from the start
+  // pose through the executor's horizons until its first chunk that commands
+  // suction within them (or lead_max_s); it runs that chunk up to a step
+  // drawn from the last handover_window_steps before the suck (at most the
+  // chunk's own steps before it), and the scripted expert takes over from
+  // where the arm is. The episode is the expert's alone, from the handover to
+  // a few frames after the lift: what to do from where the policy brings the
+  // cup to press, which is beside the block more often than on it
+  // (docs/results.md, "Where the press is aimed").
+  kTakeoverPatch,
 };
 
 // Frames a recovery patch keeps before the release that answers the leak:
@@ -71,6 +84,12 @@ inline constexpr int kCorrectionLeadFrames = 5;
 inline constexpr double kCorrectionOffsetMinM = 0.008, kCorrectionOffsetMaxM = 0.035;
 // The longest rest RecordOptions::correction_dwell_s allows.
 inline constexpr double kMaxCorrectionDwellS = 5.0;
+// The longest a takeover patch's lead policy drives before the expert takes
+// over, and the control steps before its first suck that the handover is
+// drawn from by default (0.27 s: the end of its approach, where its aim
+// decides the press; earlier it moves as the demonstrations do).
+inline constexpr double kTakeoverLeadDefaultS = 12.0;
+inline constexpr int kHandoverWindowDefaultSteps = 8;
 const char* to_string(Recording r);
 
 struct RecordOptions {
@@ -91,6 +110,13 @@ struct RecordOptions {
   // kCorrectionPatch: seconds the cup rests at the off hover before moving
   // back (OperatorConfig::hover_dwell_s); 0 = it moves back at once.
   double correction_dwell_s = 0.0;
+  // kTakeoverPatch: the policy that drives before the handover (not owned;
+  // reset per take), and the longest it drives. In mono scenes the expert
+  // serves block 0 first, so a take whose lead policy went for another block
+  // fails and the next seed is tried.
+  policy::Policy* lead_policy = nullptr;
+  double lead_max_s = kTakeoverLeadDefaultS;
+  int handover_window_steps = kHandoverWindowDefaultSteps;  // >= 0
   int image_px = 96;                 // both cameras; 0 = none
   double fovea_zoom = 0.0;           // > 0: also the "fovea" camera (sim/fovea.h) at image_px
   double max_seconds = 0.0;          // 0: 40 s a block + 20 s (forward hunting is slow)
@@ -107,6 +133,10 @@ struct RecordResult {
   data::Episode raw;                 // reverse kinds with keep_raw: the disassembly as recorded
   double sim_seconds = 0.0;          // recorded duration
   double wall_seconds = 0.0;
+  // kTakeoverPatch: when the arm was handed over (simulated s from the start),
+  // and how far the cup tip was then from block 0's centre, horizontally.
+  double handover_s = 0.0;
+  double handover_offset_m = 0.0;
 };
 
 // One demonstration. Throws std::invalid_argument for bad options only;
@@ -130,6 +160,7 @@ struct CollectSummary {
   int written = 0, failed_attempts = 0, gave_up = 0;
   double sim_seconds = 0, wall_seconds = 0;
   std::size_t frames = 0;
+  std::vector<double> handover_offsets_m;  // per written takeover patch (RecordResult)
 };
 
 // `episodes` demonstrations with seeds derived from record.seed. For patch
@@ -144,6 +175,7 @@ struct PatchCounts {
   int recoveries = 0;         // Recording::kRecoveryPatch
   int corrections = 0;        // Recording::kCorrectionPatch
   int place_corrections = 0;  // Recording::kPlaceCorrectionPatch
+  int takeovers = 0;          // Recording::kTakeoverPatch (needs RecordOptions::lead_policy)
 };
 
 // The phase patches of one task, each kind from its own seed stream of `seed`.

@@ -132,6 +132,12 @@ struct ExpertConfig {
   // in the cup is read through the same error, so a pick off centre by it is
   // not corrected at the place.
   double perception_error_m = 0.0;
+  // Assembly: the first block's approach moves over it at the cup's own
+  // height (kept between kHoverAboveTopM over its face and the transit
+  // height) instead of rising to the transit height first. For an arm handed
+  // over low beside a block (Recording::kTakeoverPatch): the correction is
+  // then the move over the face, not a climb and a second descent.
+  bool first_approach_at_cup_height = false;
   std::uint64_t seed = 0;             // disassembly targets and perturbations
 };
 

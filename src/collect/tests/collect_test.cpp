@@ -297,6 +297,69 @@ TEST(Acquisition, PlaceCorrectionPatchStartsOffTheSlotAndCorrectsOnTheWayDown) {
 }
 
 // A collection killed mid-episode leaves only complete, loadable episodes.
+// A stand-in for a learned policy that presses beside the block: it reads
+// block 0 from the simulator's privileged row, brings the cup 20 mm off its
+// centre, 3 mm over its face, and commands suction once there.
+class PressesBesideTheBlock final : public policy::Policy {
+ public:
+  static constexpr double kOffM = 0.020;
+  policy::PolicyInfo info() const override { return {"presses-beside", "", policy::StateSemantics::kPressure}; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    const auto& row = obs.ground_truth;  // cup tip xyz, pad x y yaw, block 0 x y z yaw, ...
+    const double top = row[8] + tasks::kHalfEdgeM;
+    const Vec3 target{row[6] + kOffM, row[7], top + 0.003};
+    const auto ik = kinematics::inverse_kinematics(
+        kinematics::top_down_pose(target.x, target.y, target.z, std::atan2(target.y, target.x)), obs.q);
+    const Vec3 tip = tool(obs.q);
+    const bool there = std::hypot(tip.x - target.x, tip.y - target.y) < 0.004 && std::abs(tip.z - target.z) < 0.004;
+    policy::ActionChunk chunk;
+    for (int k = 0; k < policy::kChunkSize; ++k) {
+      robot::Action a;
+      const double f = std::min(1.0, double(k + 1) / 30.0);
+      for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = obs.q[j] + f * (ik.q[j] - obs.q[j]);
+      a.suction = there && k >= 3 ? SuctionCode::kSuck : SuctionCode::kRelease;
+      chunk.actions.push_back(a);
+    }
+    return chunk;
+  }
+};
+
+// A takeover patch keeps the expert's part alone: it starts where the lead
+// policy brought the cup, low and beside the block, and moves over the face
+// at that height (no climb to the transit height) to press, seal and lift.
+TEST(Acquisition, TakeoverPatchStartsWhereThePolicyPressedAndCorrectsFromThere) {
+  PressesBesideTheBlock lead;
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    RecordOptions o = fast(Recording::kTakeoverPatch, s);
+    o.lead_policy = &lead;
+    r = record_demonstration(o);
+  }
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  EXPECT_EQ(e.meta.segment, data::SegmentKind::kPick);
+  EXPECT_EQ(e.meta.direction, data::Direction::kForward);
+  const auto top = [&](std::size_t t) { return double(e.privileged_state[t][8]) + tasks::kHalfEdgeM; };
+  // Frame 0 is the lead policy's state: beside the block, near its face, no suction yet.
+  EXPECT_GT(cup_off_first_block(e, 0), PressesBesideTheBlock::kOffM - 0.005);
+  EXPECT_LT(e.privileged_state[0][2], top(0) + 0.012);
+  EXPECT_GT(e.time_s.front(), 0.5);  // the lead-in ran and is not in the episode
+  EXPECT_NEAR(r.handover_s, e.time_s.front(), 1e-6);
+  EXPECT_NEAR(r.handover_offset_m, cup_off_first_block(e, 0), 0.002);
+  EXPECT_EQ(e.suction_command.front(), std::uint8_t(SuctionCode::kRelease));
+  std::size_t press = 0;
+  while (press < e.length() && e.action_suction[press] != std::uint8_t(SuctionCode::kSuck)) ++press;
+  ASSERT_LT(press, e.length());
+  for (std::size_t t = 0; t < press; ++t)
+    EXPECT_LT(e.privileged_state[t][2], top(t) + tasks::kHoverAboveTopM + 0.01) << t;
+  EXPECT_LT(cup_off_first_block(e, press), 0.006);
+  EXPECT_EQ(e.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
+TEST(Acquisition, TakeoverPatchNeedsALeadPolicy) {
+  EXPECT_THROW(record_demonstration(fast(Recording::kTakeoverPatch, 1)), std::invalid_argument);
+}
+
 TEST(Acquisition, KilledCollectionLeavesOnlyCompleteEpisodes) {
   const fs::path dir = fs::temp_directory_path() / ("clap_collect_kill_" + std::to_string(::getpid()));
   fs::remove_all(dir);
