@@ -128,7 +128,7 @@ void report(const char* what, const CollectSummary& s) {
     for (double m : s.handover_offsets_m) mm.push_back(1e3 * m);
     std::sort(mm.begin(), mm.end());
     const auto at = [&](double q) { return mm[std::size_t(q * double(mm.size() - 1) + 0.5)]; };
-    std::printf("%-22s the cup %.1f mm from block 0's centre at the handover, median (quartiles %.1f-%.1f mm)\n",
+    std::printf("%-22s the cup %.1f mm from its block's centre at the handover, median (quartiles %.1f-%.1f mm)\n",
                 "takeovers", at(0.5), at(0.25), at(0.75));
   }
 }

@@ -149,6 +149,25 @@ RecordResult record_demonstration(const RecordOptions& o) {
   robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
   robot.settle(0.2);  // let a spawned structure come to rest before recording
 
+  // A takeover patch: the lead policy drives first; in a mono scene the
+  // expert then serves the block it went for, in a poly scene block 0, the
+  // one the stacking order puts first.
+  int served_block = 0;
+  if (takeover) {
+    Rng rng = make_rng(o.seed, "takeover");
+    result.why = lead_until_handover(robot, *o.lead_policy, o.lead_max_s, o.handover_window_steps, rng);
+    if (result.why.empty() && robot.held_block() >= 0) result.why = "a block was held at the handover";
+    if (o.colours == sim::Colours::kMono) served_block = nearest_block(robot);
+    const Vec3 tip = robot.tool_pose().position;
+    const Pose block = robot.block_pose(served_block);
+    result.handover_s = robot.observe().time_s;
+    result.handover_offset_m = std::hypot(tip.x - block.position.x, tip.y - block.position.y);
+    if (!result.why.empty()) {
+      result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+      return result;
+    }
+  }
+
   OperatorConfig op = o.op;
   op.seed = derive_seed(o.seed, "operator");
   op.hunt = o.kind == Recording::kForwardFull;
@@ -179,25 +198,9 @@ RecordResult record_demonstration(const RecordOptions& o) {
   ecfg.mode = is_reverse(o.kind) ? tasks::ExpertMode::kDisassemble : tasks::ExpertMode::kAssemble;
   ecfg.seed = derive_seed(o.seed, "expert");
   ecfg.first_approach_at_cup_height = takeover;
+  if (takeover && o.colours == sim::Colours::kMono) ecfg.first_block = served_block;
   tasks::ScriptedExpert expert(robot, ecfg, human);
   expert.reset();
-
-  if (takeover) {
-    Rng rng = make_rng(o.seed, "takeover");
-    result.why = lead_until_handover(robot, *o.lead_policy, o.lead_max_s, o.handover_window_steps, rng);
-    if (result.why.empty() && robot.held_block() >= 0) result.why = "a block was held at the handover";
-    const int near = nearest_block(robot);
-    if (result.why.empty() && o.colours == sim::Colours::kMono && near != 0)
-      result.why = "the lead policy went for block " + std::to_string(near) + "; the expert serves block 0 first";
-    const Vec3 tip = robot.tool_pose().position;
-    const Pose block = robot.block_pose(0);
-    result.handover_s = robot.observe().time_s;
-    result.handover_offset_m = std::hypot(tip.x - block.position.x, tip.y - block.position.y);
-    if (!result.why.empty()) {
-      result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-      return result;
-    }
-  }
 
   data::Episode& e = result.episode;
   e.meta.task = sim::to_string(o.task);

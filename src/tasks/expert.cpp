@@ -1,6 +1,7 @@
 #include "clap/tasks/expert.h"
 
 #include <algorithm>
+#include <stdexcept>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -70,6 +71,12 @@ CupWaypoint CupWaypoint::at(double x, double y, double z, double yaw) {
 ScriptedExpert::ScriptedExpert(const sim::SimRobot& robot, ExpertConfig config,
                                std::shared_ptr<ExpertPerturbation> perturbation)
     : robot_(robot), config_(config), perturbation_(std::move(perturbation)) {
+  const int blocks = static_cast<int>(robot_.scene().blocks.size());
+  if (config_.first_block >= blocks || config_.first_block < -1)
+    throw std::invalid_argument("ScriptedExpert: first_block " + std::to_string(config_.first_block) +
+                                " is not a block of the scene (" + std::to_string(blocks) + " blocks)");
+  if (config_.first_block >= 0 && robot_.scene().colours != sim::Colours::kMono)
+    throw std::invalid_argument("ScriptedExpert: first_block needs a monochromatic scene (each coloured block has its slot)");
   reset();
 }
 
@@ -119,8 +126,17 @@ std::vector<int> ScriptedExpert::order() const {
   std::vector<int> o(robot_.scene().blocks.size());
   for (std::size_t i = 0; i < o.size(); ++i) o[i] = static_cast<int>(i);
   // Disassembly strictly inverts the stacking order (Sec. III-D).
-  if (config_.mode == ExpertMode::kDisassemble) std::reverse(o.begin(), o.end());
+  if (config_.mode == ExpertMode::kDisassemble) {
+    std::reverse(o.begin(), o.end());
+  } else if (config_.first_block > 0) {
+    std::rotate(o.begin(), o.begin() + config_.first_block, o.begin() + config_.first_block + 1);
+  }
   return o;
+}
+
+int ScriptedExpert::slot_of(int block) const {
+  const auto o = order();
+  return static_cast<int>(std::find(o.begin(), o.end(), block) - o.begin());
 }
 
 ExpertPhase ScriptedExpert::phase() const {
@@ -205,14 +221,15 @@ CupWaypoint ScriptedExpert::last_waypoint() const { return last_wp_; }
 Pose ScriptedExpert::goal_of(int block) const {
   if (config_.mode == ExpertMode::kDisassemble) return table_targets_[block];
   const auto slots = goal_slots(robot_.scene().task);
-  const GoalSlot& slot = slots[block];
+  const int s = slot_of(block);
+  const GoalSlot& slot = slots[static_cast<std::size_t>(s)];
   if (slot.support >= 0) {
     // On a block: align to the block actually there, not to where it should be.
-    const Pose under = seen_block_pose(slots[slot.support].block);
+    const Pose under = seen_block_pose(order()[static_cast<std::size_t>(slot.support)]);
     return pose_from_xyz_yaw(under.position.x, under.position.y,
                              under.position.z + sim::kBlockEdgeM, yaw_of(under));
   }
-  Pose goal = goal_poses(robot_.scene())[block];
+  Pose goal = goal_poses(robot_.scene())[static_cast<std::size_t>(s)];
   goal.position.x += goal_error_.x;
   goal.position.y += goal_error_.y;
   return goal;

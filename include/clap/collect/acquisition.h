@@ -111,9 +111,9 @@ struct RecordOptions {
   // back (OperatorConfig::hover_dwell_s); 0 = it moves back at once.
   double correction_dwell_s = 0.0;
   // kTakeoverPatch: the policy that drives before the handover (not owned;
-  // reset per take), and the longest it drives. In mono scenes the expert
-  // serves block 0 first, so a take whose lead policy went for another block
-  // fails and the next seed is tried.
+  // reset per take), and the longest it drives. In a mono scene the expert
+  // serves the block nearest the cup at the handover (any block fits any
+  // slot), in a poly scene block 0, the one to stack first.
   policy::Policy* lead_policy = nullptr;
   double lead_max_s = kTakeoverLeadDefaultS;
   int handover_window_steps = kHandoverWindowDefaultSteps;  // >= 0
@@ -134,7 +134,7 @@ struct RecordResult {
   double sim_seconds = 0.0;          // recorded duration
   double wall_seconds = 0.0;
   // kTakeoverPatch: when the arm was handed over (simulated s from the start),
-  // and how far the cup tip was then from block 0's centre, horizontally.
+  // and how far the cup tip was then from the served block's centre, horizontally.
   double handover_s = 0.0;
   double handover_offset_m = 0.0;
 };

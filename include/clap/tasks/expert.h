@@ -138,6 +138,12 @@ struct ExpertConfig {
   // over low beside a block (Recording::kTakeoverPatch): the correction is
   // then the move over the face, not a climb and a second descent.
   bool first_approach_at_cup_height = false;
+  // Assembly of a monochromatic scene, where any block fits any slot: serve
+  // this block first and fill the slots in the order the blocks are served
+  // (the others keep their stacking order). -1: block i to slot i. For a
+  // takeover patch, whose policy chose a block. Refused for polychromatic
+  // scenes, where each block has its slot.
+  int first_block = -1;
   std::uint64_t seed = 0;             // disassembly targets and perturbations
 };
 
@@ -190,6 +196,7 @@ class ScriptedExpert final : public policy::Policy {
   Pose goal_of(int block) const;
   Pose seen_block_pose(int block) const;  // the block's pose through perception_error_m
   std::vector<int> order() const;
+  int slot_of(int block) const;           // the goal slot a block fills (assembly)
   double seg_ticks(const CupWaypoint& a, const CupWaypoint& b) const;
 
   const sim::SimRobot& robot_;

@@ -297,17 +297,18 @@ TEST(Acquisition, PlaceCorrectionPatchStartsOffTheSlotAndCorrectsOnTheWayDown) {
 }
 
 // A collection killed mid-episode leaves only complete, loadable episodes.
-// A stand-in for a learned policy that presses beside the block: it reads
-// block 0 from the simulator's privileged row, brings the cup 20 mm off its
+// A stand-in for a learned policy that presses beside a block: it reads the
+// block from the simulator's privileged row, brings the cup 20 mm off its
 // centre, 3 mm over its face, and commands suction once there.
 class PressesBesideTheBlock final : public policy::Policy {
  public:
   static constexpr double kOffM = 0.020;
+  explicit PressesBesideTheBlock(int block = 0) : block_(block) {}
   policy::PolicyInfo info() const override { return {"presses-beside", "", policy::StateSemantics::kPressure}; }
   policy::ActionChunk infer(const robot::Observation& obs) override {
-    const auto& row = obs.ground_truth;  // cup tip xyz, pad x y yaw, block 0 x y z yaw, ...
-    const double top = row[8] + tasks::kHalfEdgeM;
-    const Vec3 target{row[6] + kOffM, row[7], top + 0.003};
+    const float* b = obs.ground_truth.data() + 6 + 4 * block_;  // cup tip xyz, pad x y yaw, per block x y z yaw
+    const double top = b[2] + tasks::kHalfEdgeM;
+    const Vec3 target{b[0] + kOffM, b[1], top + 0.003};
     const auto ik = kinematics::inverse_kinematics(
         kinematics::top_down_pose(target.x, target.y, target.z, std::atan2(target.y, target.x)), obs.q);
     const Vec3 tip = tool(obs.q);
@@ -322,6 +323,9 @@ class PressesBesideTheBlock final : public policy::Policy {
     }
     return chunk;
   }
+
+ private:
+  int block_;
 };
 
 // A takeover patch keeps the expert's part alone: it starts where the lead
@@ -354,6 +358,24 @@ TEST(Acquisition, TakeoverPatchStartsWhereThePolicyPressedAndCorrectsFromThere) 
     EXPECT_LT(e.privileged_state[t][2], top(t) + tasks::kHoverAboveTopM + 0.01) << t;
   EXPECT_LT(cup_off_first_block(e, press), 0.006);
   EXPECT_EQ(e.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
+// In a mono scene the expert serves the block the policy went for.
+TEST(Acquisition, MonoTakeoverPatchPicksTheBlockThePolicyWentFor) {
+  PressesBesideTheBlock lead(1);
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    RecordOptions o = fast(Recording::kTakeoverPatch, s);
+    o.task = sim::Task::kP2;
+    o.lead_policy = &lead;
+    r = record_demonstration(o);
+  }
+  ASSERT_TRUE(r.ok) << r.why;
+  const auto& first = r.episode.privileged_state.front();
+  const auto& last = r.episode.privileged_state.back();
+  EXPECT_GT(last[6 + 4 + 2] - first[6 + 4 + 2], 0.01);  // block 1 is lifted
+  EXPECT_NEAR(last[6 + 2], first[6 + 2], 0.002);        // block 0 stays where it was
+  EXPECT_EQ(r.episode.contact_regime.back(), CLAP_REGIME_SEALED);
 }
 
 TEST(Acquisition, TakeoverPatchNeedsALeadPolicy) {

@@ -50,6 +50,39 @@ TEST(ScriptedExpert, CompletesP4) {
   for (std::uint64_t seed : {1u, 2u}) expect_success(sim::Task::kP4, seed);
 }
 
+// Mono: any block fits any slot, so the expert can start with the block a
+// policy went for and fill the slots in the order it serves them.
+TEST(ScriptedExpert, MonoAssemblyCanStartWithAnyBlock) {
+  const auto scene = random_scene(sim::Task::kP4, sim::Colours::kMono, 3).spec;
+  auto opt = fast_options();
+  opt.sim.seed = 3;
+  opt.expert.first_block = 2;
+  const ExpertTrialOutcome out = run_expert_trial(scene, opt);
+  EXPECT_TRUE(out.verdict.success) << out.verdict.reason;
+  const auto first_held = std::find_if(out.trace.begin(), out.trace.end(), [](const ExpertTick& t) { return t.held_block >= 0; });
+  ASSERT_NE(first_held, out.trace.end());
+  EXPECT_EQ(first_held->held_block, 2);
+  // Block 2 fills slot 0, and block 0 the slot block 2 would have filled.
+  const auto goals = goal_poses(scene);
+  const auto near_slot = [&](int block, int slot) {
+    const Pose& p = out.record.settled[static_cast<std::size_t>(block)];
+    const Pose& g = goals[static_cast<std::size_t>(slot)];
+    return std::hypot(p.position.x - g.position.x, p.position.y - g.position.y) < 0.02;
+  };
+  EXPECT_TRUE(near_slot(2, 0));
+  EXPECT_TRUE(near_slot(0, 1));
+}
+
+TEST(ScriptedExpert, AFirstBlockIsRefusedWhereBlocksHaveTheirSlots) {
+  sim::SimRobot robot(random_scene(sim::Task::kP2, sim::Colours::kPoly, 1).spec, fast_options().sim);
+  ExpertConfig c;
+  c.first_block = 1;
+  EXPECT_THROW(ScriptedExpert(robot, c), std::invalid_argument);
+  c.first_block = 5;
+  sim::SimRobot mono(random_scene(sim::Task::kP2, sim::Colours::kMono, 1).spec, fast_options().sim);
+  EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
+}
+
 TEST(ScriptedExpert, RetriesAPressThatDidNotSeal) {
   // Every good press fails to seal with probability 0.6: the expert must
   // notice it from the pressure (leaking, never sealed) and press again.
