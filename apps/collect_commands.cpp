@@ -3,7 +3,6 @@
 // call (--direction, or --patches), or a whole corpus (--preset).
 #if defined(CLAP_HAVE_COLLECT)
 
-#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -12,6 +11,7 @@
 
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
+#include "clap/data/analysis.h"
 #include "clap/data/manifest.h"
 #include "clap/policy/native_policy.h"
 #include "clap/sim/camera_geometry.h"
@@ -124,12 +124,11 @@ void report(const char* what, const CollectSummary& s) {
               what, s.written, s.failed_attempts, s.gave_up, s.sim_seconds / 60.0, s.frames,
               minutes > 0 ? s.written / minutes : 0.0, s.wall_seconds > 0 ? s.sim_seconds / s.wall_seconds : 0.0);
   if (!s.handover_offsets_m.empty()) {
-    std::vector<double> mm;
-    for (double m : s.handover_offsets_m) mm.push_back(1e3 * m);
-    std::sort(mm.begin(), mm.end());
-    const auto at = [&](double q) { return mm[std::size_t(q * double(mm.size() - 1) + 0.5)]; };
-    std::printf("%-22s the cup %.1f mm from its block's centre at the handover, median (quartiles %.1f-%.1f mm)\n",
-                "takeovers", at(0.5), at(0.25), at(0.75));
+    const data::Quartiles time = data::quartiles(s.handover_times_s);
+    const data::Quartiles off = data::quartiles(s.handover_offsets_m);
+    std::printf("%-22s handed over after %.1f s (quartiles %.1f-%.1f s), the cup %.1f mm from its block's "
+                "centre (quartiles %.1f-%.1f mm); medians\n",
+                "takeovers", time.median, time.q25, time.q75, 1e3 * off.median, 1e3 * off.q25, 1e3 * off.q75);
   }
 }
 

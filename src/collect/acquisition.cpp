@@ -384,7 +384,10 @@ bool record_one(RecordOptions o, std::uint64_t root, const std::string& stream, 
     }
     sink(name, r);
     ++summary.written;
-    if (o.kind == Recording::kTakeoverPatch) summary.handover_offsets_m.push_back(r.handover_offset_m);
+    if (o.kind == Recording::kTakeoverPatch) {
+      summary.handover_times_s.push_back(r.handover_s);
+      summary.handover_offsets_m.push_back(r.handover_offset_m);
+    }
     summary.frames += r.episode.length();
     return true;
   }
@@ -453,6 +456,7 @@ CollectSummary collect_patches(sim::Task task, sim::Colours colours, const Patch
     total.sim_seconds += s.sim_seconds;
     total.wall_seconds += s.wall_seconds;
     total.frames += s.frames;
+    total.handover_times_s.insert(total.handover_times_s.end(), s.handover_times_s.begin(), s.handover_times_s.end());
     total.handover_offsets_m.insert(total.handover_offsets_m.end(), s.handover_offsets_m.begin(),
                                     s.handover_offsets_m.end());
   }

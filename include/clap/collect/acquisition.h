@@ -160,7 +160,8 @@ struct CollectSummary {
   int written = 0, failed_attempts = 0, gave_up = 0;
   double sim_seconds = 0, wall_seconds = 0;
   std::size_t frames = 0;
-  std::vector<double> handover_offsets_m;  // per written takeover patch (RecordResult)
+  // Per written takeover patch (RecordResult::handover_s, handover_offset_m).
+  std::vector<double> handover_times_s, handover_offsets_m;
 };
 
 // `episodes` demonstrations with seeds derived from record.seed. For patch
