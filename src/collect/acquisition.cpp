@@ -69,10 +69,10 @@ JointVector varied_start(std::uint64_t seed, const kinematics::ToolGeometry& too
 // it (its executed horizon of each chunk) until a chunk commands suction
 // within that horizon; that chunk runs to a step drawn uniformly from the
 // last `window` before its first suck, and the arm is handed over there,
-// before any suction. With no
-// suction executed, eq. (9) has nothing to abort, so this loop and the
-// executor run the same steps. Past `max_s` the arm is handed over wherever
-// the policy has taken it. Returns why the take failed, or "".
+// before any suction. With no suction executed, eq. (9) has nothing to
+// abort, so this loop and the executor run the same steps. Past `max_s` the
+// arm is handed over wherever the policy has taken it. Returns why the take
+// failed, or "".
 std::string lead_until_handover(sim::SimRobot& robot, policy::Policy& lead, double max_s, int window,
                                 Rng& rng) {
   lead.reset();

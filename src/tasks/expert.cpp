@@ -1,10 +1,10 @@
 #include "clap/tasks/expert.h"
 
 #include <algorithm>
-#include <stdexcept>
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <stdexcept>
 
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/sim_robot.h"
