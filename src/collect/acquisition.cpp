@@ -65,37 +65,55 @@ JointVector varied_start(std::uint64_t seed, const kinematics::ToolGeometry& too
   return res.success ? res.q : sim::home_joints();
 }
 
-// The lead-in of a takeover patch: `lead` drives as the chunk executor runs
-// it (its executed horizon of each chunk) until a chunk commands suction
-// within that horizon; that chunk runs to a step drawn uniformly from the
-// last `window` before its first suck, and the arm is handed over there,
-// before any suction. With no suction executed, eq. (9) has nothing to
-// abort, so this loop and the executor run the same steps. Past `max_s` the
-// arm is handed over wherever the policy has taken it. Returns why the take
-// failed, or "".
-std::string lead_until_handover(sim::SimRobot& robot, policy::Policy& lead, double max_s, int window,
-                                Rng& rng) {
-  lead.reset();
-  const runtime::ExecutorConfig executor;
-  const long max_ticks = std::lround(max_s / kDt);
-  for (long tick = 0; tick < max_ticks;) {
-    const robot::Observation obs = robot.observe();
-    policy::ActionChunk chunk;
-    try {
-      chunk = lead.infer(obs);
-    } catch (const std::exception& e) {
-      return std::string("the lead policy failed: ") + e.what();
-    }
-    const int horizon = std::min(runtime::executed_horizon(chunk, executor), int(chunk.actions.size()));
-    if (horizon <= 0) return "the lead policy returned an empty chunk";
+// Passes the lead policy's chunks on until one would command suction within
+// the steps the executor runs of it; that one is cut short at a step drawn
+// uniformly from the last `window` before its first suck, and the arm is
+// handed over there, before any suction.
+class CutBeforeTheFirstSuck final : public policy::Policy {
+ public:
+  CutBeforeTheFirstSuck(policy::Policy& lead, const runtime::ExecutorConfig& executor, int window, Rng& rng)
+      : lead_(lead), executor_(executor), window_(window), rng_(rng) {}
+  policy::PolicyInfo info() const override { return lead_.info(); }
+  void reset() override {
+    lead_.reset();
+    handed_over_ = false;
+  }
+  policy::ActionChunk infer(const robot::Observation& observation) override {
+    policy::ActionChunk chunk = lead_.infer(observation);
+    const int horizon = runtime::executed_horizon(chunk, executor_);
     int suck = 0;
     while (suck < horizon && chunk.actions[std::size_t(suck)].suction != SuctionCode::kSuck) ++suck;
-    const bool presses = suck < horizon;
-    const int run = presses ? std::uniform_int_distribution<int>(std::max(0, suck - window), suck)(rng) : horizon;
-    for (int k = 0; k < run && tick < max_ticks; ++k, ++tick)
-      if (robot.step(chunk.actions[std::size_t(k)]).status == robot::StepStatus::kFault)
-        return "the simulation faulted under the lead policy";
-    if (presses) break;
+    if (suck < horizon) {
+      chunk.actions.resize(std::size_t(std::uniform_int_distribution<int>(std::max(0, suck - window_), suck)(rng_)));
+      handed_over_ = true;
+    }
+    return chunk;
+  }
+  bool handed_over() const { return handed_over_; }
+
+ private:
+  policy::Policy& lead_;
+  runtime::ExecutorConfig executor_;
+  int window_;
+  Rng& rng_;
+  bool handed_over_ = false;
+};
+
+// The lead-in of a takeover patch: the lead policy runs through the chunk
+// executor, as in an evaluation, until the handover; past `max_s` the arm is
+// handed over wherever the policy has taken it. Returns why the take failed,
+// or "".
+std::string lead_until_handover(sim::SimRobot& robot, const RecordOptions& o, Rng& rng) {
+  CutBeforeTheFirstSuck cut(*o.lead_policy, o.lead_executor, o.handover_window_steps, rng);
+  cut.reset();
+  runtime::ChunkExecutor executor(cut, robot, o.lead_executor);
+  robot::Observation obs = robot.observe();
+  const double end_s = obs.time_s + o.lead_max_s;
+  while (!cut.handed_over() && obs.time_s < end_s) {
+    const runtime::ChunkReport report = executor.run_chunk(obs);
+    if (report.end == runtime::ChunkEnd::kPolicyFault) return "the lead policy failed: " + report.error;
+    if (report.end == runtime::ChunkEnd::kRobotFault) return "the simulation faulted under the lead policy";
+    if (report.steps_executed == 0 && !cut.handed_over()) return "the lead policy returned an empty chunk";
   }
   return "";
 }
@@ -155,7 +173,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   int served_block = 0;
   if (takeover) {
     Rng rng = make_rng(o.seed, "takeover");
-    result.why = lead_until_handover(robot, *o.lead_policy, o.lead_max_s, o.handover_window_steps, rng);
+    result.why = lead_until_handover(robot, o, rng);
     if (result.why.empty() && robot.held_block() >= 0) result.why = "a block was held at the handover";
     if (o.colours == sim::Colours::kMono) served_block = nearest_block(robot);
     const Vec3 tip = robot.tool_pose().position;

@@ -23,6 +23,7 @@
 #include "clap/collect/operator.h"
 #include "clap/data/episode.h"
 #include "clap/policy/policy.h"
+#include "clap/runtime/chunk_executor.h"
 #include "clap/sim/scene_spec.h"
 #include "clap/sim/sim_config.h"
 #include "clap/tasks/expert.h"
@@ -115,6 +116,9 @@ struct RecordOptions {
   // serves the block nearest the cup at the handover (any block fits any
   // slot), in a poly scene block 0, the one to stack first.
   policy::Policy* lead_policy = nullptr;
+  // How the lead policy's chunks are run: an evaluation's executor (eq. 9's
+  // abort, its low-pass), so that it reaches the states an evaluation does.
+  runtime::ExecutorConfig lead_executor{.target_smoothing_s = runtime::kDefaultTargetSmoothingS};
   double lead_max_s = kTakeoverLeadDefaultS;
   int handover_window_steps = kHandoverWindowDefaultSteps;  // >= 0
   int image_px = 96;                 // both cameras; 0 = none

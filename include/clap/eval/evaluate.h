@@ -72,11 +72,7 @@ class PolicyFactory {
   std::unique_ptr<tasks::ScriptedExpert> expert_;
 };
 
-// The joint-target low-pass every evaluation runs with (ExecutorConfig::
-// target_smoothing_s). Measured (docs/results.md): with it the learned
-// checkpoints carry and set down blocks, without it a fresh seal tears off
-// on the lift; the scripted expert scores the same with and without it.
-inline constexpr double kDefaultTargetSmoothingS = 0.05;
+using runtime::kDefaultTargetSmoothingS;
 
 struct SettingSpec {
   sim::Task task = sim::Task::kP1;

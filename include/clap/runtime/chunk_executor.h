@@ -25,6 +25,13 @@
 
 namespace clap::runtime {
 
+// The joint-target low-pass every evaluation runs with (ExecutorConfig::
+// target_smoothing_s), and so every run that must reach the states an
+// evaluation reaches. Measured (docs/results.md): with it the learned
+// checkpoints carry and set down blocks, without it a fresh seal tears off
+// on the lift; the scripted expert scores the same with and without it.
+inline constexpr double kDefaultTargetSmoothingS = 0.05;
+
 struct ExecutorConfig {
   int executed_steps = policy::kExecutedSteps;  // K/2: steps run open loop before re-inferring
   bool abort_enabled = true;                    // false for `no-interrupt` and `no-feedback`
