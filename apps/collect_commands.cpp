@@ -29,7 +29,7 @@ struct CollectArgs {
   std::string preset;
   bool patches = false;
   int episodes = 1;
-  PatchCounts patches_counts{16, 48, 0, 0, 0, 0};
+  PatchCounts patches_counts{16, 48, 0, 0, 0, 0, 0};
   std::vector<double> correction_offsets_mm{1e3 * clap::collect::kCorrectionOffsetMinM,
                                             1e3 * clap::collect::kCorrectionOffsetMaxM};
   double correction_dwell_s = 0.0;
@@ -70,10 +70,10 @@ nlohmann::json to_json(const CollectArgs& a) {
     const PatchCounts& n = a.patches_counts;
     j["patches"] = {{"picks", n.picks}, {"placements", n.placements}, {"recoveries", n.recoveries},
                     {"corrections", n.corrections}, {"place_corrections", n.place_corrections},
-                    {"takeovers", n.takeovers}};
+                    {"takeovers", n.takeovers}, {"place_takeovers", n.place_takeovers}};
     if (n.corrections > 0 || n.place_corrections > 0) j["correction_offsets_mm"] = a.correction_offsets_mm;
     if (n.corrections > 0) j["correction_dwell_s"] = a.correction_dwell_s;
-    if (n.takeovers > 0)
+    if (n.takeovers > 0 || n.place_takeovers > 0)
       j["takeover"] = {{"lead_policy", a.lead_policy.string()},
                        {"lead_max_s", a.lead_max_s},
                        {"handover_window_steps", a.handover_window}};
@@ -123,12 +123,18 @@ void report(const char* what, const CollectSummary& s) {
               "%.1f episodes/min, %.1fx real time\n",
               what, s.written, s.failed_attempts, s.gave_up, s.sim_seconds / 60.0, s.frames,
               minutes > 0 ? s.written / minutes : 0.0, s.wall_seconds > 0 ? s.sim_seconds / s.wall_seconds : 0.0);
-  if (!s.handover_offsets_m.empty()) {
-    const data::Quartiles time = data::quartiles(s.handover_times_s);
-    const data::Quartiles off = data::quartiles(s.handover_offsets_m);
-    std::printf("%-22s handed over after %.1f s (quartiles %.1f-%.1f s), the cup %.1f mm from its block's "
-                "centre (quartiles %.1f-%.1f mm); medians\n",
-                "takeovers", time.median, time.q25, time.q75, 1e3 * off.median, 1e3 * off.q25, 1e3 * off.q75);
+  for (const auto& [why, n] : s.failure_reasons) std::printf("%-22s %4d x %s\n", "failed tries", n, why.c_str());
+  for (const Recording kind : {Recording::kTakeoverPatch, Recording::kPlaceTakeoverPatch}) {
+    std::vector<double> times, offsets;
+    for (const CollectSummary::Handover& h : s.handovers)
+      if (h.kind == kind) times.push_back(h.time_s), offsets.push_back(1e3 * h.offset_m);
+    if (times.empty()) continue;
+    const data::Quartiles time = data::quartiles(times), off = data::quartiles(offsets);
+    std::printf("%-22s handed over after %.1f s (quartiles %.1f-%.1f s), %s %.1f mm (quartiles %.1f-%.1f mm); "
+                "medians\n",
+                to_string(kind), time.median, time.q25, time.q75,
+                kind == Recording::kTakeoverPatch ? "the cup from its block's centre" : "the held block from its slot",
+                off.median, off.q25, off.q75);
   }
 }
 
@@ -264,6 +270,10 @@ void add_collect(CLI::App& app) {
                   "takeover patches (with --patches; DAgger): --lead-policy drives until it is about to suck, "
                   "the expert takes over from there and presses, seals, lifts; only the expert's part is kept")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--place-takeovers", a.patches_counts.place_takeovers,
+                  "placement takeover patches (with --patches; DAgger): --lead-policy picks and carries until it "
+                  "is about to let go, the expert takes over holding the block and sets it down on its slot")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--lead-policy", a.lead_policy, "checkpoint (file or training folder) that drives before a takeover");
   cmd->add_option("--lead-seconds", a.lead_max_s,
                   "the longest the lead policy drives before the expert takes over wherever the arm is")
@@ -292,14 +302,14 @@ void add_collect(CLI::App& app) {
     if (!(base.correction_offset_min_m > 0 && base.correction_offset_min_m <= base.correction_offset_max_m))
       throw CommandError("--correction-offsets: need 0 < MIN <= MAX (mm)");
     std::unique_ptr<clap::policy::NativePolicy> lead;
-    if (a.patches && a.patches_counts.takeovers > 0) {
-      if (a.lead_policy.empty()) throw CommandError("--takeovers needs --lead-policy CKPT");
+    if (a.patches && (a.patches_counts.takeovers > 0 || a.patches_counts.place_takeovers > 0)) {
+      if (a.lead_policy.empty()) throw CommandError("--takeovers and --place-takeovers need --lead-policy CKPT");
       lead = load_lead_policy(a);
       base.lead_policy = lead.get();
       base.lead_max_s = a.lead_max_s;
       base.handover_window_steps = a.handover_window;
     } else if (!a.lead_policy.empty()) {
-      throw CommandError("--lead-policy drives takeover patches only: give --patches --takeovers N");
+      throw CommandError("--lead-policy drives takeover patches only: give --patches --takeovers N or --place-takeovers N");
     }
     // Validate names before anything touches the disk.
     if (!a.preset.empty()) {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 
@@ -34,6 +35,7 @@ const char* to_string(Recording r) {
     case Recording::kCorrectionPatch: return "correction";
     case Recording::kPlaceCorrectionPatch: return "place-correction";
     case Recording::kTakeoverPatch: return "takeover";
+    case Recording::kPlaceTakeoverPatch: return "place-takeover";
   }
   return "?";
 }
@@ -65,14 +67,16 @@ JointVector varied_start(std::uint64_t seed, const kinematics::ToolGeometry& too
   return res.success ? res.q : sim::home_joints();
 }
 
-// Passes the lead policy's chunks on until one would command suction within
-// the steps the executor runs of it; that one is cut short at a step drawn
-// uniformly from the last `window` before its first suck, and the arm is
-// handed over there, before any suction.
-class CutBeforeTheFirstSuck final : public policy::Policy {
+// Passes the lead policy's chunks on until one would cross the handover
+// within the steps the executor runs of it: command suction (a pick), or,
+// with a block held, command its release (a set-down). That chunk is cut
+// short at a step drawn uniformly from the last `window` before that
+// command, and the arm is handed over there.
+class CutAtTheHandover final : public policy::Policy {
  public:
-  CutBeforeTheFirstSuck(policy::Policy& lead, const runtime::ExecutorConfig& executor, int window, Rng& rng)
-      : lead_(lead), executor_(executor), window_(window), rng_(rng) {}
+  CutAtTheHandover(policy::Policy& lead, const sim::SimRobot& robot, bool at_release,
+                   const runtime::ExecutorConfig& executor, int window, Rng& rng)
+      : lead_(lead), robot_(robot), at_release_(at_release), executor_(executor), window_(window), rng_(rng) {}
   policy::PolicyInfo info() const override { return lead_.info(); }
   void reset() override {
     lead_.reset();
@@ -81,10 +85,12 @@ class CutBeforeTheFirstSuck final : public policy::Policy {
   policy::ActionChunk infer(const robot::Observation& observation) override {
     policy::ActionChunk chunk = lead_.infer(observation);
     const int horizon = runtime::executed_horizon(chunk, executor_);
-    int suck = 0;
-    while (suck < horizon && chunk.actions[std::size_t(suck)].suction != SuctionCode::kSuck) ++suck;
-    if (suck < horizon) {
-      chunk.actions.resize(std::size_t(std::uniform_int_distribution<int>(std::max(0, suck - window_), suck)(rng_)));
+    if (at_release_ && robot_.held_block() < 0) return chunk;
+    const SuctionCode handover_command = at_release_ ? SuctionCode::kRelease : SuctionCode::kSuck;
+    int k = 0;
+    while (k < horizon && chunk.actions[std::size_t(k)].suction != handover_command) ++k;
+    if (k < horizon) {
+      chunk.actions.resize(std::size_t(std::uniform_int_distribution<int>(std::max(0, k - window_), k)(rng_)));
       handed_over_ = true;
     }
     return chunk;
@@ -93,6 +99,8 @@ class CutBeforeTheFirstSuck final : public policy::Policy {
 
  private:
   policy::Policy& lead_;
+  const sim::SimRobot& robot_;
+  bool at_release_;
   runtime::ExecutorConfig executor_;
   int window_;
   Rng& rng_;
@@ -104,7 +112,8 @@ class CutBeforeTheFirstSuck final : public policy::Policy {
 // handed over wherever the policy has taken it. Returns why the take failed,
 // or "".
 std::string lead_until_handover(sim::SimRobot& robot, const RecordOptions& o, Rng& rng) {
-  CutBeforeTheFirstSuck cut(*o.lead_policy, o.lead_executor, o.handover_window_steps, rng);
+  CutAtTheHandover cut(*o.lead_policy, robot, o.kind == Recording::kPlaceTakeoverPatch, o.lead_executor,
+                       o.handover_window_steps, rng);
   cut.reset();
   runtime::ChunkExecutor executor(cut, robot, o.lead_executor);
   robot::Observation obs = robot.observe();
@@ -116,6 +125,19 @@ std::string lead_until_handover(sim::SimRobot& robot, const RecordOptions& o, Rn
     if (report.steps_executed == 0 && !cut.handed_over()) return "the lead policy returned an empty chunk";
   }
   return "";
+}
+
+// The first-layer goal slot nearest `p`, horizontally.
+int nearest_first_layer_slot(const sim::SceneSpec& scene, const Vec3& p) {
+  const auto slots = tasks::goal_slots(scene.task);
+  const auto goals = tasks::goal_poses(scene);
+  int best = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < slots.size(); ++i) {
+    const double d = std::hypot(goals[i].position.x - p.x, goals[i].position.y - p.y);
+    if (slots[i].support < 0 && d < best_d) best = int(i), best_d = d;
+  }
+  return best;
 }
 
 // The block whose top face is nearest the cup tip, horizontally.
@@ -140,7 +162,8 @@ RecordResult record_demonstration(const RecordOptions& o) {
   if (!(o.correction_dwell_s >= 0 && o.correction_dwell_s <= kMaxCorrectionDwellS))
     throw std::invalid_argument("record_demonstration: the correction dwell must be 0 to " +
                                 std::to_string(static_cast<int>(kMaxCorrectionDwellS)) + " s");
-  const bool takeover = o.kind == Recording::kTakeoverPatch;
+  const bool place_takeover = o.kind == Recording::kPlaceTakeoverPatch;
+  const bool takeover = o.kind == Recording::kTakeoverPatch || place_takeover;
   if (takeover && o.lead_policy == nullptr)
     throw std::invalid_argument("record_demonstration: a takeover patch needs a lead policy");
   if (takeover && !(o.lead_max_s > 0))
@@ -162,24 +185,30 @@ RecordResult record_demonstration(const RecordOptions& o) {
   const bool recovery = o.kind == Recording::kRecoveryPatch;
   const bool correction = o.kind == Recording::kCorrectionPatch;
   const bool place_correction = o.kind == Recording::kPlaceCorrectionPatch;
-  const bool pick = o.kind == Recording::kPickPatch || recovery || correction || takeover;
-  const bool patch = pick || o.kind == Recording::kPlacePatch || place_correction;
+  const bool pick = o.kind == Recording::kPickPatch || recovery || correction || (takeover && !place_takeover);
+  const bool patch = pick || o.kind == Recording::kPlacePatch || place_correction || place_takeover;
   robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
   robot.settle(0.2);  // let a spawned structure come to rest before recording
 
   // A takeover patch: the lead policy drives first; in a mono scene the
-  // expert then serves the block it went for, in a poly scene block 0, the
-  // one the stacking order puts first.
-  int served_block = 0;
+  // expert then serves the block it went for (or holds), in a poly scene
+  // block 0, the one the stacking order puts first.
+  int served_block = 0, served_slot = 0;
   if (takeover) {
     Rng rng = make_rng(o.seed, "takeover");
     result.why = lead_until_handover(robot, o, rng);
-    if (result.why.empty() && robot.held_block() >= 0) result.why = "a block was held at the handover";
-    if (o.colours == sim::Colours::kMono) served_block = nearest_block(robot);
-    const Vec3 tip = robot.tool_pose().position;
+    const int held = robot.held_block();
+    if (result.why.empty() && !place_takeover && held >= 0) result.why = "a block was held at the handover";
+    if (result.why.empty() && place_takeover && held < 0) result.why = "no block was held at the handover";
+    if (o.colours == sim::Colours::kMono) served_block = place_takeover ? std::max(held, 0) : nearest_block(robot);
+    if (result.why.empty() && place_takeover && held != served_block)
+      result.why = "the lead policy carries block " + std::to_string(held) + "; block 0 is stacked first";
     const Pose block = robot.block_pose(served_block);
+    if (place_takeover && o.colours == sim::Colours::kMono) served_slot = nearest_first_layer_slot(scene, block.position);
+    const Vec3 from = place_takeover ? tasks::goal_poses(scene)[std::size_t(served_slot)].position
+                                     : robot.tool_pose().position;
     result.handover_s = robot.observe().time_s;
-    result.handover_offset_m = std::hypot(tip.x - block.position.x, tip.y - block.position.y);
+    result.handover_offset_m = std::hypot(from.x - block.position.x, from.y - block.position.y);
     if (!result.why.empty()) {
       result.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
       return result;
@@ -215,8 +244,11 @@ RecordResult record_demonstration(const RecordOptions& o) {
   tasks::ExpertConfig ecfg = o.expert;
   ecfg.mode = is_reverse(o.kind) ? tasks::ExpertMode::kDisassemble : tasks::ExpertMode::kAssemble;
   ecfg.seed = derive_seed(o.seed, "expert");
-  ecfg.first_approach_at_cup_height = takeover;
-  if (takeover && o.colours == sim::Colours::kMono) ecfg.first_block = served_block;
+  ecfg.first_move_at_cup_height = takeover;
+  if (takeover && o.colours == sim::Colours::kMono) {
+    ecfg.first_block = served_block;
+    ecfg.first_slot = served_slot;
+  }
   tasks::ScriptedExpert expert(robot, ecfg, human);
   expert.reset();
 
@@ -224,9 +256,10 @@ RecordResult record_demonstration(const RecordOptions& o) {
   e.meta.task = sim::to_string(o.task);
   e.meta.instruction = tasks::instruction(o.task);
   e.meta.direction = is_reverse(o.kind) ? data::Direction::kReverse : data::Direction::kForward;
-  e.meta.segment = pick                                                 ? data::SegmentKind::kPick
-                   : o.kind == Recording::kPlacePatch || place_correction ? data::SegmentKind::kPlace
-                                                                         : data::SegmentKind::kFull;
+  e.meta.segment = pick ? data::SegmentKind::kPick
+                   : o.kind == Recording::kPlacePatch || place_correction || place_takeover
+                       ? data::SegmentKind::kPlace
+                       : data::SegmentKind::kFull;
   e.meta.placement = o.placement;
   e.meta.seed = o.seed;
   e.meta.colours = sim::to_string(o.colours);
@@ -288,6 +321,15 @@ RecordResult record_demonstration(const RecordOptions& o) {
       if (recording && phase != ExpertPhase::kPlaceDescend && phase != ExpertPhase::kRelease &&
           phase != ExpertPhase::kRetreat)
         finished = true;
+    } else if (place_takeover) {
+      const bool carrying = phase == ExpertPhase::kLift || phase == ExpertPhase::kTransport ||
+                            phase == ExpertPhase::kHover || phase == ExpertPhase::kPlaceDescend;
+      if (carrying && robot.held_block() != served_block) {
+        result.why = "the block was lost before the set-down";
+        break;
+      }
+      // Cut, as a placement correction, once the cup has let go and risen clear.
+      if (!carrying && phase != ExpertPhase::kRelease && phase != ExpertPhase::kRetreat) finished = true;
     } else if (expert.done()) {
       finished = true;
     }
@@ -398,14 +440,13 @@ bool record_one(RecordOptions o, std::uint64_t root, const std::string& stream, 
     accumulate(summary, r);
     if (!r.ok) {
       ++summary.failed_attempts;
+      ++summary.failure_reasons[r.why];
       continue;
     }
     sink(name, r);
     ++summary.written;
-    if (o.kind == Recording::kTakeoverPatch) {
-      summary.handover_times_s.push_back(r.handover_s);
-      summary.handover_offsets_m.push_back(r.handover_offset_m);
-    }
+    if (o.kind == Recording::kTakeoverPatch || o.kind == Recording::kPlaceTakeoverPatch)
+      summary.handovers.push_back({o.kind, r.handover_s, r.handover_offset_m});
     summary.frames += r.episode.length();
     return true;
   }
@@ -456,7 +497,8 @@ CollectSummary collect_patches(sim::Task task, sim::Colours colours, const Patch
         std::tuple{Recording::kRecoveryPatch, counts.recoveries, std::string("recovery")},
         std::tuple{Recording::kCorrectionPatch, counts.corrections, std::string("correction")},
         std::tuple{Recording::kPlaceCorrectionPatch, counts.place_corrections, std::string("place_correction")},
-        std::tuple{Recording::kTakeoverPatch, counts.takeovers, std::string("takeover")}}) {
+        std::tuple{Recording::kTakeoverPatch, counts.takeovers, std::string("takeover")},
+        std::tuple{Recording::kPlaceTakeoverPatch, counts.place_takeovers, std::string("place_takeover")}}) {
     if (count == 0) continue;
     CollectOptions c;
     c.record = base;
@@ -474,9 +516,8 @@ CollectSummary collect_patches(sim::Task task, sim::Colours colours, const Patch
     total.sim_seconds += s.sim_seconds;
     total.wall_seconds += s.wall_seconds;
     total.frames += s.frames;
-    total.handover_times_s.insert(total.handover_times_s.end(), s.handover_times_s.begin(), s.handover_times_s.end());
-    total.handover_offsets_m.insert(total.handover_offsets_m.end(), s.handover_offsets_m.begin(),
-                                    s.handover_offsets_m.end());
+    total.handovers.insert(total.handovers.end(), s.handovers.begin(), s.handovers.end());
+    for (const auto& [why, n] : s.failure_reasons) total.failure_reasons[why] += n;
   }
   return total;
 }

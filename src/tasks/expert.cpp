@@ -75,8 +75,13 @@ ScriptedExpert::ScriptedExpert(const sim::SimRobot& robot, ExpertConfig config,
   if (config_.first_block >= blocks || config_.first_block < -1)
     throw std::invalid_argument("ScriptedExpert: first_block " + std::to_string(config_.first_block) +
                                 " is not a block of the scene (" + std::to_string(blocks) + " blocks)");
-  if (config_.first_block >= 0 && robot_.scene().colours != sim::Colours::kMono)
-    throw std::invalid_argument("ScriptedExpert: first_block needs a monochromatic scene (each coloured block has its slot)");
+  if ((config_.first_block >= 0 || config_.first_slot >= 0) && robot_.scene().colours != sim::Colours::kMono)
+    throw std::invalid_argument("ScriptedExpert: first_block and first_slot need a monochromatic scene (each coloured block has its slot)");
+  const auto slots = goal_slots(robot_.scene().task);
+  if (config_.first_slot >= static_cast<int>(slots.size()) || config_.first_slot < -1 ||
+      (config_.first_slot >= 0 && slots[static_cast<std::size_t>(config_.first_slot)].support >= 0))
+    throw std::invalid_argument("ScriptedExpert: first_slot " + std::to_string(config_.first_slot) +
+                                " is not a first-layer slot of the task");
   reset();
 }
 
@@ -103,6 +108,7 @@ void ScriptedExpert::reset() {
   gave_up_ = false;
   finished_ = false;
   last_suction_ = SuctionCode::kRelease;
+  carry_from_handover_ = false;
   table_targets_.assign(robot_.scene().blocks.size(), Pose{});
   // Drawn from their own stream, so that the plan's other draws do not move
   // with the error's size.
@@ -134,9 +140,18 @@ std::vector<int> ScriptedExpert::order() const {
   return o;
 }
 
+std::vector<int> ScriptedExpert::slot_order() const {
+  std::vector<int> s(goal_slots(robot_.scene().task).size());
+  for (std::size_t i = 0; i < s.size(); ++i) s[i] = static_cast<int>(i);
+  if (config_.first_slot > 0)
+    std::rotate(s.begin(), s.begin() + config_.first_slot, s.begin() + config_.first_slot + 1);
+  return s;
+}
+
 int ScriptedExpert::slot_of(int block) const {
   const auto o = order();
-  return static_cast<int>(std::find(o.begin(), o.end(), block) - o.begin());
+  const auto position = static_cast<std::size_t>(std::find(o.begin(), o.end(), block) - o.begin());
+  return slot_order()[position];
 }
 
 ExpertPhase ScriptedExpert::phase() const {
@@ -225,7 +240,9 @@ Pose ScriptedExpert::goal_of(int block) const {
   const GoalSlot& slot = slots[static_cast<std::size_t>(s)];
   if (slot.support >= 0) {
     // On a block: align to the block actually there, not to where it should be.
-    const Pose under = seen_block_pose(order()[static_cast<std::size_t>(slot.support)]);
+    const auto filled = slot_order();
+    const auto position = std::find(filled.begin(), filled.end(), slot.support) - filled.begin();
+    const Pose under = seen_block_pose(order()[static_cast<std::size_t>(position)]);
     return pose_from_xyz_yaw(under.position.x, under.position.y,
                              under.position.z + sim::kBlockEdgeM, yaw_of(under));
   }
@@ -261,7 +278,7 @@ void ScriptedExpert::plan_pick(int block, const CupWaypoint& from, bool first_at
   const Pose b = seen_block_pose(block);
   const double top = b.position.z + kHalfEdgeM;
   double transit = std::max(kEmptyTransitZ, top + kHoverAboveTopM);
-  if (first_attempt && attempts_total_ == 1 && config_.first_approach_at_cup_height)
+  if (first_attempt && attempts_total_ == 1 && config_.first_move_at_cup_height)
     transit = std::clamp(from.z, top + kHoverAboveTopM, transit);
   // The cup is round: any yaw seals; keep the wrist unturned, or turned ahead
   // by the yaw the block must turn (ExpertConfig::disassembly_turns_at_pick).
@@ -331,7 +348,9 @@ void ScriptedExpert::plan_after_seal(int block) {
   const double cup_y = goal.position.y - (cs * lx + cc * ly);
   const double support_top = goal.position.z - kHalfEdgeM;
   const double hover_z = support_top + kPlaceHoverM + hang;
-  const double carry_z = std::max({kCarryTransitZ, tool.position.z + 0.015, hover_z});
+  double carry_z = std::max({kCarryTransitZ, tool.position.z + 0.015, hover_z});
+  if (carry_from_handover_ && config_.first_move_at_cup_height) carry_z = std::max(hover_z, tool.position.z + 0.005);
+  carry_from_handover_ = false;
 
   CupWaypoint start = CupWaypoint::at(tool.position.x, tool.position.y, tool.position.z, yaw_tool);
   CupWaypoint lifted = start;
@@ -497,7 +516,14 @@ policy::ActionChunk ScriptedExpert::infer(const robot::Observation& obs) {
     const auto t = kinematics::forward_kinematics(obs.q, kinematics::Frame::kTool, robot_.config().tool);
     last_wp_ = CupWaypoint::at(t.position.x, t.position.y, t.position.z, cup_yaw(t));
     const auto o = order();
-    if (!o.empty()) start_block(o[0], obs.q);
+    if (!o.empty() && config_.mode == ExpertMode::kAssemble && robot_.held_block() == o[0]) {
+      attempts_ = attempts_total_ = 1;
+      last_suction_ = SuctionCode::kSuck;
+      carry_from_handover_ = true;
+      plan_after_seal(o[0]);
+    } else if (!o.empty()) {
+      start_block(o[0], obs.q);
+    }
   }
 
   // 2. Decide at the gates, from the pressure reading.

@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -65,6 +66,12 @@ enum class Recording {
   // cup to press, which is beside the block more often than on it
   // (docs/results.md, "Where the press is aimed").
   kTakeoverPatch,
+  // The same at the set-down: the lead policy picks and carries (through the
+  // executor, eq. 9 included) until its first chunk that commands a release
+  // while a block is held, and the expert takes over before that release,
+  // holding the block. It carries it on over its slot at the block's height,
+  // sets it down and lets go; the episode ends when the cup has risen clear.
+  kPlaceTakeoverPatch,
 };
 
 // Frames a recovery patch keeps before the release that answers the leak:
@@ -137,8 +144,10 @@ struct RecordResult {
   data::Episode raw;                 // reverse kinds with keep_raw: the disassembly as recorded
   double sim_seconds = 0.0;          // recorded duration
   double wall_seconds = 0.0;
-  // kTakeoverPatch: when the arm was handed over (simulated s from the start),
-  // and how far the cup tip was then from the served block's centre, horizontally.
+  // Takeovers: when the arm was handed over (simulated s from the start), and
+  // how far off it was then, horizontally: the cup tip from the served
+  // block's centre (kTakeoverPatch), the held block from its slot
+  // (kPlaceTakeoverPatch).
   double handover_s = 0.0;
   double handover_offset_m = 0.0;
 };
@@ -165,7 +174,12 @@ struct CollectSummary {
   double sim_seconds = 0, wall_seconds = 0;
   std::size_t frames = 0;
   // Per written takeover patch (RecordResult::handover_s, handover_offset_m).
-  std::vector<double> handover_times_s, handover_offsets_m;
+  struct Handover {
+    Recording kind;
+    double time_s, offset_m;
+  };
+  std::vector<Handover> handovers;
+  std::map<std::string, int> failure_reasons;  // RecordResult::why of each failed try, counted
 };
 
 // `episodes` demonstrations with seeds derived from record.seed. For patch
@@ -181,6 +195,7 @@ struct PatchCounts {
   int corrections = 0;        // Recording::kCorrectionPatch
   int place_corrections = 0;  // Recording::kPlaceCorrectionPatch
   int takeovers = 0;          // Recording::kTakeoverPatch (needs RecordOptions::lead_policy)
+  int place_takeovers = 0;    // Recording::kPlaceTakeoverPatch (the same)
 };
 
 // The phase patches of one task, each kind from its own seed stream of `seed`.

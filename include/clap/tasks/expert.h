@@ -19,6 +19,10 @@
 // P4 pad's two-fold symmetry needs no choice: the slots follow the pad's long
 // axis (task_layout.h).
 //
+// It starts from where the arm is: a block already held when it starts
+// (assembly; an arm handed over mid-task) is carried on to its slot, if it is
+// the one the order serves first.
+//
 // Timing is closed-loop on the observation clock: infer() drops the actions
 // the executor has run since the last chunk (from obs.time_s), so it works
 // with any executed horizon (25 of 50, or all 50).
@@ -132,18 +136,23 @@ struct ExpertConfig {
   // in the cup is read through the same error, so a pick off centre by it is
   // not corrected at the place.
   double perception_error_m = 0.0;
-  // Assembly: the first block's approach moves over it at the cup's own
-  // height (kept between kHoverAboveTopM over its face and the transit
-  // height) instead of rising to the transit height first. For an arm handed
-  // over low beside a block (Recording::kTakeoverPatch): the correction is
-  // then the move over the face, not a climb and a second descent.
-  bool first_approach_at_cup_height = false;
+  // Assembly, for an arm handed over mid-task (Recording::kTakeoverPatch,
+  // kPlaceTakeoverPatch): the first move stays at the cup's own height
+  // instead of rising to the transit height first, so the correction is the
+  // move itself, not a climb and a second descent. The first approach moves
+  // over its block no lower than kHoverAboveTopM over the face; a block
+  // already held when the expert starts is carried over its slot with its
+  // bottom no lower than kPlaceHoverM over the support.
+  bool first_move_at_cup_height = false;
   // Assembly of a monochromatic scene, where any block fits any slot: serve
   // this block first and fill the slots in the order the blocks are served
   // (the others keep their stacking order). -1: block i to slot i. For a
   // takeover patch, whose policy chose a block. Refused for polychromatic
   // scenes, where each block has its slot.
   int first_block = -1;
+  // The same for the slot the first block fills: any first-layer slot
+  // (P4 has two); the others follow in stacking order. -1: slot 0.
+  int first_slot = -1;
   std::uint64_t seed = 0;             // disassembly targets and perturbations
 };
 
@@ -196,6 +205,7 @@ class ScriptedExpert final : public policy::Policy {
   Pose goal_of(int block) const;
   Pose seen_block_pose(int block) const;  // the block's pose through perception_error_m
   std::vector<int> order() const;
+  std::vector<int> slot_order() const;    // the goal slots in the order they are filled (assembly)
   int slot_of(int block) const;           // the goal slot a block fills (assembly)
   double seg_ticks(const CupWaypoint& a, const CupWaypoint& b) const;
 
@@ -210,6 +220,7 @@ class ScriptedExpert final : public policy::Policy {
   int next_segment_id_ = 0;
   JointVector last_q_{};               // IK seed: the last solved target
   CupWaypoint last_wp_;
+  bool carry_from_handover_ = false;   // the expert started with a block held
   SuctionCode last_suction_ = SuctionCode::kRelease;
   double chunk_start_time_ = -1.0;
   int order_pos_ = 0;

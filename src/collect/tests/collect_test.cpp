@@ -378,6 +378,79 @@ TEST(Acquisition, MonoTakeoverPatchPicksTheBlockThePolicyWentFor) {
   EXPECT_EQ(r.episode.contact_regime.back(), CLAP_REGIME_SEALED);
 }
 
+// A stand-in for a learned policy that sets down beside the slot: it picks
+// block 0 at its centre, carries it 60 mm up, lowers it beside the pad's
+// centre (P1's slot) until its bottom is 10 mm over the table, and lets go.
+class SetsDownBesideTheSlot final : public policy::Policy {
+ public:
+  static constexpr double kOffM = 0.030;
+  policy::PolicyInfo info() const override { return {"sets-down-beside", "", policy::StateSemantics::kPressure}; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    const auto& row = obs.ground_truth;  // cup tip xyz, pad x y yaw, block 0 x y z yaw
+    const Vec3 tip = tool(obs.q);
+    const bool held = obs.contact.held();
+    Vec3 target;
+    SuctionCode suction = SuctionCode::kRelease;
+    if (!held) {
+      const double top = row[8] + tasks::kHalfEdgeM;
+      target = {row[6], row[7], top - 0.004};
+      const bool pressing = std::hypot(tip.x - row[6], tip.y - row[7]) < 0.003 && tip.z < top + 0.001;
+      suction = pressing ? SuctionCode::kSuck : SuctionCode::kRelease;
+    } else {
+      const Vec3 beside{row[3] + kOffM, row[4], 2 * tasks::kHalfEdgeM + 0.010};
+      const bool over = std::hypot(tip.x - beside.x, tip.y - beside.y) < 0.005;
+      target = over ? beside : Vec3{beside.x, beside.y, 2 * tasks::kHalfEdgeM + 0.060};
+      const bool down = over && std::abs(tip.z - beside.z) < 0.003;
+      suction = down ? SuctionCode::kRelease : SuctionCode::kSuck;
+    }
+    const auto ik = kinematics::inverse_kinematics(
+        kinematics::top_down_pose(target.x, target.y, target.z, std::atan2(target.y, target.x)), obs.q);
+    policy::ActionChunk chunk;
+    for (int k = 0; k < policy::kChunkSize; ++k) {
+      robot::Action a;
+      const double f = std::min(1.0, double(k + 1) / 30.0);
+      for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = obs.q[j] + f * (ik.q[j] - obs.q[j]);
+      a.suction = suction;
+      chunk.actions.push_back(a);
+    }
+    return chunk;
+  }
+};
+
+// A placement takeover starts holding the block where the lead policy was
+// about to let it go, and the expert carries it over its slot at that height
+// (no climb to the carrying height), sets it down and lets go.
+TEST(Acquisition, PlaceTakeoverPatchStartsWhereThePolicyLetGoAndSetsDownOnTheSlot) {
+  SetsDownBesideTheSlot lead;
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    RecordOptions o = fast(Recording::kPlaceTakeoverPatch, s);
+    o.lead_policy = &lead;
+    o.lead_max_s = 20.0;
+    r = record_demonstration(o);
+  }
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  EXPECT_EQ(e.meta.segment, data::SegmentKind::kPlace);
+  const auto from_slot = [&](std::size_t t) {
+    const auto& row = e.privileged_state[t];
+    return std::hypot(row[6] - row[3], row[7] - row[4]);
+  };
+  // Frame 0: sealed, the block beside the slot by the lead's offset.
+  EXPECT_EQ(e.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_EQ(e.suction_command.front(), std::uint8_t(SuctionCode::kSuck));
+  EXPECT_GT(from_slot(0), SetsDownBesideTheSlot::kOffM - 0.008);
+  EXPECT_NEAR(r.handover_offset_m, from_slot(0), 0.003);
+  std::size_t release = 0;
+  while (release < e.length() && e.action_suction[release] != std::uint8_t(SuctionCode::kRelease)) ++release;
+  ASSERT_LT(release, e.length());
+  for (std::size_t t = 0; t < release; ++t)
+    EXPECT_LT(e.privileged_state[t][2], e.privileged_state[0][2] + 0.03) << t;
+  // Let go on the slot, and the episode ends with the cup clear of it.
+  EXPECT_LT(from_slot(e.length() - 1), 0.008);
+  EXPECT_NE(e.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
 TEST(Acquisition, TakeoverPatchNeedsALeadPolicy) {
   EXPECT_THROW(record_demonstration(fast(Recording::kTakeoverPatch, 1)), std::invalid_argument);
 }

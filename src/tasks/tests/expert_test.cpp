@@ -73,6 +73,23 @@ TEST(ScriptedExpert, MonoAssemblyCanStartWithAnyBlock) {
   EXPECT_TRUE(near_slot(0, 1));
 }
 
+TEST(ScriptedExpert, MonoAssemblyCanStartWithAnyFirstLayerSlot) {
+  const auto scene = random_scene(sim::Task::kP4, sim::Colours::kMono, 4).spec;
+  const auto slots = goal_slots(scene.task);
+  int other = -1;  // the first-layer slot that is not slot 0
+  for (std::size_t i = 1; i < slots.size(); ++i)
+    if (slots[i].support < 0) other = static_cast<int>(i);
+  ASSERT_GT(other, 0);
+  auto opt = fast_options();
+  opt.sim.seed = 4;
+  opt.expert.first_slot = other;
+  const ExpertTrialOutcome out = run_expert_trial(scene, opt);
+  EXPECT_TRUE(out.verdict.success) << out.verdict.reason;
+  const Pose& first = out.record.settled[0];  // block 0 is served first
+  const Pose goal = goal_poses(scene)[static_cast<std::size_t>(other)];
+  EXPECT_LT(std::hypot(first.position.x - goal.position.x, first.position.y - goal.position.y), 0.02);
+}
+
 TEST(ScriptedExpert, AFirstBlockIsRefusedWhereBlocksHaveTheirSlots) {
   sim::SimRobot robot(random_scene(sim::Task::kP2, sim::Colours::kPoly, 1).spec, fast_options().sim);
   ExpertConfig c;
@@ -80,6 +97,9 @@ TEST(ScriptedExpert, AFirstBlockIsRefusedWhereBlocksHaveTheirSlots) {
   EXPECT_THROW(ScriptedExpert(robot, c), std::invalid_argument);
   c.first_block = 5;
   sim::SimRobot mono(random_scene(sim::Task::kP2, sim::Colours::kMono, 1).spec, fast_options().sim);
+  EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
+  c.first_block = -1;
+  c.first_slot = 1;  // P2's slot 1 rests on slot 0
   EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
 }
 
