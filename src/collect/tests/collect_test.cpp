@@ -297,6 +297,35 @@ TEST(Acquisition, PlaceCorrectionPatchStartsOffTheSlotAndCorrectsOnTheWayDown) {
 }
 
 // A collection killed mid-episode leaves only complete, loadable episodes.
+// A chunk that moves the cup top-down to `target` in 30 of its 50 steps
+// (joint-space interpolation to an IK solution), every step commanding `suction`.
+policy::ActionChunk chunk_towards(const robot::Observation& obs, const Vec3& target, SuctionCode suction) {
+  const auto ik = kinematics::inverse_kinematics(
+      kinematics::top_down_pose(target.x, target.y, target.z, std::atan2(target.y, target.x)), obs.q);
+  policy::ActionChunk chunk;
+  for (int k = 0; k < policy::kChunkSize; ++k) {
+    robot::Action a;
+    const double f = std::min(1.0, double(k + 1) / 30.0);
+    for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = obs.q[j] + f * (ik.q[j] - obs.q[j]);
+    a.suction = suction;
+    chunk.actions.push_back(a);
+  }
+  return chunk;
+}
+
+// A takeover of `kind` led by `lead`, trying a few seeds.
+RecordResult first_ok_takeover(Recording kind, policy::Policy& lead, sim::Task task = sim::Task::kP1) {
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    RecordOptions o = fast(kind, s);
+    o.task = task;
+    o.lead_policy = &lead;
+    o.lead_max_s = 20.0;
+    r = record_demonstration(o);
+  }
+  return r;
+}
+
 // A stand-in for a learned policy that presses beside a block: it reads the
 // block from the simulator's privileged row, brings the cup 20 mm off its
 // centre, 3 mm over its face, and commands suction once there.
@@ -309,18 +338,10 @@ class PressesBesideTheBlock final : public policy::Policy {
     const float* b = obs.ground_truth.data() + 6 + 4 * block_;  // cup tip xyz, pad x y yaw, per block x y z yaw
     const double top = b[2] + tasks::kHalfEdgeM;
     const Vec3 target{b[0] + kOffM, b[1], top + 0.003};
-    const auto ik = kinematics::inverse_kinematics(
-        kinematics::top_down_pose(target.x, target.y, target.z, std::atan2(target.y, target.x)), obs.q);
     const Vec3 tip = tool(obs.q);
     const bool there = std::hypot(tip.x - target.x, tip.y - target.y) < 0.004 && std::abs(tip.z - target.z) < 0.004;
-    policy::ActionChunk chunk;
-    for (int k = 0; k < policy::kChunkSize; ++k) {
-      robot::Action a;
-      const double f = std::min(1.0, double(k + 1) / 30.0);
-      for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = obs.q[j] + f * (ik.q[j] - obs.q[j]);
-      a.suction = there && k >= 3 ? SuctionCode::kSuck : SuctionCode::kRelease;
-      chunk.actions.push_back(a);
-    }
+    policy::ActionChunk chunk = chunk_towards(obs, target, SuctionCode::kRelease);
+    for (std::size_t k = 3; there && k < chunk.actions.size(); ++k) chunk.actions[k].suction = SuctionCode::kSuck;
     return chunk;
   }
 
@@ -333,12 +354,7 @@ class PressesBesideTheBlock final : public policy::Policy {
 // at that height (no climb to the transit height) to press, seal and lift.
 TEST(Acquisition, TakeoverPatchStartsWhereThePolicyPressedAndCorrectsFromThere) {
   PressesBesideTheBlock lead;
-  RecordResult r;
-  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
-    RecordOptions o = fast(Recording::kTakeoverPatch, s);
-    o.lead_policy = &lead;
-    r = record_demonstration(o);
-  }
+  const RecordResult r = first_ok_takeover(Recording::kTakeoverPatch, lead);
   ASSERT_TRUE(r.ok) << r.why;
   const data::Episode& e = r.episode;
   EXPECT_EQ(e.meta.segment, data::SegmentKind::kPick);
@@ -363,13 +379,7 @@ TEST(Acquisition, TakeoverPatchStartsWhereThePolicyPressedAndCorrectsFromThere) 
 // In a mono scene the expert serves the block the policy went for.
 TEST(Acquisition, MonoTakeoverPatchPicksTheBlockThePolicyWentFor) {
   PressesBesideTheBlock lead(1);
-  RecordResult r;
-  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
-    RecordOptions o = fast(Recording::kTakeoverPatch, s);
-    o.task = sim::Task::kP2;
-    o.lead_policy = &lead;
-    r = record_demonstration(o);
-  }
+  const RecordResult r = first_ok_takeover(Recording::kTakeoverPatch, lead, sim::Task::kP2);
   ASSERT_TRUE(r.ok) << r.why;
   const auto& first = r.episode.privileged_state.front();
   const auto& last = r.episode.privileged_state.back();
@@ -403,17 +413,7 @@ class SetsDownBesideTheSlot final : public policy::Policy {
       const bool down = over && std::abs(tip.z - beside.z) < 0.003;
       suction = down ? SuctionCode::kRelease : SuctionCode::kSuck;
     }
-    const auto ik = kinematics::inverse_kinematics(
-        kinematics::top_down_pose(target.x, target.y, target.z, std::atan2(target.y, target.x)), obs.q);
-    policy::ActionChunk chunk;
-    for (int k = 0; k < policy::kChunkSize; ++k) {
-      robot::Action a;
-      const double f = std::min(1.0, double(k + 1) / 30.0);
-      for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = obs.q[j] + f * (ik.q[j] - obs.q[j]);
-      a.suction = suction;
-      chunk.actions.push_back(a);
-    }
-    return chunk;
+    return chunk_towards(obs, target, suction);
   }
 };
 
@@ -422,13 +422,7 @@ class SetsDownBesideTheSlot final : public policy::Policy {
 // (no climb to the carrying height), sets it down and lets go.
 TEST(Acquisition, PlaceTakeoverPatchStartsWhereThePolicyLetGoAndSetsDownOnTheSlot) {
   SetsDownBesideTheSlot lead;
-  RecordResult r;
-  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
-    RecordOptions o = fast(Recording::kPlaceTakeoverPatch, s);
-    o.lead_policy = &lead;
-    o.lead_max_s = 20.0;
-    r = record_demonstration(o);
-  }
+  const RecordResult r = first_ok_takeover(Recording::kPlaceTakeoverPatch, lead);
   ASSERT_TRUE(r.ok) << r.why;
   const data::Episode& e = r.episode;
   EXPECT_EQ(e.meta.segment, data::SegmentKind::kPlace);
