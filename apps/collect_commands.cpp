@@ -76,7 +76,8 @@ nlohmann::json to_json(const CollectArgs& a) {
     if (n.takeovers > 0 || n.place_takeovers > 0)
       j["takeover"] = {{"lead_policy", a.lead_policy.string()},
                        {"lead_max_s", a.lead_max_s},
-                       {"handover_window_steps", a.handover_window}};
+                       {"handover_window_steps", a.handover_window},
+                       {"lead_target_smoothing_s", RecordOptions{}.lead_executor.target_smoothing_s}};
   } else {
     j["direction"] = a.direction;
     j["episodes"] = a.episodes;
@@ -280,7 +281,8 @@ void add_collect(CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_option("--handover-window", a.handover_window,
-                  "control steps before the lead policy's first suck that the handover is drawn from")
+                  "control steps before the lead policy's first suck (--takeovers) or its release of a held block "
+                  "(--place-takeovers) that the handover is drawn from")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--threads", a.threads, "torch threads of the lead policy")->check(CLI::PositiveNumber)
