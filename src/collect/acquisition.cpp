@@ -272,6 +272,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   const long max_ticks = std::lround(max_s / kDt);
   const std::size_t first_sample = robot.pressure_sample_count();
   int after_lift = -1;
+  bool let_go = false;  // a placement takeover's expert has begun its release
   bool finished = false;
   // A recovery patch holds its frames back until the cup lets go of the
   // missed press, then keeps the last kRecoveryLeadFrames of them; a
@@ -322,14 +323,16 @@ RecordResult record_demonstration(const RecordOptions& o) {
           phase != ExpertPhase::kRetreat)
         finished = true;
     } else if (place_takeover) {
-      const bool carrying = phase == ExpertPhase::kLift || phase == ExpertPhase::kTransport ||
-                            phase == ExpertPhase::kHover || phase == ExpertPhase::kPlaceDescend;
-      if (carrying && robot.held_block() != served_block) {
+      let_go = let_go || phase == ExpertPhase::kRelease;
+      // Checked before the release from the first step on: the lead may hand
+      // over a block already slipping off the cup, before the expert has
+      // planned a carry.
+      if (!let_go && robot.held_block() != served_block) {
         result.why = "the block was lost before the set-down";
         break;
       }
       // Cut, as a placement correction, once the cup has let go and risen clear.
-      if (!carrying && phase != ExpertPhase::kRelease && phase != ExpertPhase::kRetreat) finished = true;
+      if (let_go && phase != ExpertPhase::kRelease && phase != ExpertPhase::kRetreat) finished = true;
     } else if (expert.done()) {
       finished = true;
     }
