@@ -45,6 +45,7 @@ namespace {
 constexpr double kDt = 1.0 / kControlHz;
 
 bool is_reverse(Recording r) { return r == Recording::kReverseFull || r == Recording::kPlacePatch; }
+bool is_takeover(Recording r) { return r == Recording::kTakeoverPatch || r == Recording::kPlaceTakeoverPatch; }
 
 void append_image(data::ImageSequence& seq, const robot::Image& img) {
   if (img.empty()) return;
@@ -163,7 +164,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
     throw std::invalid_argument("record_demonstration: the correction dwell must be 0 to " +
                                 std::to_string(static_cast<int>(kMaxCorrectionDwellS)) + " s");
   const bool place_takeover = o.kind == Recording::kPlaceTakeoverPatch;
-  const bool takeover = o.kind == Recording::kTakeoverPatch || place_takeover;
+  const bool takeover = is_takeover(o.kind);
   if (takeover && o.lead_policy == nullptr)
     throw std::invalid_argument("record_demonstration: a takeover patch needs a lead policy");
   if (takeover && !(o.lead_max_s > 0))
@@ -448,7 +449,7 @@ bool record_one(RecordOptions o, std::uint64_t root, const std::string& stream, 
     }
     sink(name, r);
     ++summary.written;
-    if (o.kind == Recording::kTakeoverPatch || o.kind == Recording::kPlaceTakeoverPatch)
+    if (is_takeover(o.kind))
       summary.handovers.push_back({o.kind, r.handover_s, r.handover_offset_m});
     summary.frames += r.episode.length();
     return true;
