@@ -78,10 +78,36 @@ ScriptedExpert::ScriptedExpert(const sim::SimRobot& robot, ExpertConfig config,
   if ((config_.first_block >= 0 || config_.first_slot >= 0) && robot_.scene().colours != sim::Colours::kMono)
     throw std::invalid_argument("ScriptedExpert: first_block and first_slot need a monochromatic scene (each coloured block has its slot)");
   const auto slots = goal_slots(robot_.scene().task);
-  if (config_.first_slot >= static_cast<int>(slots.size()) || config_.first_slot < -1 ||
-      (config_.first_slot >= 0 && slots[static_cast<std::size_t>(config_.first_slot)].support >= 0))
+  std::vector<bool> block_built(static_cast<std::size_t>(blocks), false), slot_built(slots.size(), false);
+  if (!config_.built.empty() && config_.mode != ExpertMode::kAssemble)
+    throw std::invalid_argument("ScriptedExpert: a built structure to go on from needs assembly");
+  for (const FilledSlot& f : config_.built) {
+    const std::string what = "ScriptedExpert: built block " + std::to_string(f.block) + " in slot " + std::to_string(f.slot);
+    if (f.block < 0 || f.block >= blocks || f.slot < 0 || f.slot >= static_cast<int>(slots.size()))
+      throw std::invalid_argument(what + " is not a block and slot of the scene");
+    if (block_built[static_cast<std::size_t>(f.block)] || slot_built[static_cast<std::size_t>(f.slot)])
+      throw std::invalid_argument(what + ": the block or the slot is listed twice");
+    const int support = slots[static_cast<std::size_t>(f.slot)].support;
+    if (support >= 0 && !slot_built[static_cast<std::size_t>(support)])
+      throw std::invalid_argument(what + ": its support, slot " + std::to_string(support) + ", is not built before it");
+    if (robot_.scene().colours != sim::Colours::kMono && f.block != f.slot)
+      throw std::invalid_argument(what + ": in a polychromatic scene each block has its own slot");
+    block_built[static_cast<std::size_t>(f.block)] = slot_built[static_cast<std::size_t>(f.slot)] = true;
+  }
+  if (config_.first_block >= 0 && block_built[static_cast<std::size_t>(config_.first_block)])
+    throw std::invalid_argument("ScriptedExpert: first_block " + std::to_string(config_.first_block) + " is built already");
+  if (config_.first_slot >= static_cast<int>(slots.size()) || config_.first_slot < -1)
     throw std::invalid_argument("ScriptedExpert: first_slot " + std::to_string(config_.first_slot) +
-                                " is not a first-layer slot of the task");
+                                " is not a slot of the task");
+  if (config_.first_slot >= 0) {
+    const auto fs = static_cast<std::size_t>(config_.first_slot);
+    const int support = slots[fs].support;
+    if (slot_built[fs] || (support >= 0 && !slot_built[static_cast<std::size_t>(support)]))
+      throw std::invalid_argument("ScriptedExpert: first_slot " + std::to_string(config_.first_slot) +
+                                  (slot_built[fs] ? " is built already"
+                                                  : " rests on a slot that is not built (a first-layer slot, or one on "
+                                                    "a built block)"));
+  }
   reset();
 }
 
@@ -102,7 +128,7 @@ void ScriptedExpert::reset() {
   segments_.clear();
   next_segment_id_ = 0;
   chunk_start_time_ = -1.0;
-  order_pos_ = 0;
+  order_pos_ = static_cast<int>(config_.built.size());
   attempts_ = 0;
   attempts_total_ = 0;
   gave_up_ = false;
@@ -128,24 +154,35 @@ Pose ScriptedExpert::seen_block_pose(int block) const {
   return p;
 }
 
+namespace {
+// `listed`, then `first` (if >= 0 and not listed), then 0..n-1 as not listed yet.
+std::vector<int> listed_then_first_then_rest(std::vector<int> listed, int first, int n) {
+  const auto has = [&](int i) { return std::find(listed.begin(), listed.end(), i) != listed.end(); };
+  if (first >= 0 && !has(first)) listed.push_back(first);
+  for (int i = 0; i < n; ++i)
+    if (!has(i)) listed.push_back(i);
+  return listed;
+}
+}  // namespace
+
 std::vector<int> ScriptedExpert::order() const {
-  std::vector<int> o(robot_.scene().blocks.size());
-  for (std::size_t i = 0; i < o.size(); ++i) o[i] = static_cast<int>(i);
+  const int n = static_cast<int>(robot_.scene().blocks.size());
   // Disassembly strictly inverts the stacking order (Sec. III-D).
   if (config_.mode == ExpertMode::kDisassemble) {
+    std::vector<int> o = listed_then_first_then_rest({}, -1, n);
     std::reverse(o.begin(), o.end());
-  } else if (config_.first_block > 0) {
-    std::rotate(o.begin(), o.begin() + config_.first_block, o.begin() + config_.first_block + 1);
+    return o;
   }
-  return o;
+  std::vector<int> built;
+  for (const FilledSlot& f : config_.built) built.push_back(f.block);
+  return listed_then_first_then_rest(std::move(built), config_.first_block, n);
 }
 
 std::vector<int> ScriptedExpert::slot_order() const {
-  std::vector<int> s(goal_slots(robot_.scene().task).size());
-  for (std::size_t i = 0; i < s.size(); ++i) s[i] = static_cast<int>(i);
-  if (config_.first_slot > 0)
-    std::rotate(s.begin(), s.begin() + config_.first_slot, s.begin() + config_.first_slot + 1);
-  return s;
+  std::vector<int> built;
+  for (const FilledSlot& f : config_.built) built.push_back(f.slot);
+  return listed_then_first_then_rest(std::move(built), config_.first_slot,
+                                     static_cast<int>(goal_slots(robot_.scene().task).size()));
 }
 
 int ScriptedExpert::slot_of(int block) const {
@@ -516,13 +553,17 @@ policy::ActionChunk ScriptedExpert::infer(const robot::Observation& obs) {
     const auto t = kinematics::forward_kinematics(obs.q, kinematics::Frame::kTool, robot_.config().tool);
     last_wp_ = CupWaypoint::at(t.position.x, t.position.y, t.position.z, cup_yaw(t));
     const auto o = order();
-    if (!o.empty() && config_.mode == ExpertMode::kAssemble && robot_.held_block() == o[0]) {
+    const auto pos = static_cast<std::size_t>(order_pos_);
+    if (pos < o.size() && config_.mode == ExpertMode::kAssemble && robot_.held_block() == o[pos]) {
       attempts_ = attempts_total_ = 1;
       last_suction_ = SuctionCode::kSuck;
       carry_from_handover_ = true;
-      plan_after_seal(o[0]);
-    } else if (!o.empty()) {
-      start_block(o[0], obs.q);
+      plan_after_seal(o[pos]);
+    } else if (pos < o.size()) {
+      start_block(o[pos], obs.q);
+    } else {
+      --order_pos_;  // everything is built already: home
+      plan_next_or_home(obs.q);
     }
   }
 

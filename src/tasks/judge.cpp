@@ -88,6 +88,33 @@ double pad_error_m(const sim::SceneSpec& s, const std::vector<Pose>& blocks,
 
 }  // namespace
 
+std::vector<FilledSlot> filled_slots(const sim::SceneSpec& scene, const std::vector<Pose>& blocks, int held) {
+  if (blocks.size() != scene.blocks.size())
+    throw std::invalid_argument("filled_slots: " + std::to_string(blocks.size()) + " block poses for a scene of " +
+                                std::to_string(scene.blocks.size()));
+  const auto slots = goal_slots(scene.task);
+  const auto goals = goal_poses(scene);
+  const bool mono = scene.colours == sim::Colours::kMono;
+  std::vector<bool> used(blocks.size(), false);
+  std::vector<bool> filled(slots.size(), false);
+  std::vector<FilledSlot> out;
+  for (std::size_t s = 0; s < slots.size(); ++s) {
+    if (slots[s].support >= 0 && !filled[static_cast<std::size_t>(slots[s].support)]) continue;
+    int best = -1;
+    double best_d = kSlotCaptureM;
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      if (used[b] || static_cast<int>(b) == held || (!mono && b != static_cast<std::size_t>(slots[s].block))) continue;
+      const double d = slot_distance(blocks[b], goals[s]);
+      if (d < best_d) best = static_cast<int>(b), best_d = d;
+    }
+    if (best < 0) continue;
+    used[static_cast<std::size_t>(best)] = true;
+    filled[s] = true;
+    out.push_back({best, static_cast<int>(s)});
+  }
+  return out;
+}
+
 double corner_tolerance_m(sim::Task task) {
   switch (task) {
     case sim::Task::kP1: return std::numeric_limits<double>::infinity();

@@ -21,7 +21,8 @@
 //
 // It starts from where the arm is: a block already held when it starts
 // (assembly; an arm handed over mid-task) is carried on to its slot, if it is
-// the one the order serves first.
+// the one the order serves first, and the blocks already built
+// (ExpertConfig::built) stay as they stand.
 //
 // Timing is closed-loop on the observation clock: infer() drops the actions
 // the executor has run since the last chunk (from obs.time_s), so it works
@@ -41,6 +42,7 @@
 #include "clap/common/rng.h"
 #include "clap/policy/policy.h"
 #include "clap/sim/scene_spec.h"
+#include "clap/tasks/judge.h"
 #include "clap/tasks/task_layout.h"
 
 namespace clap::sim {
@@ -144,14 +146,22 @@ struct ExpertConfig {
   // already held when the expert starts is carried over its slot with its
   // bottom no lower than kPlaceHoverM over the support.
   bool first_move_at_cup_height = false;
+  // Assembly from a partly built structure (an arm handed over mid-task):
+  // the blocks already standing in their slots (tasks::filled_slots), in
+  // the order they were stacked. The expert leaves them where they are,
+  // aligns the blocks it stacks on them to their actual poses, and fills the
+  // other slots. Each slot's support must be built before it; in a
+  // polychromatic scene block i stands in slot i.
+  std::vector<FilledSlot> built;
   // Assembly of a monochromatic scene, where any block fits any slot: serve
-  // this block first and fill the slots in the order the blocks are served
-  // (the others keep their stacking order). -1: block i to slot i. For a
-  // takeover patch, whose policy chose a block. Refused for polychromatic
-  // scenes, where each block has its slot.
+  // this block first (after `built`) and fill the slots in the order the
+  // blocks are served (the others keep their stacking order). -1: the first
+  // block not built. For a takeover patch, whose policy chose a block.
+  // Refused for polychromatic scenes, where each block has its slot.
   int first_block = -1;
-  // The same for the slot the first block fills: any first-layer slot
-  // (P4 has two); the others follow in stacking order. -1: slot 0.
+  // The same for the slot the first block fills: any slot not built whose
+  // support is (without `built`, a first-layer slot; P4 has two); the others
+  // follow in stacking order. -1: the first slot not built.
   int first_slot = -1;
   std::uint64_t seed = 0;             // disassembly targets and perturbations
 };

@@ -72,6 +72,22 @@ Verdict judge_structure(const sim::SceneSpec& scene, const std::vector<Pose>& wi
 double corner_pair_error_m(const sim::SceneSpec& scene, const std::vector<Pose>& blocks,
                            const std::vector<int>& assignment);
 
+// A block standing in a goal slot of a partly built structure.
+struct FilledSlot {
+  int block = -1;
+  int slot = -1;
+  bool operator==(const FilledSlot&) const = default;
+};
+
+// The slots `blocks` fill, in stacking order, as the judge counts occupancy: a
+// block within kSlotCaptureM of the slot's goal. A slot counts only once its
+// support does, each block fills one slot (mono: the nearest block not yet
+// counted; poly: its own block only), and the block `held` by the cup (-1:
+// none) fills none. For an arm handed over mid-task: what is built already
+// (ExpertConfig::built). Throws std::invalid_argument if `blocks` is not
+// sized scene.blocks.size().
+std::vector<FilledSlot> filled_slots(const sim::SceneSpec& scene, const std::vector<Pose>& blocks, int held = -1);
+
 // ---- failure classes (Sec. IV-D) ----
 enum class FailureClass { kNone, kC, kW, kE, kN, kF };
 const char* to_string(FailureClass c);  // "none", "C", "W", "E", "N", "F"

@@ -103,6 +103,64 @@ TEST(ScriptedExpert, AFirstBlockIsRefusedWhereBlocksHaveTheirSlots) {
   EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
 }
 
+// Handed an arm mid-task, the expert leaves what is built as it stands and
+// stacks the rest on it: P2 with block 1 already on the pad, 15 mm off its
+// slot, so block 0 goes on top of block 1 where it actually is.
+TEST(ScriptedExpert, GoesOnFromAPartlyBuiltStructure) {
+  auto scene = random_scene(sim::Task::kP2, sim::Colours::kMono, 5).spec;
+  const auto goals = goal_poses(scene);
+  Pose first = goals[0];
+  first.position.x += 0.015;
+  scene.blocks[1].position = {first.position.x, first.position.y, first.position.z};
+  scene.blocks[1].yaw = yaw_of(first);
+  const auto& spawn = scene.blocks[0];
+  const Pose free = pose_from_xyz_yaw(spawn.position[0], spawn.position[1], spawn.position[2], spawn.yaw);
+  ASSERT_EQ(filled_slots(scene, {free, first}), (std::vector<FilledSlot>{{1, 0}}));
+  auto opt = fast_options();
+  opt.sim.seed = 5;
+  opt.expert.built = {{1, 0}};
+  const ExpertTrialOutcome out = run_expert_trial(scene, opt);
+  EXPECT_TRUE(out.expert_finished);
+  for (const ExpertTick& t : out.trace) ASSERT_NE(t.held_block, 1) << "the built block was picked up";
+  const Pose& base = out.record.settled[1];
+  const Pose& top = out.record.settled[0];
+  EXPECT_LT(std::hypot(base.position.x - first.position.x, base.position.y - first.position.y), 0.002);
+  EXPECT_LT(std::hypot(top.position.x - base.position.x, top.position.y - base.position.y), 0.005);
+  EXPECT_NEAR(top.position.z - base.position.z, sim::kBlockEdgeM, 0.005);
+  // The whole structure built: the expert only goes home.
+  opt.expert.built = {{1, 0}, {0, 1}};
+  scene.blocks[0].position = {first.position.x, first.position.y, first.position.z + sim::kBlockEdgeM};
+  scene.blocks[0].yaw = yaw_of(first);
+  const ExpertTrialOutcome done = run_expert_trial(scene, opt);
+  EXPECT_TRUE(done.expert_finished);
+  for (const ExpertTick& t : done.trace) ASSERT_NE(t.command, SuctionCode::kSuck);
+}
+
+TEST(ScriptedExpert, ABuiltStructureMustBeOneTheTaskCanStand) {
+  sim::SimRobot mono(random_scene(sim::Task::kP4, sim::Colours::kMono, 1).spec, fast_options().sim);
+  ExpertConfig c;
+  c.built = {{0, 2}};  // slot 2 rests on slot 0, which is not built
+  EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
+  c.built = {{0, 0}, {0, 1}};  // one block in two slots
+  EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
+  c.built = {{0, 0}};
+  c.first_block = 0;  // built already
+  EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
+  c.first_block = -1;
+  c.first_slot = 2;  // on the built slot 0: open
+  EXPECT_NO_THROW(ScriptedExpert(mono, c));
+  c.first_slot = 3;  // on slot 1, not built
+  EXPECT_THROW(ScriptedExpert(mono, c), std::invalid_argument);
+  sim::SimRobot poly(random_scene(sim::Task::kP4, sim::Colours::kPoly, 1).spec, fast_options().sim);
+  ExpertConfig p;
+  p.built = {{1, 0}};  // block 1 belongs in slot 1
+  EXPECT_THROW(ScriptedExpert(poly, p), std::invalid_argument);
+  p.built = {{1, 1}};
+  EXPECT_NO_THROW(ScriptedExpert(poly, p));
+  p.mode = ExpertMode::kDisassemble;
+  EXPECT_THROW(ScriptedExpert(poly, p), std::invalid_argument);
+}
+
 TEST(ScriptedExpert, RetriesAPressThatDidNotSeal) {
   // Every good press fails to seal with probability 0.6: the expert must
   // notice it from the pressure (leaking, never sealed) and press again.

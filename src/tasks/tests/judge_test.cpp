@@ -168,6 +168,28 @@ TEST(Judge, WrongPoseCountThrows) {
   EXPECT_THROW(judge_structure(s, {}, {}), std::invalid_argument);
 }
 
+// What a partly built structure fills: slots count in stacking order, an
+// upper slot only on a filled support, the held block never; mono lets any
+// block fill any slot, poly only its own.
+TEST(FilledSlots, CountsWhatStandsInItsSlotOnItsSupport) {
+  const auto s = scene_with_pad(Task::kP4, Colours::kMono, 0.35, 0.0, 0.3);
+  const auto goals = goal_poses(s);
+  const Pose away = pose_from_xyz_yaw(0.25, 0.25, kHalfEdgeM, 0.0);
+  // Block 3 in slot 1 (30 mm off it), block 2 on top of it in slot 3; 0 and 1 away.
+  std::vector<Pose> blocks = {away, shifted(away, 0.0, -0.12), goals[3], shifted(goals[1], 0.03, 0.0)};
+  EXPECT_EQ(filled_slots(s, blocks), (std::vector<FilledSlot>{{3, 1}, {2, 3}}));
+  EXPECT_EQ(filled_slots(s, blocks, 3), std::vector<FilledSlot>{});  // held: nothing stands under block 2
+  blocks[3] = shifted(goals[1], 0.045, 0.0);                           // past the capture radius
+  EXPECT_EQ(filled_slots(s, blocks), std::vector<FilledSlot>{});
+  // Poly: block 3 in slot 1 is not block 1's slot; block 0 in slot 0 is its own.
+  auto poly = s;
+  poly.colours = Colours::kPoly;
+  blocks = {goals[0], away, shifted(away, 0.0, -0.12), goals[1]};
+  EXPECT_EQ(filled_slots(poly, blocks), (std::vector<FilledSlot>{{0, 0}}));
+  EXPECT_EQ(filled_slots(s, blocks), (std::vector<FilledSlot>{{0, 0}, {3, 1}}));
+  EXPECT_THROW(filled_slots(s, {away}), std::invalid_argument);
+}
+
 // A trajectory for the failure classes: the cup visits block0, presses with
 // suction on, then either seals (and the block is knocked later) or not.
 TrialRecord trial(const sim::SceneSpec& s, bool seals, bool keeps_sucking) {
