@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -36,6 +37,7 @@ struct CollectArgs {
   fs::path lead_policy;
   double lead_max_s = clap::collect::kTakeoverLeadDefaultS;
   int handover_window = clap::collect::kHandoverWindowDefaultSteps;
+  int takeover_block = 1;
   int threads = 1;
   int image_px = 96;
   double fovea_zoom = 0.0;
@@ -77,6 +79,7 @@ nlohmann::json to_json(const CollectArgs& a) {
       j["takeover"] = {{"lead_policy", a.lead_policy.string()},
                        {"lead_max_s", a.lead_max_s},
                        {"handover_window_steps", a.handover_window},
+                       {"takeover_block", a.takeover_block},
                        {"lead_target_smoothing_s", RecordOptions{}.lead_executor.target_smoothing_s}};
   } else {
     j["direction"] = a.direction;
@@ -136,6 +139,15 @@ void report(const char* what, const CollectSummary& s) {
                 to_string(kind), time.median, time.q25, time.q75,
                 kind == Recording::kTakeoverPatch ? "the cup from its block's centre" : "the held block from its slot",
                 off.median, off.q25, off.q75);
+    std::map<int, int> at_block;
+    for (const CollectSummary::Handover& h : s.handovers)
+      if (h.kind == kind) ++at_block[h.block];
+    if (at_block.size() > 1 || at_block.begin()->first > 1) {
+      std::string counts;
+      for (const auto& [block, n] : at_block)
+        counts += (counts.empty() ? "" : ", ") + std::to_string(n) + " at block " + std::to_string(block);
+      std::printf("%-22s handed over %s\n", to_string(kind), counts.c_str());
+    }
   }
 }
 
@@ -277,8 +289,14 @@ void add_collect(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--lead-policy", a.lead_policy, "checkpoint (file or training folder) that drives before a takeover");
   cmd->add_option("--lead-seconds", a.lead_max_s,
-                  "the longest the lead policy drives before the expert takes over wherever the arm is")
+                  "the longest the lead policy drives a block (--takeover-block); at the first block the expert then "
+                  "takes over wherever the arm is")
       ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--takeover-block", a.takeover_block,
+                  "the task's block the takeovers hand over at (1 = the first): the lead policy builds the blocks "
+                  "before it, the expert goes on from the structure as it stands; 0 = drawn per take")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   cmd->add_option("--handover-window", a.handover_window,
                   "control steps before the lead policy's first suck (--takeovers) or its release of a held block "
@@ -310,6 +328,7 @@ void add_collect(CLI::App& app) {
       base.lead_policy = lead.get();
       base.lead_max_s = a.lead_max_s;
       base.handover_window_steps = a.handover_window;
+      base.takeover_block = a.takeover_block;
     } else if (!a.lead_policy.empty()) {
       throw CommandError("--lead-policy drives takeover patches only: give --patches --takeovers N or --place-takeovers N");
     }

@@ -3,6 +3,7 @@
 
 #include "clap/common/names.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -70,14 +71,21 @@ JointVector varied_start(std::uint64_t seed, const kinematics::ToolGeometry& too
 
 // Passes the lead policy's chunks on until one would cross the handover
 // within the steps the executor runs of it: command suction (a pick), or,
-// with a block held, command its release (a set-down). That chunk is cut
+// with a block held, command its release (a set-down), once at least
+// `built_before` slots are filled (tasks::filled_slots). That chunk is cut
 // short at a step drawn uniformly from the last `window` before that
 // command, and the arm is handed over there.
 class CutAtTheHandover final : public policy::Policy {
  public:
-  CutAtTheHandover(policy::Policy& lead, const sim::SimRobot& robot, bool at_release,
+  CutAtTheHandover(policy::Policy& lead, const sim::SimRobot& robot, bool at_release, int built_before,
                    const runtime::ExecutorConfig& executor, int window, Rng& rng)
-      : lead_(lead), robot_(robot), at_release_(at_release), executor_(executor), window_(window), rng_(rng) {}
+      : lead_(lead),
+        robot_(robot),
+        at_release_(at_release),
+        built_before_(built_before),
+        executor_(executor),
+        window_(window),
+        rng_(rng) {}
   policy::PolicyInfo info() const override { return lead_.info(); }
   void reset() override {
     lead_.reset();
@@ -87,6 +95,7 @@ class CutAtTheHandover final : public policy::Policy {
     policy::ActionChunk chunk = lead_.infer(observation);
     const int horizon = runtime::executed_horizon(chunk, executor_);
     if (at_release_ && robot_.held_block() < 0) return chunk;
+    if (built_before_ > 0 && built() < built_before_) return chunk;
     const SuctionCode handover_command = at_release_ ? SuctionCode::kRelease : SuctionCode::kSuck;
     int k = 0;
     while (k < horizon && chunk.actions[std::size_t(k)].suction != handover_command) ++k;
@@ -97,57 +106,76 @@ class CutAtTheHandover final : public policy::Policy {
     return chunk;
   }
   bool handed_over() const { return handed_over_; }
+  int built() const {
+    return static_cast<int>(tasks::filled_slots(robot_.scene(), robot_.block_poses(), robot_.held_block()).size());
+  }
 
  private:
   policy::Policy& lead_;
   const sim::SimRobot& robot_;
   bool at_release_;
+  int built_before_;
   runtime::ExecutorConfig executor_;
   int window_;
   Rng& rng_;
   bool handed_over_ = false;
 };
 
-// The lead-in of a takeover patch: the lead policy runs through the chunk
-// executor, as in an evaluation, until the handover; past `max_s` the arm is
-// handed over wherever the policy has taken it. Returns why the take failed,
-// or "".
-std::string lead_until_handover(sim::SimRobot& robot, const RecordOptions& o, Rng& rng) {
-  CutAtTheHandover cut(*o.lead_policy, robot, o.kind == Recording::kPlaceTakeoverPatch, o.lead_executor,
+// The lead-in of a takeover patch at the task's `block`-th block (1 = the
+// first): the lead policy runs through the chunk executor, as in an
+// evaluation, until the handover, `block` x `max_s` at most. At the first
+// block, past that the arm is handed over wherever the policy has taken it;
+// at a later one the take fails unless the structure got that far. Returns
+// why the take failed, or "".
+std::string lead_until_handover(sim::SimRobot& robot, const RecordOptions& o, int block, Rng& rng) {
+  CutAtTheHandover cut(*o.lead_policy, robot, o.kind == Recording::kPlaceTakeoverPatch, block - 1, o.lead_executor,
                        o.handover_window_steps, rng);
   cut.reset();
   runtime::ChunkExecutor executor(cut, robot, o.lead_executor);
   robot::Observation obs = robot.observe();
-  const double end_s = obs.time_s + o.lead_max_s;
+  const double end_s = obs.time_s + o.lead_max_s * block;
   while (!cut.handed_over() && obs.time_s < end_s) {
     const runtime::ChunkReport report = executor.run_chunk(obs);
     if (report.end == runtime::ChunkEnd::kPolicyFault) return "the lead policy failed: " + report.error;
     if (report.end == runtime::ChunkEnd::kRobotFault) return "the simulation faulted under the lead policy";
     if (report.steps_executed == 0 && !cut.handed_over()) return "the lead policy returned an empty chunk";
   }
+  if (!cut.handed_over() && cut.built() < block - 1)
+    return "the lead policy built " + std::to_string(cut.built()) + " of the " + std::to_string(block - 1) +
+           " blocks before block " + std::to_string(block) + " in time";
   return "";
 }
 
-// The first-layer goal slot nearest `p`, horizontally.
-int nearest_first_layer_slot(const sim::SceneSpec& scene, const Vec3& p) {
+bool is_built(const std::vector<tasks::FilledSlot>& built, int block) {
+  return std::any_of(built.begin(), built.end(), [&](const tasks::FilledSlot& f) { return f.block == block; });
+}
+
+// The open goal slot nearest `p`, horizontally: not built, and resting on
+// the pad or on a built slot.
+int nearest_open_slot(const sim::SceneSpec& scene, const std::vector<tasks::FilledSlot>& built, const Vec3& p) {
   const auto slots = tasks::goal_slots(scene.task);
   const auto goals = tasks::goal_poses(scene);
-  int best = 0;
+  const auto slot_built = [&](int s) {
+    return std::any_of(built.begin(), built.end(), [&](const tasks::FilledSlot& f) { return f.slot == s; });
+  };
+  int best = -1;
   double best_d = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < slots.size(); ++i) {
+    if (slot_built(int(i)) || (slots[i].support >= 0 && !slot_built(slots[i].support))) continue;
     const double d = std::hypot(goals[i].position.x - p.x, goals[i].position.y - p.y);
-    if (slots[i].support < 0 && d < best_d) best = int(i), best_d = d;
+    if (d < best_d) best = int(i), best_d = d;
   }
   return best;
 }
 
-// The block whose top face is nearest the cup tip, horizontally.
-int nearest_block(const sim::SimRobot& robot) {
+// The block not built whose top face is nearest the cup tip, horizontally.
+int nearest_free_block(const sim::SimRobot& robot, const std::vector<tasks::FilledSlot>& built) {
   const Vec3 tip = robot.tool_pose().position;
   int best = -1;
   double best_d = 0.0;
   const auto poses = robot.block_poses();
   for (std::size_t i = 0; i < poses.size(); ++i) {
+    if (is_built(built, int(i))) continue;
     const double d = std::hypot(poses[i].position.x - tip.x, poses[i].position.y - tip.y);
     if (best < 0 || d < best_d) best = int(i), best_d = d;
   }
@@ -171,12 +199,16 @@ RecordResult record_demonstration(const RecordOptions& o) {
     throw std::invalid_argument("record_demonstration: the lead policy's time must be > 0 s");
   if (takeover && o.handover_window_steps < 0)
     throw std::invalid_argument("record_demonstration: the handover window must be >= 0 steps");
+
   const auto wall0 = std::chrono::steady_clock::now();
   RecordResult result;
 
   // The scene: randomised; for reverse kinds the finished structure built "by hand".
   const sim::SceneSpec scene = tasks::random_scene(o.task, o.colours, derive_seed(o.seed, "scene")).spec;
   const sim::SceneSpec start_scene = is_reverse(o.kind) ? tasks::built_structure(scene) : scene;
+  if (takeover && (o.takeover_block < 0 || o.takeover_block > int(scene.blocks.size())))
+    throw std::invalid_argument("record_demonstration: the takeover block must be 1 to the task's " +
+                                std::to_string(scene.blocks.size()) + " blocks, or 0 (drawn per take)");
 
   sim::SimConfig simcfg = o.sim;
   simcfg.image_width = simcfg.image_height = o.image_px;
@@ -191,22 +223,36 @@ RecordResult record_demonstration(const RecordOptions& o) {
   robot.reset(patch ? varied_start(o.seed, simcfg.tool) : sim::home_joints());
   robot.settle(0.2);  // let a spawned structure come to rest before recording
 
-  // A takeover patch: the lead policy drives first; in a mono scene the
-  // expert then serves the block it went for (or holds), in a poly scene
-  // block 0, the one the stacking order puts first.
-  int served_block = 0, served_slot = 0;
+  // A takeover patch: the lead policy drives first, up to the task's n-th
+  // block; the expert goes on from the structure as the lead left it. In a
+  // mono scene it serves the block the policy went for (or holds), in a poly
+  // scene the first block of the stacking order not yet built.
+  int served_block = 0, served_slot = -1;
+  std::vector<tasks::FilledSlot> built;
   if (takeover) {
+    const int blocks = int(scene.blocks.size());
+    Rng block_rng = make_rng(o.seed, "takeover-block");
+    result.handover_block =
+        o.takeover_block > 0 ? o.takeover_block : std::uniform_int_distribution<int>(1, blocks)(block_rng);
     Rng rng = make_rng(o.seed, "takeover");
-    result.why = lead_until_handover(robot, o, rng);
+    result.why = lead_until_handover(robot, o, result.handover_block, rng);
     const int held = robot.held_block();
+    built = tasks::filled_slots(scene, robot.block_poses(), held);
     if (result.why.empty() && !place_takeover && held >= 0) result.why = "a block was held at the handover";
     if (result.why.empty() && place_takeover && held < 0) result.why = "no block was held at the handover";
-    if (o.colours == sim::Colours::kMono) served_block = place_takeover ? std::max(held, 0) : nearest_block(robot);
+    if (result.why.empty() && int(built.size()) == blocks) result.why = "the structure was built at the handover";
+    if (o.colours == sim::Colours::kMono) {
+      served_block = place_takeover ? std::max(held, 0) : std::max(nearest_free_block(robot, built), 0);
+    } else {
+      while (served_block + 1 < blocks && is_built(built, served_block)) ++served_block;
+    }
     if (result.why.empty() && place_takeover && held != served_block)
-      result.why = "the lead policy carries block " + std::to_string(held) + "; block 0 is stacked first";
+      result.why = "the lead policy carries block " + std::to_string(held) + "; block " +
+                   std::to_string(served_block) + " is stacked next";
     const Pose block = robot.block_pose(served_block);
-    if (place_takeover && o.colours == sim::Colours::kMono) served_slot = nearest_first_layer_slot(scene, block.position);
-    const Vec3 from = place_takeover ? tasks::goal_poses(scene)[std::size_t(served_slot)].position
+    if (place_takeover && o.colours == sim::Colours::kMono) served_slot = nearest_open_slot(scene, built, block.position);
+    const int slot = served_slot >= 0 ? served_slot : served_block;  // poly: block i fills slot i
+    const Vec3 from = place_takeover ? tasks::goal_poses(scene)[std::size_t(std::max(slot, 0))].position
                                      : robot.tool_pose().position;
     result.handover_s = robot.observe().time_s;
     result.handover_offset_m = std::hypot(from.x - block.position.x, from.y - block.position.y);
@@ -246,6 +292,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   ecfg.mode = is_reverse(o.kind) ? tasks::ExpertMode::kDisassemble : tasks::ExpertMode::kAssemble;
   ecfg.seed = derive_seed(o.seed, "expert");
   ecfg.first_move_at_cup_height = takeover;
+  ecfg.built = built;
   if (takeover && o.colours == sim::Colours::kMono) {
     ecfg.first_block = served_block;
     ecfg.first_slot = served_slot;
@@ -450,7 +497,7 @@ bool record_one(RecordOptions o, std::uint64_t root, const std::string& stream, 
     sink(name, r);
     ++summary.written;
     if (is_takeover(o.kind))
-      summary.handovers.push_back({o.kind, r.handover_s, r.handover_offset_m});
+      summary.handovers.push_back({o.kind, r.handover_s, r.handover_offset_m, r.handover_block});
     summary.frames += r.episode.length();
     return true;
   }

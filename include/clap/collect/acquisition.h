@@ -64,7 +64,9 @@ enum class Recording {
   // where the arm is. The episode is the expert's alone, from the handover to
   // a few frames after the lift: what to do from where the policy brings the
   // cup to press, which is beside the block more often than on it
-  // (docs/results.md, "Where the press is aimed").
+  // (docs/results.md, "Where the press is aimed"). With
+  // RecordOptions::takeover_block past the first, the lead first builds
+  // that many blocks fewer one, and the handover comes at its next suck.
   kTakeoverPatch,
   // The same at the set-down: the lead policy picks and carries (through the
   // executor, eq. 9 included) until its first chunk that commands a release
@@ -118,14 +120,20 @@ struct RecordOptions {
   // kCorrectionPatch: seconds the cup rests at the off hover before moving
   // back (OperatorConfig::hover_dwell_s); 0 = it moves back at once.
   double correction_dwell_s = 0.0;
-  // kTakeoverPatch: the policy that drives before the handover (not owned;
-  // reset per take), and the longest it drives. In a mono scene the expert
-  // serves the block nearest the cup at the handover (any block fits any
-  // slot), in a poly scene block 0, the one to stack first.
+  // Takeover patches: the policy that drives before the handover (not owned;
+  // reset per take). In a mono scene the expert serves the block not yet
+  // built nearest the cup at the handover (any block fits any slot), in a
+  // poly scene the first block of the stacking order not yet built.
   policy::Policy* lead_policy = nullptr;
   // How the lead policy's chunks are run: an evaluation's executor (eq. 9's
   // abort, its low-pass), so that it reaches the states an evaluation does.
   runtime::ExecutorConfig lead_executor{.target_smoothing_s = runtime::kDefaultTargetSmoothingS};
+  // The task's block the handover comes at (1 = the first): the lead policy
+  // drives until the structure has one block fewer in its slots
+  // (tasks::filled_slots) and the expert goes on from there; 0 draws it per
+  // take from 1 to the task's blocks. The lead drives for lead_max_s a block
+  // at most.
+  int takeover_block = 1;
   double lead_max_s = kTakeoverLeadDefaultS;
   int handover_window_steps = kHandoverWindowDefaultSteps;  // >= 0
   int image_px = 96;                 // both cameras; 0 = none
@@ -150,6 +158,7 @@ struct RecordResult {
   // (kPlaceTakeoverPatch).
   double handover_s = 0.0;
   double handover_offset_m = 0.0;
+  int handover_block = 0;            // the task's block it came at (RecordOptions::takeover_block)
 };
 
 // One demonstration. Throws std::invalid_argument for bad options only;
@@ -177,6 +186,7 @@ struct CollectSummary {
   struct Handover {
     Recording kind;
     double time_s, offset_m;
+    int block;
   };
   std::vector<Handover> handovers;
   std::map<std::string, int> failure_reasons;  // RecordResult::why of each failed try, counted

@@ -314,11 +314,13 @@ policy::ActionChunk chunk_towards(const robot::Observation& obs, const Vec3& tar
 }
 
 // A takeover of `kind` led by `lead`, trying a few seeds.
-RecordResult first_ok_takeover(Recording kind, policy::Policy& lead, sim::Task task = sim::Task::kP1) {
+RecordResult first_ok_takeover(Recording kind, policy::Policy& lead, sim::Task task = sim::Task::kP1,
+                               int block = 1) {
   RecordResult r;
   for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
     RecordOptions o = fast(kind, s);
     o.task = task;
+    o.takeover_block = block;
     o.lead_policy = &lead;
     o.lead_max_s = 20.0;
     r = record_demonstration(o);
@@ -443,6 +445,109 @@ TEST(Acquisition, PlaceTakeoverPatchStartsWhereThePolicyLetGoAndSetsDownOnTheSlo
   // Let go on the slot, and the episode ends with the cup clear of it.
   EXPECT_LT(from_slot(e.length() - 1), 0.008);
   EXPECT_NE(e.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
+// A stand-in for a learned policy that gets P2's first block right and the
+// second wrong: it picks block 0 at its centre and sets it down on the pad's
+// centre (P2's first slot), then presses 20 mm beside block 1 (kPress) or
+// picks it and sets it down 25 mm beside block 0's top (kSetDown). Every move
+// between blocks goes through a height clear of them.
+class BuildsTheFirstBlock final : public policy::Policy {
+ public:
+  enum class Then { kPress, kSetDown };
+  static constexpr double kPressOffM = 0.020, kSetOffM = 0.025;
+  explicit BuildsTheFirstBlock(Then then) : then_(then) {}
+  policy::PolicyInfo info() const override { return {"builds-the-first", "", policy::StateSemantics::kPressure}; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    const auto& row = obs.ground_truth;  // cup tip xyz, pad x y yaw, per block x y z yaw
+    const Vec3 tip = tool(obs.q);
+    const Vec3 b0{row[6], row[7], row[8]}, b1{row[10], row[11], row[12]};
+    const auto under_cup = [&](const Vec3& b) {
+      return std::hypot(b.x - tip.x, b.y - tip.y) < 0.03 && std::abs(b.z + tasks::kHalfEdgeM - tip.z) < 0.01;
+    };
+    const bool held = obs.contact.held();
+    const bool placed0 = !(held && under_cup(b0)) && std::hypot(b0.x - row[3], b0.y - row[4]) < 0.01 &&
+                         b0.z < tasks::kHalfEdgeM + 0.005;
+    const double edge = 2 * tasks::kHalfEdgeM;
+    if (held && under_cup(b0))  // set block 0 down on the pad's centre
+      return place_at(obs, tip, {row[3], row[4], edge + 0.001});
+    if (!placed0) return pick(obs, tip, b0, 0.0);
+    if (!held) return pick(obs, tip, b1, then_ == Then::kPress ? kPressOffM : 0.0);
+    return place_at(obs, tip, {b0.x + kSetOffM, b0.y, b0.z + tasks::kHalfEdgeM + 0.010 + edge});
+  }
+
+ private:
+  static constexpr double kClearZ = 0.26;
+  // Up, across at kClearZ, down: the next target on the way to `target`
+  // (a joint-space descent drifts a few millimetres).
+  static Vec3 via_clear_height(const Vec3& tip, const Vec3& target) {
+    if (std::hypot(tip.x - target.x, tip.y - target.y) < 0.02) return target;
+    if (tip.z < kClearZ - 0.01) return {tip.x, tip.y, kClearZ};
+    return {target.x, target.y, kClearZ};
+  }
+  static policy::ActionChunk pick(const robot::Observation& obs, const Vec3& tip, const Vec3& block, double off) {
+    const double top = block.z + tasks::kHalfEdgeM;
+    const Vec3 target{block.x + off, block.y, off > 0 ? top + 0.003 : top - 0.004};
+    const bool there = std::hypot(tip.x - target.x, tip.y - target.y) < 0.004 && tip.z < top + 0.006;
+    policy::ActionChunk chunk = chunk_towards(obs, via_clear_height(tip, target), SuctionCode::kRelease);
+    for (std::size_t k = 3; there && k < chunk.actions.size(); ++k) chunk.actions[k].suction = SuctionCode::kSuck;
+    return chunk;
+  }
+  static policy::ActionChunk place_at(const robot::Observation& obs, const Vec3& tip, const Vec3& lip) {
+    const bool down = std::hypot(tip.x - lip.x, tip.y - lip.y) < 0.004 && std::abs(tip.z - lip.z) < 0.003;
+    return chunk_towards(obs, via_clear_height(tip, lip), down ? SuctionCode::kRelease : SuctionCode::kSuck);
+  }
+  Then then_;
+};
+
+// At the task's second block the lead builds the first, and the expert
+// takes over at its press beside the second: it leaves block 0 standing in
+// its slot and presses, seals and lifts block 1.
+TEST(Acquisition, TakeoverAtTheSecondBlockGoesOnFromTheLeadsFirst) {
+  BuildsTheFirstBlock lead(BuildsTheFirstBlock::Then::kPress);
+  const RecordResult r = first_ok_takeover(Recording::kTakeoverPatch, lead, sim::Task::kP2, 2);
+  ASSERT_TRUE(r.ok) << r.why;
+  EXPECT_EQ(r.handover_block, 2);
+  const auto& first = r.episode.privileged_state.front();
+  const auto& last = r.episode.privileged_state.back();
+  EXPECT_LT(std::hypot(first[6] - first[3], first[7] - first[4]), 0.01);  // block 0 on the pad
+  EXPECT_NEAR(r.handover_offset_m, std::hypot(first[0] - first[10], first[1] - first[11]), 0.002);
+  EXPECT_GT(r.handover_offset_m, BuildsTheFirstBlock::kPressOffM - 0.006);
+  EXPECT_GT(last[12] - first[12], 0.01);                                  // block 1 is lifted
+  for (int i = 6; i < 9; ++i) EXPECT_NEAR(last[i], first[i], 0.002) << i;  // block 0 stays
+  EXPECT_EQ(r.episode.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
+// The same at the set-down: the expert takes block 1 over from a lead about
+// to let it go beside block 0, and sets it down on block 0 as it stands.
+TEST(Acquisition, PlaceTakeoverAtTheSecondBlockSetsDownOnTheFirst) {
+  BuildsTheFirstBlock lead(BuildsTheFirstBlock::Then::kSetDown);
+  const RecordResult r = first_ok_takeover(Recording::kPlaceTakeoverPatch, lead, sim::Task::kP2, 2);
+  ASSERT_TRUE(r.ok) << r.why;
+  EXPECT_EQ(r.handover_block, 2);
+  const auto& first = r.episode.privileged_state.front();
+  const auto& last = r.episode.privileged_state.back();
+  EXPECT_EQ(r.episode.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_GT(std::hypot(first[10] - first[6], first[11] - first[7]), BuildsTheFirstBlock::kSetOffM - 0.008);
+  EXPECT_LT(std::hypot(last[10] - last[6], last[11] - last[7]), 0.006);  // on block 0 where it stands
+  EXPECT_NEAR(last[12] - last[8], 2 * tasks::kHalfEdgeM, 0.005);
+  EXPECT_NE(r.episode.contact_regime.back(), CLAP_REGIME_SEALED);
+}
+
+// A lead that never builds the blocks before the handover fails the take,
+// saying so; a block past the task's is refused.
+TEST(Acquisition, TakeoverPastTheFirstBlockNeedsTheLeadToBuildTheOnesBefore) {
+  PressesBesideTheBlock lead;
+  RecordOptions o = fast(Recording::kTakeoverPatch, 1);
+  o.task = sim::Task::kP2;
+  o.lead_policy = &lead;
+  o.lead_max_s = 3.0;
+  o.takeover_block = 2;
+  const RecordResult r = record_demonstration(o);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.why.find("built 0 of the 1 blocks before block 2"), std::string::npos) << r.why;
+  o.takeover_block = 3;
+  EXPECT_THROW(record_demonstration(o), std::invalid_argument);
 }
 
 TEST(Acquisition, TakeoverPatchNeedsALeadPolicy) {
