@@ -60,6 +60,7 @@ struct EvalArgs {
   int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
   int executed_steps = clap::policy::kExecutedSteps;
   int contact_steps = 0;
+  int release_steps = 0;
   int euler_steps = 0;
   std::uint64_t seed = 0;
   bool expert = false, json = false;
@@ -99,6 +100,10 @@ void run_eval(const EvalArgs& a) {
   if (a.contact_steps < 0 || a.contact_steps > a.executed_steps)
     throw CommandError("--contact-steps must be in [0, --executed-steps]");
   setting.contact_steps = a.contact_steps;
+  if (a.release_steps != 0 && (a.release_steps <= a.executed_steps || a.release_steps > clap::policy::kChunkSize))
+    throw CommandError("--release-steps must be 0 (off) or in (--executed-steps, " +
+                       std::to_string(clap::policy::kChunkSize) + "]");
+  setting.release_steps = a.release_steps;
   eval::ArtefactOptions art;
   art.out_dir = a.out;
   art.video_trials = a.videos;
@@ -127,6 +132,7 @@ void run_eval(const EvalArgs& a) {
                              {"perception_error_mm", a.perception_error_mm},
                              {"executed_steps", a.executed_steps},
                              {"contact_steps", a.contact_steps},
+                             {"release_steps", a.release_steps},
                              {"euler_steps", a.euler_steps}};
     clap::write_text_atomically(fs::path(a.out) / "config.json", config.dump(2) + "\n");
     clap::write_text_atomically(fs::path(a.out) / "summary.json", summary.dump(2) + "\n");
@@ -482,6 +488,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--contact-steps", a.contact_steps,
                   "re-plan near contact: a chunk whose suction command changes later than this many steps "
                   "into its executed steps runs only this many (0: off, the paper's executor)")
+        ->capture_default_str();
+    c->add_option("--release-steps", a.release_steps,
+                  "with few --executed-steps: a chunk that plans a release past them, within this many steps, "
+                  "runs through the release before re-inferring (0: off, the paper's executor)")
         ->capture_default_str();
     c->add_option("--perception-error", a.perception_error_mm,
                   "with --expert: each block and the goal layout seen this far off (mm, Gaussian per axis, "

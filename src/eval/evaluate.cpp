@@ -298,6 +298,7 @@ SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& se
     options.executor.target_smoothing_s = setting.target_smoothing_s;
     options.executor.executed_steps = setting.executed_steps;
     options.executor.contact_steps = setting.contact_steps;
+    options.executor.release_steps = setting.release_steps;
     options.max_seconds = trial_budget_s(setting.task) * setting.budget_scale;
     options.sim.image_width = options.sim.image_height = setting.image_size;
     options.sim.fovea_zoom = factory.fovea_zoom();

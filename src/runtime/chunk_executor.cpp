@@ -38,12 +38,17 @@ JointVector TargetSmoother::filter(const JointVector& target) {
 }
 
 int executed_horizon(const policy::ActionChunk& chunk, const ExecutorConfig& config) {
-  const int horizon = std::min<int>(config.executed_steps, static_cast<int>(chunk.actions.size()));
-  if (config.contact_steps <= 0 || config.contact_steps >= horizon) return horizon;
+  const int size = static_cast<int>(chunk.actions.size());
+  const int horizon = std::min<int>(config.executed_steps, size);
   const auto& a = chunk.actions;
-  for (std::size_t k = 2; k <= static_cast<std::size_t>(horizon); ++k)  // k: 1-based step
-    if (a[k - 1].suction != a[k - 2].suction)
-      return static_cast<int>(k) > config.contact_steps ? config.contact_steps : horizon;
+  const auto changes_at = [&](int k) { return a[std::size_t(k) - 1].suction != a[std::size_t(k) - 2].suction; };
+  for (int k = 2; k <= horizon; ++k)  // k: 1-based step
+    if (changes_at(k)) {
+      const bool cut = config.contact_steps > 0 && config.contact_steps < horizon && k > config.contact_steps;
+      return cut ? config.contact_steps : horizon;
+    }
+  for (int k = std::max(horizon + 1, 2); k <= std::min(config.release_steps, size); ++k)
+    if (changes_at(k)) return a[std::size_t(k) - 1].suction == SuctionCode::kRelease ? k : horizon;
   return horizon;
 }
 
@@ -53,6 +58,7 @@ ChunkExecutor::ChunkExecutor(policy::Policy& policy, robot::Robot& robot, Execut
   if (config_.executed_steps < 1) throw std::invalid_argument("executed_steps must be >= 1");
   if (config_.abort_after_steps < 1) throw std::invalid_argument("abort_after_steps must be >= 1");
   if (config_.contact_steps < 0) throw std::invalid_argument("contact_steps must be >= 0");
+  if (config_.release_steps < 0) throw std::invalid_argument("release_steps must be >= 0");
 }
 
 ChunkReport ChunkExecutor::run_chunk(robot::Observation& observation) {

@@ -88,6 +88,8 @@ struct SettingSpec {
   int executed_steps = policy::kExecutedSteps;
   // Re-plan near contact (runtime::ExecutorConfig::contact_steps; 0 = off).
   int contact_steps = 0;
+  // Run through a release planned this far ahead (runtime::ExecutorConfig::release_steps; 0 = off).
+  int release_steps = 0;
 };
 
 struct ArtefactOptions {

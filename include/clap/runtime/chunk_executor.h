@@ -52,11 +52,20 @@ struct ExecutorConfig {
   // it. The policy's aim worsens with every step run open loop, and
   // re-inferring everywhere stalls the arm (docs/results.md, run TO).
   int contact_steps = 0;
+  // Run through a planned release (0 = off, the paper's executor). A chunk
+  // whose suction command changes nowhere in its executed steps but goes
+  // from suck to release at step j after them, j <= release_steps, runs
+  // through step j before re-inferring. With few executed steps a policy
+  // re-planned every third of a second may keep its release a little later
+  // in every chunk and never let go (docs/results.md, run DC at 10 executed
+  // steps: 27 of 40 P1 trials never released a held block).
+  int release_steps = 0;
 };
 
 // The steps of `chunk` to run before re-inferring under `config`: its
-// executed steps, or contact_steps when the chunk's suction command changes
-// after that within them (ExecutorConfig::contact_steps).
+// executed steps; contact_steps when the chunk's suction command changes
+// after that within them (ExecutorConfig::contact_steps); through a release
+// planned past them within release_steps (ExecutorConfig::release_steps).
 int executed_horizon(const policy::ActionChunk& chunk, const ExecutorConfig& config);
 
 // The filter above, per joint, at the control rate. Starts at reset(q) (the

@@ -135,6 +135,35 @@ TEST(ExecutedHorizon, ReplansNearContactOnlyWhenAsked) {
   EXPECT_EQ(executed_horizon(suck_from(5), near), 8);
 }
 
+// A chunk that sucks until step `switch_at` (1-based) and releases from there.
+policy::ActionChunk release_from(int switch_at) {
+  policy::ActionChunk c = suck_from(1);
+  for (int k = switch_at; k <= policy::kChunkSize; ++k) c.actions[std::size_t(k) - 1].suction = SuctionCode::kRelease;
+  return c;
+}
+
+TEST(ExecutedHorizon, RunsThroughAReleasePlannedPastTheExecutedStepsOnlyWhenAsked) {
+  ExecutorConfig short_chunks;
+  short_chunks.executed_steps = 10;
+  EXPECT_EQ(executed_horizon(release_from(18), short_chunks), 10);  // off
+  short_chunks.release_steps = 25;
+  EXPECT_EQ(executed_horizon(release_from(18), short_chunks), 18);  // through the release, then re-infer
+  EXPECT_EQ(executed_horizon(release_from(25), short_chunks), 25);
+  EXPECT_EQ(executed_horizon(release_from(26), short_chunks), 10);  // past the look-ahead
+  EXPECT_EQ(executed_horizon(release_from(7), short_chunks), 10);   // within the executed steps: as usual
+  EXPECT_EQ(executed_horizon(suck_from(18), short_chunks), 10);     // a press is not a release
+  EXPECT_EQ(executed_horizon(suck_from(1), short_chunks), 10);      // no change at all
+  policy::ActionChunk pressed_then_released = suck_from(15);
+  for (int k = 20; k <= policy::kChunkSize; ++k)
+    pressed_then_released.actions[std::size_t(k) - 1].suction = SuctionCode::kRelease;
+  EXPECT_EQ(executed_horizon(pressed_then_released, short_chunks), 10);  // the first change past them is a press
+  ExecutorConfig bad;
+  bad.release_steps = -1;
+  ReplayRobot robot(std::vector<ContactRegime>(2, ContactRegime::kOpen));
+  ConstantPolicy policy(SuctionCode::kSuck);
+  EXPECT_THROW(ChunkExecutor(policy, robot, bad), std::invalid_argument);
+}
+
 class SwitchingPolicy final : public policy::Policy {
  public:
   policy::PolicyInfo info() const override { return {"switching", "", {}, 50}; }
