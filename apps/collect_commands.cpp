@@ -38,6 +38,8 @@ struct CollectArgs {
   double lead_max_s = clap::collect::kTakeoverLeadDefaultS;
   int handover_window = clap::collect::kHandoverWindowDefaultSteps;
   int takeover_block = 1;
+  int lead_executed_steps = clap::policy::kExecutedSteps;
+  int lead_release_steps = 0;
   int threads = 1;
   int image_px = 96;
   double fovea_zoom = 0.0;
@@ -80,6 +82,8 @@ nlohmann::json to_json(const CollectArgs& a) {
                        {"lead_max_s", a.lead_max_s},
                        {"handover_window_steps", a.handover_window},
                        {"takeover_block", a.takeover_block},
+                       {"lead_executed_steps", a.lead_executed_steps},
+                       {"lead_release_steps", a.lead_release_steps},
                        {"lead_target_smoothing_s", RecordOptions{}.lead_executor.target_smoothing_s}};
   } else {
     j["direction"] = a.direction;
@@ -298,6 +302,14 @@ void add_collect(CLI::App& app) {
                   "before it, the expert goes on from the structure as it stands; 0 = drawn per take")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  cmd->add_option("--lead-executed-steps", a.lead_executed_steps,
+                  "steps of each of the lead policy's chunks run before it re-infers (clap eval --executed-steps)")
+      ->check(CLI::Range(1, clap::policy::kChunkSize))
+      ->capture_default_str();
+  cmd->add_option("--lead-release-steps", a.lead_release_steps,
+                  "the lead's chunks run through a release planned this far ahead (clap eval --release-steps; 0: off)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--handover-window", a.handover_window,
                   "control steps before the lead policy's first suck (--takeovers) or its release of a held block "
                   "(--place-takeovers) that the handover is drawn from")
@@ -329,6 +341,12 @@ void add_collect(CLI::App& app) {
       base.lead_max_s = a.lead_max_s;
       base.handover_window_steps = a.handover_window;
       base.takeover_block = a.takeover_block;
+      if (a.lead_release_steps != 0 &&
+          (a.lead_release_steps <= a.lead_executed_steps || a.lead_release_steps > clap::policy::kChunkSize))
+        throw CommandError("--lead-release-steps must be 0 (off) or in (--lead-executed-steps, " +
+                           std::to_string(clap::policy::kChunkSize) + "]");
+      base.lead_executor.executed_steps = a.lead_executed_steps;
+      base.lead_executor.release_steps = a.lead_release_steps;
     } else if (!a.lead_policy.empty()) {
       throw CommandError("--lead-policy drives takeover patches only: give --patches --takeovers N or --place-takeovers N");
     }
