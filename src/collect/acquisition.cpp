@@ -199,7 +199,6 @@ RecordResult record_demonstration(const RecordOptions& o) {
     throw std::invalid_argument("record_demonstration: the lead policy's time must be > 0 s");
   if (takeover && o.handover_window_steps < 0)
     throw std::invalid_argument("record_demonstration: the handover window must be >= 0 steps");
-
   const auto wall0 = std::chrono::steady_clock::now();
   RecordResult result;
 

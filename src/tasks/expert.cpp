@@ -104,9 +104,10 @@ ScriptedExpert::ScriptedExpert(const sim::SimRobot& robot, ExpertConfig config,
     const int support = slots[fs].support;
     if (slot_built[fs] || (support >= 0 && !slot_built[static_cast<std::size_t>(support)]))
       throw std::invalid_argument("ScriptedExpert: first_slot " + std::to_string(config_.first_slot) +
-                                  (slot_built[fs] ? " is built already"
-                                                  : " rests on a slot that is not built (a first-layer slot, or one on "
-                                                    "a built block)"));
+                                  (slot_built[fs] ? std::string(" is built already")
+                                                  : " rests on slot " + std::to_string(support) +
+                                                        ", which is not built (it must rest on the pad or on a built "
+                                                        "slot)"));
   }
   reset();
 }
