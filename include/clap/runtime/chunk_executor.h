@@ -58,7 +58,7 @@ struct ExecutorConfig {
   // through step j before re-inferring. With few executed steps a policy
   // re-planned every third of a second may keep its release a little later
   // in every chunk and never let go (docs/results.md, run DC at 10 executed
-  // steps: 27 of 40 P1 trials never released a held block).
+  // steps: 21 of 40 P1 trials sealed a block and never set it down).
   int release_steps = 0;
 };
 
