@@ -149,19 +149,19 @@ std::string lead_until_handover(sim::SimRobot& robot, const RecordOptions& o, in
 bool is_built(const std::vector<tasks::FilledSlot>& built, int block) {
   return std::any_of(built.begin(), built.end(), [&](const tasks::FilledSlot& f) { return f.block == block; });
 }
+bool is_filled(const std::vector<tasks::FilledSlot>& built, int slot) {
+  return std::any_of(built.begin(), built.end(), [&](const tasks::FilledSlot& f) { return f.slot == slot; });
+}
 
 // The open goal slot nearest `p`, horizontally: not built, and resting on
 // the pad or on a built slot.
 int nearest_open_slot(const sim::SceneSpec& scene, const std::vector<tasks::FilledSlot>& built, const Vec3& p) {
   const auto slots = tasks::goal_slots(scene.task);
   const auto goals = tasks::goal_poses(scene);
-  const auto slot_built = [&](int s) {
-    return std::any_of(built.begin(), built.end(), [&](const tasks::FilledSlot& f) { return f.slot == s; });
-  };
   int best = -1;
   double best_d = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < slots.size(); ++i) {
-    if (slot_built(int(i)) || (slots[i].support >= 0 && !slot_built(slots[i].support))) continue;
+    if (is_filled(built, int(i)) || (slots[i].support >= 0 && !is_filled(built, slots[i].support))) continue;
     const double d = std::hypot(goals[i].position.x - p.x, goals[i].position.y - p.y);
     if (d < best_d) best = int(i), best_d = d;
   }
