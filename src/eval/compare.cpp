@@ -72,8 +72,9 @@ void digest_row(std::ostringstream& md, const std::string& label, const TrialDig
   std::snprintf(aborts, sizeof aborts, "%.1f", d.trials ? double(d.aborts) / d.trials : 0.0);
   md << "| " << label << " | " << d.successes << "/" << d.trials << errors << " | " << classes(d.failures)
      << " | " << d.carried_and_set_down << " | " << fixed(d.first_press_median_mm) << " | "
-     << fixed(d.best_press_median_mm) << " | " << fixed(d.near_set_down_median_mm) << " (" << d.near_set_downs
-     << " of " << d.set_downs << ") | " << aborts << " |\n";
+     << fixed(d.best_press_median_mm) << " | " << fixed(d.near_set_down_median_mm) << ", "
+     << fixed(d.near_set_down_yaw_median_deg) << " (" << d.near_set_downs << " of " << d.set_downs << ") | "
+     << d.close_set_downs << " | " << aborts << " |\n";
 }
 
 }  // namespace
@@ -97,7 +98,7 @@ std::vector<TrialResult> read_trials_under(const fs::path& root) {
 
 TrialDigest digest(const std::vector<TrialResult>& trials) {
   TrialDigest d;
-  std::vector<double> first, best, near;
+  std::vector<double> first, best, near, near_yaw;
   for (const TrialResult& t : trials) {
     ++d.trials;
     d.aborts += t.aborts;
@@ -110,15 +111,25 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
     }
     if (t.first_press_lateral_mm) first.push_back(*t.first_press_lateral_mm);
     if (t.best_press_lateral_mm) best.push_back(*t.best_press_lateral_mm);
-    for (double x : t.set_down_lateral_mm) {
+    for (std::size_t i = 0; i < t.set_down_lateral_mm.size(); ++i) {
+      const double x = t.set_down_lateral_mm[i];
+      // Trials written before the yaw was recorded have none: such a set-down
+      // is near or not, and never close.
+      const std::optional<double> yaw =
+          i < t.set_down_yaw_deg.size() ? std::optional<double>(t.set_down_yaw_deg[i]) : std::nullopt;
       ++d.set_downs;
-      if (x < kNearSetDownMm) near.push_back(x);
+      if (x < kNearSetDownMm) {
+        near.push_back(x);
+        if (yaw) near_yaw.push_back(*yaw);
+      }
+      if (x < kCloseSetDownMm && yaw && *yaw < kCloseSetDownDeg) ++d.close_set_downs;
     }
   }
   d.near_set_downs = static_cast<int>(near.size());
   d.first_press_median_mm = median(std::move(first));
   d.best_press_median_mm = median(std::move(best));
   d.near_set_down_median_mm = median(std::move(near));
+  d.near_set_down_yaw_median_deg = median(std::move(near_yaw));
   return d;
 }
 
@@ -135,9 +146,10 @@ RunDigest digest_run(const std::string& name, const std::vector<TrialResult>& tr
 std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest& b) {
   const int na = a.all.trials, nb = b.all.trials;
   std::vector<CountComparison> out;
-  auto add = [&](const std::string& what, int ca, int cb) {
-    out.push_back({what, ca, na, cb, nb, fisher_exact_two_sided(ca, na, cb, nb)});
+  auto add_out_of = [&](const std::string& what, int ca, int of_a, int cb, int of_b) {
+    out.push_back({what, ca, of_a, cb, of_b, fisher_exact_two_sided(ca, of_a, cb, of_b)});
   };
+  auto add = [&](const std::string& what, int ca, int cb) { add_out_of(what, ca, na, cb, nb); };
   add("success", a.all.successes, b.all.successes);
   auto count = [](const TrialDigest& d, char c) {
     const auto it = d.failures.find(c);
@@ -146,6 +158,8 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
   for (const char* c = kFailureClasses; *c; ++c)
     if (count(a.all, *c) + count(b.all, *c) > 0) add(std::string(1, *c), count(a.all, *c), count(b.all, *c));
   add("C+E", a.all.carried_and_set_down, b.all.carried_and_set_down);
+  if (a.all.set_downs + b.all.set_downs > 0)
+    add_out_of("close set-downs", a.all.close_set_downs, a.all.set_downs, b.all.close_set_downs, b.all.set_downs);
   return out;
 }
 
@@ -155,8 +169,10 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
     md << "### " << r.name << "\n\n"
        << "| task | success | failures | carried and set down (C + E) | first press (median, mm) | "
           "best press (median, mm) | set-downs within "
-       << static_cast<int>(kNearSetDownMm) << " mm: median miss (mm) | aborts a trial |\n"
-       << "|---|---|---|---|---|---|---|---|\n";
+       << static_cast<int>(kNearSetDownMm) << " mm: median miss (mm), yaw off the slot's (deg) | within "
+       << static_cast<int>(kCloseSetDownMm) << " mm and " << static_cast<int>(kCloseSetDownDeg)
+       << " deg | aborts a trial |\n"
+       << "|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& [task, d] : r.by_task) digest_row(md, task, d);
     if (r.by_task.size() > 1) digest_row(md, "all", r.all);
     md << "\n";
@@ -165,7 +181,7 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
     md << "### " << runs[i].name << " against " << runs[0].name << " (two-sided Fisher exact test)\n\n"
        << "| count | " << runs[0].name << " | " << runs[i].name << " | p |\n|---|---|---|---|\n";
     for (const auto& c : compare_counts(runs[0], runs[i]))
-      md << "| " << c.what << " | " << c.count_a << "/" << c.trials_a << " | " << c.count_b << "/" << c.trials_b
+      md << "| " << c.what << " | " << c.count_a << "/" << c.out_of_a << " | " << c.count_b << "/" << c.out_of_b
          << " | " << p_value(c.fisher_p) << " |\n";
     md << "\n";
   }

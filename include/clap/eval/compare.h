@@ -1,8 +1,8 @@
 // Comparing evaluation runs: the trials of each run pooled from its
 // trials.jsonl files, digested per task (success, failure classes, where the
 // presses and set-downs landed), and every run set against the first with the
-// two-sided Fisher exact test (Sec. IV-C) on success and on each failure
-// class. What `clap eval compare` prints, so that a figure quoted from two
+// two-sided Fisher exact test (Sec. IV-C) on success, on each failure class
+// and on the set-downs close to their slot. What `clap compare` prints, so that a figure quoted from two
 // runs can be re-derived from their folders.
 #pragma once
 
@@ -27,6 +27,12 @@ std::vector<TrialResult> read_trials_under(const std::filesystem::path& root);
 // over those would measure where the policy wandered, not how well it aims.
 inline constexpr double kNearSetDownMm = 60.0;
 
+// A set-down this close in both place and yaw is one the tasks' tolerances can
+// take: what a policy that aims to millimetres produces, counted per set-down
+// so that a run can be scored before it stacks whole structures.
+inline constexpr double kCloseSetDownMm = 10.0;
+inline constexpr double kCloseSetDownDeg = 10.0;
+
 // One task's trials (or all of a run's) in the figures the results quote.
 struct TrialDigest {
   int trials = 0;
@@ -39,6 +45,8 @@ struct TrialDigest {
   std::optional<double> best_press_median_mm;   // ... of the onset nearest a face centre
   int set_downs = 0, near_set_downs = 0;        // near: within kNearSetDownMm of a slot
   std::optional<double> near_set_down_median_mm;
+  std::optional<double> near_set_down_yaw_median_deg;  // their yaw off the slot's (0..45)
+  int close_set_downs = 0;  // within kCloseSetDownMm and kCloseSetDownDeg
 };
 
 TrialDigest digest(const std::vector<TrialResult>& trials);
@@ -52,15 +60,16 @@ struct RunDigest {
 RunDigest digest_run(const std::string& name, const std::vector<TrialResult>& trials);
 
 // One count of two runs set side by side: a count of successes, of a failure
-// class, or of C + E, over each run's pooled trials.
+// class, or of C + E over each run's pooled trials, or of the close set-downs
+// over each run's set-downs.
 struct CountComparison {
-  std::string what;  // "success", "C", ..., "C+E"
-  int count_a = 0, trials_a = 0, count_b = 0, trials_b = 0;
+  std::string what;  // "success", "C", ..., "C+E", "close set-downs"
+  int count_a = 0, out_of_a = 0, count_b = 0, out_of_b = 0;
   double fisher_p = 1.0;  // two-sided
 };
 
 // `b` against `a` over all tasks: success, each failure class either run
-// has, and C + E.
+// has, C + E, and the close set-downs.
 std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest& b);
 
 // Markdown: per run a table by task (and all), then every later run against

@@ -12,7 +12,7 @@ namespace {
 namespace fs = std::filesystem;
 
 TrialResult trial(const std::string& task, char cls, std::optional<double> first_press = std::nullopt,
-                  std::vector<double> set_downs = {}) {
+                  std::vector<double> set_downs = {}, std::vector<double> set_down_yaws = {}) {
   TrialResult t;
   t.task = task;
   t.success = cls == '-';
@@ -22,6 +22,7 @@ TrialResult trial(const std::string& task, char cls, std::optional<double> first
   t.first_press_lateral_mm = first_press;
   t.best_press_lateral_mm = first_press;
   t.set_down_lateral_mm = std::move(set_downs);
+  t.set_down_yaw_deg = std::move(set_down_yaws);
   return t;
 }
 
@@ -37,26 +38,29 @@ fs::path scratch(const std::string& name) {
   return dir;
 }
 
-// The digest counts classes, C + E and the near set-downs, and its medians
-// leave out what is not there (no press) or too far off to be aimed (a set-down
-// beside the structure).
+// The digest counts classes, C + E, the near set-downs and the close ones,
+// and its medians leave out what is not there (no press, no yaw recorded) or
+// too far off to be aimed (a set-down beside the structure).
 TEST(CompareRuns, DigestCountsClassesAndTakesMediansOfWhatIsThere) {
   const std::vector<TrialResult> ts = {
-      trial("P1", '-', 4.0, {3.0}), trial("P1", 'C', 20.0, {12.0, 70.0}), trial("P1", 'E', 30.0, {24.0}),
+      trial("P1", '-', 4.0, {3.0}, {2.0}), trial("P1", 'C', 20.0, {12.0, 70.0}, {5.0, 1.0}),
+      trial("P1", 'E', 30.0, {24.0, 8.0}, {30.0, 20.0}), trial("P1", 'C', 25.0, {6.0}),
       trial("P1", 'N', 40.0), trial("P1", 'F')};
   const TrialDigest d = digest(ts);
-  EXPECT_EQ(d.trials, 5);
+  EXPECT_EQ(d.trials, 6);
   EXPECT_EQ(d.successes, 1);
   EXPECT_EQ(d.success_errors_mm, std::vector<double>{7.5});
-  EXPECT_EQ(d.failures.at('C'), 1);
+  EXPECT_EQ(d.failures.at('C'), 2);
   EXPECT_EQ(d.failures.at('N'), 1);
   EXPECT_EQ(d.failures.count('W'), 0u);
-  EXPECT_EQ(d.carried_and_set_down, 2);
-  EXPECT_EQ(d.aborts, 10);
-  EXPECT_DOUBLE_EQ(*d.first_press_median_mm, 25.0);  // of 4, 20, 30, 40
-  EXPECT_EQ(d.set_downs, 4);
-  EXPECT_EQ(d.near_set_downs, 3);
-  EXPECT_DOUBLE_EQ(*d.near_set_down_median_mm, 12.0);  // of 3, 12, 24; 70 is beside the structure
+  EXPECT_EQ(d.carried_and_set_down, 3);
+  EXPECT_EQ(d.aborts, 12);
+  EXPECT_DOUBLE_EQ(*d.first_press_median_mm, 25.0);  // of 4, 20, 25, 30, 40
+  EXPECT_EQ(d.set_downs, 6);
+  EXPECT_EQ(d.near_set_downs, 5);
+  EXPECT_DOUBLE_EQ(*d.near_set_down_median_mm, 8.0);  // of 3, 6, 8, 12, 24; 70 is beside the structure
+  EXPECT_DOUBLE_EQ(*d.near_set_down_yaw_median_deg, 12.5);  // of 2, 5, 20, 30; the 6 mm one has no yaw
+  EXPECT_EQ(d.close_set_downs, 1);  // 3 mm at 2 deg; 8 mm is 20 deg off, 12 mm too far, 6 mm of unknown yaw
   EXPECT_FALSE(digest({trial("P2", 'F')}).first_press_median_mm.has_value());
 }
 
@@ -68,8 +72,8 @@ TEST(CompareRuns, PoolsTheFoldersAndTestsEveryCountWithFisher) {
   write_jsonl(root / "a-seed0" / "P2" / "trials.jsonl", {trial("P2", 'N')});
   write_jsonl(root / "a-seed1" / "P1" / "trials.jsonl", {trial("P1", 'F'), trial("P1", 'N')});
   write_jsonl(root / "b" / "trials.jsonl",
-              {trial("P1", 'C'), trial("P1", 'C'), trial("P1", 'C'), trial("P2", 'N'), trial("P2", 'F'),
-               trial("P2", '-')});
+              {trial("P1", 'C', 5.0, {4.0, 30.0}, {3.0, 3.0}), trial("P1", 'C'), trial("P1", 'C'), trial("P2", 'N'),
+               trial("P2", 'F'), trial("P2", '-', 5.0, {2.0}, {1.0})});
   std::vector<TrialResult> a = read_trials_under(root / "a-seed0");
   for (auto& t : read_trials_under(root / "a-seed1")) a.push_back(t);
   const RunDigest ra = digest_run("A", a), rb = digest_run("B", read_trials_under(root / "b"));
@@ -80,16 +84,21 @@ TEST(CompareRuns, PoolsTheFoldersAndTestsEveryCountWithFisher) {
   const auto counts = compare_counts(ra, rb);
   std::map<std::string, CountComparison> by;
   for (const auto& c : counts) by[c.what] = c;
-  ASSERT_EQ(by.size(), 5u);  // success, C, N, F, C+E (no run has W or E)
+  ASSERT_EQ(by.size(), 6u);  // success, C, N, F, C+E (no run has W or E), close set-downs
   EXPECT_EQ(by.at("N").count_a, 4);
   EXPECT_EQ(by.at("N").count_b, 1);
   EXPECT_DOUBLE_EQ(by.at("N").fisher_p, fisher_exact_two_sided(4, 6, 1, 6));
   EXPECT_DOUBLE_EQ(by.at("C+E").fisher_p, fisher_exact_two_sided(0, 6, 3, 6));
   EXPECT_DOUBLE_EQ(by.at("success").fisher_p, fisher_exact_two_sided(1, 6, 1, 6));
+  // Over the set-downs, not the trials: B's 2 of 3 against A's none.
+  EXPECT_EQ(by.at("close set-downs").count_b, 2);
+  EXPECT_EQ(by.at("close set-downs").out_of_b, 3);
+  EXPECT_EQ(by.at("close set-downs").out_of_a, 0);
 
   const std::string md = comparison_markdown({ra, rb});
   EXPECT_NE(md.find("### B against A"), std::string::npos) << md;
   EXPECT_NE(md.find("| N | 4/6 | 1/6 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| close set-downs | 0/0 | 2/3 |"), std::string::npos) << md;
   fs::remove_all(root);
 }
 
