@@ -12,6 +12,7 @@
 
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
+#include "clap/common/stop_request.h"
 #include "clap/data/analysis.h"
 #include "clap/data/manifest.h"
 #include "clap/policy/native_policy.h"
@@ -159,6 +160,16 @@ void finish_dir(const fs::path& dir) {
   data::write_manifest(dir, data::build_manifest(dir));
 }
 
+// After a stop request (Ctrl-C, SIGTERM) the collection ends early but whole:
+// the report and the manifest cover what was written, and the exit status says
+// the count was not reached.
+void fail_if_stopped(const CollectSummary& s, const fs::path& out) {
+  if (!s.stopped) return;
+  std::fflush(stdout);  // the report first, then main's message on stderr
+  throw CommandError("stopped on request after " + std::to_string(s.written) + " episode(s); those in " +
+                       out.string() + " are whole and in its manifest.json");
+}
+
 void run_preset(const CollectArgs& a, RecordOptions base) {
   CorpusPreset p;
   try {
@@ -177,6 +188,7 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
     all.sim_seconds += s.sim_seconds;
     all.wall_seconds += s.wall_seconds;
     all.frames += s.frames;
+    all.stopped = all.stopped || s.stopped;
   };
   for (sim::Task task : p.tasks) {
     // Full trajectories, always reversed (Sec. III-D), half in each colour setting.
@@ -193,6 +205,10 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
       const CollectSummary s = clap::collect::collect(c, directory_sink(train));
       add(s);
       report((std::string(sim::to_string(task)) + " reverse " + sim::to_string(colours)).c_str(), s);
+      if (s.stopped) {
+        finish_dir(train);
+        fail_if_stopped(all, train);
+      }
     }
     PatchCounts counts;
     counts.picks = p.picks_per_task;
@@ -203,6 +219,10 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
                                              base, directory_sink(train), true);
     add(s);
     report((std::string(sim::to_string(task)) + " patches").c_str(), s);
+    if (s.stopped) {
+      finish_dir(train);
+      fail_if_stopped(all, train);
+    }
   }
   finish_dir(train);
   if (p.forward_p2 > 0) {
@@ -217,6 +237,7 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
     add(s);
     report("P2 forward (dwell)", s);
     finish_dir(forward);
+    fail_if_stopped(all, forward);
   }
   report("total", all);
   std::printf("training corpus: %s (manifest.json; raw disassemblies in raw/)\n", train.c_str());
@@ -368,6 +389,7 @@ void add_collect(CLI::App& app) {
     cfg["expert"] = expert_json(base.expert);
     cfg["off_centre_m"] = base.off_centre_m;
     write_text_atomically(a.out / "collect_config.json", cfg.dump(2) + "\n");
+    stop_on_signals();
     if (!a.preset.empty()) {
       run_preset(a, base);
       return;
@@ -378,6 +400,7 @@ void add_collect(CLI::App& app) {
       const CollectSummary s = collect_patches(task, colours, a.patches_counts, a.seed, base, directory_sink(a.out));
       finish_dir(a.out);
       report("patches", s);
+      fail_if_stopped(s, a.out);
       return;
     }
     if (a.direction != "forward" && a.direction != "reverse")
@@ -393,6 +416,7 @@ void add_collect(CLI::App& app) {
     const CollectSummary s = clap::collect::collect(c, directory_sink(a.out));
     finish_dir(a.out);
     report(a.direction.c_str(), s);
+    fail_if_stopped(s, a.out);
     if (s.written < a.episodes)
       throw CommandError(std::to_string(a.episodes - s.written) + " demonstration(s) could not be completed");
   });

@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "clap/common/progress.h"
+#include "clap/common/stop_request.h"
 #include "clap/data/conversion.h"
 #include "clap/data/episode_io.h"
 #include "clap/kinematics/z1_kinematics.h"
@@ -485,6 +486,7 @@ void accumulate(CollectSummary& s, const RecordResult& r) {
 bool record_one(RecordOptions o, std::uint64_t root, const std::string& stream, int max_attempts,
                 const std::string& name, const EpisodeSink& sink, CollectSummary& summary) {
   for (int attempt = 0; attempt < std::max(1, max_attempts); ++attempt) {
+    if (attempt > 0 && stop_requested()) return false;  // not given up: collect() reports the stop
     o.seed = derive_seed(root, stream + "/" + std::to_string(attempt));
     const RecordResult r = record_demonstration(o);
     accumulate(summary, r);
@@ -520,6 +522,10 @@ CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink) {
     progress = std::make_unique<Progress>(std::string("collect ") + sim::to_string(options.record.task) + " " +
                                               to_string(options.record.kind), options.episodes);
   for (int i = 0; i < options.episodes; ++i) {
+    if (stop_requested()) {
+      summary.stopped = true;
+      break;
+    }
     RecordOptions o = options.record;
     if (o.kind == Recording::kPickPatch || o.kind == Recording::kPlacePatch)
       o.placement = i % 2 == 0 ? data::ContactPlacement::kCentred : data::ContactPlacement::kOffCentre;
@@ -568,6 +574,10 @@ CollectSummary collect_patches(sim::Task task, sim::Colours colours, const Patch
     total.frames += s.frames;
     total.handovers.insert(total.handovers.end(), s.handovers.begin(), s.handovers.end());
     for (const auto& [why, n] : s.failure_reasons) total.failure_reasons[why] += n;
+    if (s.stopped) {
+      total.stopped = true;
+      break;
+    }
   }
   return total;
 }

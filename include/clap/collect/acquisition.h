@@ -190,11 +190,15 @@ struct CollectSummary {
   };
   std::vector<Handover> handovers;
   std::map<std::string, int> failure_reasons;  // RecordResult::why of each failed try, counted
+  // A stop was asked for (clap::stop_requested()) and the collection ended
+  // early: what was written is whole, the rest was not tried.
+  bool stopped = false;
 };
 
 // `episodes` demonstrations with seeds derived from record.seed. For patch
 // kinds, placement alternates centred / off-centre and the approach varies
-// with the seed.
+// with the seed. A stop request ends it after the episode in hand (or its
+// failed try), with `stopped` set.
 CollectSummary collect(const CollectOptions& options, const EpisodeSink& sink);
 
 // How many of each patch kind one task gets.

@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "clap/collect/acquisition.h"
+#include "clap/common/stop_request.h"
 #include "clap/data/analysis.h"
 #include "clap/data/conversion.h"
 #include "clap/data/episode_io.h"
@@ -588,6 +589,30 @@ TEST(Acquisition, KilledCollectionLeavesOnlyCompleteEpisodes) {
     for (const auto& f : data::list_episode_files(dir / "raw")) EXPECT_NO_THROW(data::read_episode(f));
   }
   fs::remove_all(dir);
+}
+
+// A stop asked for mid-collection (Ctrl-C, SIGTERM) ends it after the
+// episode in hand: that one is written whole, no later one is tried, and the
+// summary says it stopped rather than that episodes were given up.
+TEST(Acquisition, AStopRequestEndsTheCollectionAfterTheEpisodeInHand) {
+  CollectOptions c;
+  c.record = fast(Recording::kPickPatch, 21);
+  c.episodes = 4;
+  c.progress = false;
+  int sunk = 0;
+  const CollectSummary s = collect(c, [&](const std::string&, const RecordResult& r) {
+    EXPECT_TRUE(r.ok);
+    ++sunk;
+    request_stop();
+  });
+  clear_stop_request();
+  EXPECT_TRUE(s.stopped);
+  EXPECT_EQ(sunk, 1);
+  EXPECT_EQ(s.written, 1);
+  EXPECT_EQ(s.gave_up, 0);
+  const CollectSummary again = collect(c, [&](const std::string&, const RecordResult&) { ++sunk; });
+  EXPECT_FALSE(again.stopped);
+  EXPECT_EQ(again.written, 4);
 }
 
 TEST(Presets, UnknownNameSuggestsTheClosest) {

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <csignal>
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -7,12 +9,30 @@
 #include "clap/common/cpu.h"
 #include "clap/common/files.h"
 #include "clap/common/rng.h"
+#include "clap/common/stop_request.h"
 #include "clap/common/types.h"
 
 namespace clap {
 namespace {
 
 // cpuid agrees with the kernel's own reading of the CPU's flags.
+// The first SIGINT or SIGTERM asks for a stop instead of killing, and puts
+// the default action back, so that a second one kills work that does not stop.
+TEST(StopRequest, ASignalAsksForAStopAndTheNextOneKills) {
+  clear_stop_request();
+  stop_on_signals();
+  EXPECT_FALSE(stop_requested());
+  std::raise(SIGTERM);
+  EXPECT_TRUE(stop_requested());
+  struct sigaction now {};
+  ::sigaction(SIGINT, nullptr, &now);
+  EXPECT_EQ(now.sa_handler, SIG_DFL);
+  ::sigaction(SIGTERM, nullptr, &now);
+  EXPECT_EQ(now.sa_handler, SIG_DFL);
+  clear_stop_request();
+  EXPECT_FALSE(stop_requested());
+}
+
 TEST(Cpu, NativeBf16AsTheKernelListsIt) {
   std::ifstream cpuinfo("/proc/cpuinfo");
   std::string line;
