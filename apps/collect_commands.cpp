@@ -190,6 +190,12 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
     all.frames += s.frames;
     all.stopped = all.stopped || s.stopped;
   };
+  // A stage stopped on request: the training corpus so far gets its manifest.
+  auto stop_if_asked = [&](const CollectSummary& s) {
+    if (!s.stopped) return;
+    finish_dir(train);
+    fail_if_stopped(all, train);
+  };
   for (sim::Task task : p.tasks) {
     // Full trajectories, always reversed (Sec. III-D), half in each colour setting.
     for (sim::Colours colours : {sim::Colours::kMono, sim::Colours::kPoly}) {
@@ -205,10 +211,7 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
       const CollectSummary s = clap::collect::collect(c, directory_sink(train));
       add(s);
       report((std::string(sim::to_string(task)) + " reverse " + sim::to_string(colours)).c_str(), s);
-      if (s.stopped) {
-        finish_dir(train);
-        fail_if_stopped(all, train);
-      }
+      stop_if_asked(s);
     }
     PatchCounts counts;
     counts.picks = p.picks_per_task;
@@ -219,10 +222,7 @@ void run_preset(const CollectArgs& a, RecordOptions base) {
                                              base, directory_sink(train), true);
     add(s);
     report((std::string(sim::to_string(task)) + " patches").c_str(), s);
-    if (s.stopped) {
-      finish_dir(train);
-      fail_if_stopped(all, train);
-    }
+    stop_if_asked(s);
   }
   finish_dir(train);
   if (p.forward_p2 > 0) {
