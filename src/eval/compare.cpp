@@ -74,7 +74,12 @@ void digest_row(std::ostringstream& md, const std::string& label, const TrialDig
      << " | " << d.carried_and_set_down << " | " << fixed(d.first_press_median_mm) << " | "
      << fixed(d.best_press_median_mm) << " | " << fixed(d.near_set_down_median_mm) << ", "
      << fixed(d.near_set_down_yaw_median_deg) << " (" << d.near_set_downs << " of " << d.set_downs << ") | "
-     << d.close_set_downs << " | " << aborts << " |\n";
+     << d.close_set_downs << " | ";
+  if (d.slots > 0)
+    md << d.slots_filled << ", " << d.slots_filled_most << " of " << d.slots;
+  else
+    md << "-";
+  md << " | " << aborts << " |\n";
 }
 
 }  // namespace
@@ -102,6 +107,9 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
   for (const TrialResult& t : trials) {
     ++d.trials;
     d.aborts += t.aborts;
+    d.slots += t.slots;
+    d.slots_filled += t.slots_filled;
+    d.slots_filled_most += t.slots_filled_most;
     if (t.success) {
       ++d.successes;
       d.success_errors_mm.push_back(t.error_mm);
@@ -115,14 +123,14 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
       const double x = t.set_down_lateral_mm[i];
       // Trials written before the yaw was recorded have none: such a set-down
       // is near or not, and never close.
-      const std::optional<double> yaw =
-          i < t.set_down_yaw_deg.size() ? std::optional<double>(t.set_down_yaw_deg[i]) : std::nullopt;
+      const bool has_yaw = i < t.set_down_yaw_deg.size();
+      const double yaw = has_yaw ? t.set_down_yaw_deg[i] : 0.0;
       ++d.set_downs;
       if (x < kNearSetDownMm) {
         near.push_back(x);
-        if (yaw) near_yaw.push_back(*yaw);
+        if (has_yaw) near_yaw.push_back(yaw);
       }
-      if (x < kCloseSetDownMm && yaw && *yaw < kCloseSetDownDeg) ++d.close_set_downs;
+      if (x < kCloseSetDownMm && has_yaw && yaw < kCloseSetDownDeg) ++d.close_set_downs;
     }
   }
   d.near_set_downs = static_cast<int>(near.size());
@@ -160,6 +168,8 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
   add("C+E", a.all.carried_and_set_down, b.all.carried_and_set_down);
   if (a.all.set_downs + b.all.set_downs > 0)
     add_out_of("close set-downs", a.all.close_set_downs, a.all.set_downs, b.all.close_set_downs, b.all.set_downs);
+  if (a.all.slots > 0 && b.all.slots > 0)
+    add_out_of("slots filled", a.all.slots_filled, a.all.slots, b.all.slots_filled, b.all.slots);
   return out;
 }
 
@@ -171,8 +181,8 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
           "best press (median, mm) | set-downs within "
        << static_cast<int>(kNearSetDownMm) << " mm: median miss (mm), yaw off the slot's (deg) | within "
        << static_cast<int>(kCloseSetDownMm) << " mm and " << static_cast<int>(kCloseSetDownDeg)
-       << " deg | aborts a trial |\n"
-       << "|---|---|---|---|---|---|---|---|---|\n";
+       << " deg | slots filled: settled, most at once (of) | aborts a trial |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& [task, d] : r.by_task) digest_row(md, task, d);
     if (r.by_task.size() > 1) digest_row(md, "all", r.all);
     md << "\n";

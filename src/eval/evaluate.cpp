@@ -75,6 +75,9 @@ nlohmann::json to_json(const TrialResult& t) {
   j["set_down_carry_turn_deg"] = t.set_down_carry_turn_deg;
   j["set_down_carry_azimuth_deg"] = t.set_down_carry_azimuth_deg;
   j["drops"] = t.drops;
+  j["slots"] = t.slots;
+  j["slots_filled"] = t.slots_filled;
+  j["slots_filled_most"] = t.slots_filled_most;
   return j;
 }
 
@@ -118,6 +121,9 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.set_down_carry_turn_deg = j.value("set_down_carry_turn_deg", std::vector<double>{});
   t.set_down_carry_azimuth_deg = j.value("set_down_carry_azimuth_deg", std::vector<double>{});
   t.drops = j.value("drops", 0);
+  t.slots = j.value("slots", 0);
+  t.slots_filled = j.value("slots_filled", 0);
+  t.slots_filled_most = j.value("slots_filled_most", 0);
   return t;
 }
 
@@ -141,8 +147,11 @@ nlohmann::json summary_json(const SettingResult& r) {
   std::vector<double> lateral, height, tilt, best, approach_speed, approach_before, commanded;
   int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0, pressed = 0;
   std::vector<double> lowest, lowest_commanded, set_down_lateral, set_down_height, set_down_yaw, grasp_yaw;
-  int drops = 0;
+  int drops = 0, slots = 0, slots_filled = 0, slots_filled_most = 0;
   for (const TrialResult& t : r.trials) {
+    slots += t.slots;
+    slots_filled += t.slots_filled;
+    slots_filled_most += t.slots_filled_most;
     set_down_lateral.insert(set_down_lateral.end(), t.set_down_lateral_mm.begin(), t.set_down_lateral_mm.end());
     set_down_height.insert(set_down_height.end(), t.set_down_height_mm.begin(), t.set_down_height_mm.end());
     set_down_yaw.insert(set_down_yaw.end(), t.set_down_yaw_deg.begin(), t.set_down_yaw_deg.end());
@@ -187,6 +196,11 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["set_down_yaw_deg_median"] = optional_json(median(set_down_yaw));
   j["set_down_grasp_yaw_deg_median"] = optional_json(median(grasp_yaw));
   j["drops"] = drops;
+  // How far the structures got, summed over the trials (a failed P4 trial
+  // with three blocks in their slots is not one that built nothing).
+  j["slots"] = slots;
+  j["slots_filled"] = slots_filled;
+  j["slots_filled_most"] = slots_filled_most;
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =
         *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());

@@ -95,6 +95,7 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
   robot.settle(tasks::kSettleSeconds);
   out.record.settled = robot.block_poses();
   out.record.sim_seconds = robot.time_s();
+  const int settled_held = robot.held_block();
   out.verdict = tasks::judge_structure(scene, out.record.withdrawn, out.record.settled);
   const tasks::FailureClass failure = tasks::classify_failure(out.record, out.verdict);
 
@@ -111,6 +112,12 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
   r.chunks = out.stats.chunks;
   r.steps = out.stats.steps;
   r.sim_seconds = out.record.sim_seconds;
+  r.slots = static_cast<int>(tasks::goal_poses(scene).size());
+  r.slots_filled = static_cast<int>(tasks::filled_slots(scene, out.record.settled, settled_held).size());
+  for (const tasks::TrialStep& step : out.record.steps)
+    r.slots_filled_most = std::max(
+        r.slots_filled_most, static_cast<int>(tasks::filled_slots(scene, step.blocks, step.held_block).size()));
+  r.slots_filled_most = std::max(r.slots_filled_most, r.slots_filled);
   const std::vector<tasks::PressGeometry> presses = tasks::press_geometry(out.record);
   r.presses = static_cast<int>(presses.size());
   if (!presses.empty()) {

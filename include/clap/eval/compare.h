@@ -47,6 +47,9 @@ struct TrialDigest {
   std::optional<double> near_set_down_median_mm;
   std::optional<double> near_set_down_yaw_median_deg;  // their yaw off the slot's (0..45)
   int close_set_downs = 0;  // within kCloseSetDownMm and kCloseSetDownDeg
+  // Goal slots filled, summed over the trials that recorded them
+  // (TrialResult::slots): once settled, and the most at once during a trial.
+  int slots = 0, slots_filled = 0, slots_filled_most = 0;
 };
 
 TrialDigest digest(const std::vector<TrialResult>& trials);
@@ -60,8 +63,10 @@ struct RunDigest {
 RunDigest digest_run(const std::string& name, const std::vector<TrialResult>& trials);
 
 // One count of two runs set side by side: a count of successes, of a failure
-// class, or of C + E over each run's pooled trials, or of the close set-downs
-// over each run's set-downs.
+// class, or of C + E over each run's pooled trials, of the close set-downs
+// over each run's set-downs, or of the settled slots filled over each run's
+// goal slots. The last two count units that share a trial, so their p-values
+// are optimistic: read them as a screen, not a test.
 struct CountComparison {
   std::string what;  // "success", "C", ..., "C+E", "close set-downs"
   int count_a = 0, out_of_a = 0, count_b = 0, out_of_b = 0;
@@ -69,7 +74,8 @@ struct CountComparison {
 };
 
 // `b` against `a` over all tasks: success, each failure class either run
-// has, C + E, and the close set-downs.
+// has, C + E, the close set-downs and, when both runs recorded them, the
+// slots filled.
 std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest& b);
 
 // Markdown: per run a table by task (and all), then every later run against

@@ -64,6 +64,11 @@ struct TrialResult {
   // ... and what the carry turned it, signed: its yaw, and its azimuth about the base
   std::vector<double> set_down_carry_turn_deg, set_down_carry_azimuth_deg;
   int drops = 0;
+  // Goal slots the judge counts filled (tasks::filled_slots: a block within
+  // kSlotCaptureM of its slot, on a filled support, not held), out of `slots`:
+  // once the scene has settled, and the most at any tick. How far a failed P2
+  // or P4 trial got. slots = 0: a trial written before these were recorded.
+  int slots = 0, slots_filled = 0, slots_filled_most = 0;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

@@ -102,6 +102,39 @@ TEST(CompareRuns, PoolsTheFoldersAndTestsEveryCountWithFisher) {
   fs::remove_all(root);
 }
 
+// The slots a run's trials filled are summed by task and over the run, and
+// tested only when both runs recorded them: trials written before carry none.
+TEST(CompareRuns, SlotsFilledAreSummedAndTestedWhenBothRunsRecordThem) {
+  auto with_slots = [](TrialResult t, int slots, int filled, int most) {
+    t.slots = slots, t.slots_filled = filled, t.slots_filled_most = most;
+    return t;
+  };
+  const std::vector<TrialResult> a = {with_slots(trial("P2", 'C'), 2, 1, 2), with_slots(trial("P2", 'F'), 2, 0, 1),
+                                      with_slots(trial("P4", 'E'), 4, 2, 3), with_slots(trial("P1", '-'), 1, 1, 1)};
+  const std::vector<TrialResult> b = {with_slots(trial("P2", 'F'), 2, 0, 0), with_slots(trial("P4", 'F'), 4, 0, 1)};
+  const RunDigest ra = digest_run("A", a), rb = digest_run("B", b), old = digest_run("old", {trial("P2", 'F')});
+  EXPECT_EQ(ra.by_task.at("P2").slots, 4);
+  EXPECT_EQ(ra.by_task.at("P2").slots_filled, 1);
+  EXPECT_EQ(ra.by_task.at("P2").slots_filled_most, 3);
+  EXPECT_EQ(ra.all.slots, 9);
+  EXPECT_EQ(ra.all.slots_filled, 4);
+  EXPECT_EQ(ra.all.slots_filled_most, 7);
+
+  std::map<std::string, CountComparison> by;
+  for (const auto& c : compare_counts(ra, rb)) by[c.what] = c;
+  ASSERT_EQ(by.count("slots filled"), 1u);
+  EXPECT_EQ(by.at("slots filled").count_a, 4);
+  EXPECT_EQ(by.at("slots filled").out_of_a, 9);
+  EXPECT_EQ(by.at("slots filled").count_b, 0);
+  EXPECT_EQ(by.at("slots filled").out_of_b, 6);
+  EXPECT_DOUBLE_EQ(by.at("slots filled").fisher_p, fisher_exact_two_sided(4, 9, 0, 6));
+  for (const auto& c : compare_counts(old, rb)) EXPECT_NE(c.what, "slots filled");
+
+  const std::string md = comparison_markdown({ra, old});
+  EXPECT_NE(md.find("| 4, 7 of 9 |"), std::string::npos) << md;  // A, all tasks
+  EXPECT_NE(md.find("| - |"), std::string::npos) << md;           // old: not recorded
+}
+
 // A folder with no trials, and a corrupt line, are errors that say where:
 // neither may read as a run that simply failed every trial.
 TEST(CompareRuns, EmptyFoldersAndCorruptLinesAreNamedErrors) {

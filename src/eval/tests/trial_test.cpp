@@ -75,6 +75,9 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
   EXPECT_LT(out.result.error_mm, 20.0);
   EXPECT_GT(out.stats.chunks, 1);
   EXPECT_EQ(out.result.failure_class, '-');
+  EXPECT_EQ(out.result.slots, 1);
+  EXPECT_EQ(out.result.slots_filled, 1);
+  EXPECT_EQ(out.result.slots_filled_most, 1);
   // Its press comes down from above onto the face centre and seals.
   EXPECT_GE(out.result.central_presses, 1);
   EXPECT_EQ(out.result.central_presses_sealed, out.result.central_presses);
@@ -124,6 +127,8 @@ TEST(Trial, ForcedSealFailureWithoutFeedbackIsClassifiedN) {
   const TrialOutcome out = run_trial(blind, p1_scene(), o);
   EXPECT_FALSE(out.result.success);
   EXPECT_EQ(out.result.failure_class, 'N') << out.verdict.reason;
+  EXPECT_EQ(out.result.slots, 1);
+  EXPECT_EQ(out.result.slots_filled_most, 0);  // the block never left the table
   EXPECT_EQ(out.stats.aborts, 0);
   EXPECT_GE(out.result.central_presses, 1);  // the same central press, and it leaks
   EXPECT_EQ(out.result.central_presses_sealed, 0);
@@ -260,6 +265,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.set_down_carry_turn_deg = {-19.0, 0.5};
   t.set_down_carry_azimuth_deg = {-24.0, 1.0};
   t.drops = 2;
+  t.slots = 4, t.slots_filled = 1, t.slots_filled_most = 2;
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
   EXPECT_EQ(back.central_presses_sealed, 1);
@@ -277,6 +283,9 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.set_down_carry_turn_deg, t.set_down_carry_turn_deg);
   EXPECT_EQ(back.set_down_carry_azimuth_deg, t.set_down_carry_azimuth_deg);
   EXPECT_EQ(back.drops, 2);
+  EXPECT_EQ(back.slots, 4);
+  EXPECT_EQ(back.slots_filled, 1);
+  EXPECT_EQ(back.slots_filled_most, 2);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
   EXPECT_EQ(back.first_press_height_mm, -0.25);
@@ -292,7 +301,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
                           "central_presses_sealed", "central_presses_lifted_clear",
                           "central_presses_lifted_clear_sealed", "central_presses_pressed",
                           "central_press_lowest_mm", "central_press_lowest_commanded_mm",
-                          "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "set_down_grasp_yaw_deg", "drops"})
+                          "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "set_down_grasp_yaw_deg", "drops",
+                          "slots", "slots_filled", "slots_filled_most"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);
