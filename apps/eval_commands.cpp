@@ -556,7 +556,7 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     auto* c = app.add_subcommand(
         "compare",
         "Compare evaluation runs (clap eval --out folders): success, failure classes, where the presses and "
-        "set-downs landed, and the Fisher exact test of each later run against the first");
+        "set-downs landed, the goal slots filled, and the Fisher exact test of each later run against the first");
     c->add_option("runs", runs, "NAME=DIR[,DIR...] or DIR: a run's trials, pooled from every trials.jsonl under "
                                 "its folders")
         ->required();
