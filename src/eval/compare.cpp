@@ -168,8 +168,17 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
   add("C+E", a.all.carried_and_set_down, b.all.carried_and_set_down);
   if (a.all.set_downs + b.all.set_downs > 0)
     add_out_of("close set-downs", a.all.close_set_downs, a.all.set_downs, b.all.close_set_downs, b.all.set_downs);
-  if (a.all.slots > 0 && b.all.slots > 0)
-    add_out_of("slots filled", a.all.slots_filled, a.all.slots, b.all.slots_filled, b.all.slots);
+  // Only over the tasks both runs recorded slots for: a P1 slot fills far more
+  // often than a P4 one, so pooling one run's P1 with the other's none would
+  // compare the task mixes, not the runs.
+  int slots_a = 0, filled_a = 0, slots_b = 0, filled_b = 0;
+  for (const auto& [task, da] : a.by_task) {
+    const auto db = b.by_task.find(task);
+    if (db == b.by_task.end() || da.slots == 0 || db->second.slots == 0) continue;
+    slots_a += da.slots, filled_a += da.slots_filled;
+    slots_b += db->second.slots, filled_b += db->second.slots_filled;
+  }
+  if (slots_a > 0) add_out_of("slots filled", filled_a, slots_a, filled_b, slots_b);
   return out;
 }
 

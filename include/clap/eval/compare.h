@@ -74,8 +74,8 @@ struct CountComparison {
 };
 
 // `b` against `a` over all tasks: success, each failure class either run
-// has, C + E, the close set-downs and, when both runs recorded them, the
-// slots filled.
+// has, C + E, the close set-downs and the settled slots filled, over the
+// tasks both runs recorded slots for (none: no such row).
 std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest& b);
 
 // Markdown: per run a table by task (and all), then every later run against

@@ -103,7 +103,8 @@ TEST(CompareRuns, PoolsTheFoldersAndTestsEveryCountWithFisher) {
 }
 
 // The slots a run's trials filled are summed by task and over the run, and
-// tested only when both runs recorded them: trials written before carry none.
+// tested over the tasks both runs recorded them for: trials written before
+// carry none.
 TEST(CompareRuns, SlotsFilledAreSummedAndTestedWhenBothRunsRecordThem) {
   auto with_slots = [](TrialResult t, int slots, int filled, int most) {
     t.slots = slots, t.slots_filled = filled, t.slots_filled_most = most;
@@ -122,12 +123,13 @@ TEST(CompareRuns, SlotsFilledAreSummedAndTestedWhenBothRunsRecordThem) {
 
   std::map<std::string, CountComparison> by;
   for (const auto& c : compare_counts(ra, rb)) by[c.what] = c;
+  // Over P2 and P4 only: B has no P1 trial, and A's easy P1 slot would tilt the test.
   ASSERT_EQ(by.count("slots filled"), 1u);
-  EXPECT_EQ(by.at("slots filled").count_a, 4);
-  EXPECT_EQ(by.at("slots filled").out_of_a, 9);
+  EXPECT_EQ(by.at("slots filled").count_a, 3);
+  EXPECT_EQ(by.at("slots filled").out_of_a, 8);
   EXPECT_EQ(by.at("slots filled").count_b, 0);
   EXPECT_EQ(by.at("slots filled").out_of_b, 6);
-  EXPECT_DOUBLE_EQ(by.at("slots filled").fisher_p, fisher_exact_two_sided(4, 9, 0, 6));
+  EXPECT_DOUBLE_EQ(by.at("slots filled").fisher_p, fisher_exact_two_sided(3, 8, 0, 6));
   for (const auto& c : compare_counts(old, rb)) EXPECT_NE(c.what, "slots filled");
 
   const std::string md = comparison_markdown({ra, old});
