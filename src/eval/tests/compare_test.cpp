@@ -134,7 +134,7 @@ TEST(CompareRuns, SlotsFilledAreSummedAndTestedWhenBothRunsRecordThem) {
 
   const std::string md = comparison_markdown({ra, old});
   EXPECT_NE(md.find("| 4, 7 of 9 |"), std::string::npos) << md;  // A, all tasks
-  EXPECT_NE(md.find("| - |"), std::string::npos) << md;           // old: not recorded
+  EXPECT_NE(md.find("| 0 | - | 2.0 |"), std::string::npos) << md;  // old: no close set-down, slots not recorded
 }
 
 // A folder with no trials, and a corrupt line, are errors that say where:
