@@ -39,6 +39,7 @@ struct CollectArgs {
   double lead_max_s = clap::collect::kTakeoverLeadDefaultS;
   int handover_window = clap::collect::kHandoverWindowDefaultSteps;
   int takeover_block = 1;
+  bool expert_builds_before = false;
   int lead_executed_steps = clap::policy::kExecutedSteps;
   int lead_release_steps = 0;
   int threads = 1;
@@ -83,6 +84,7 @@ nlohmann::json to_json(const CollectArgs& a) {
                        {"lead_max_s", a.lead_max_s},
                        {"handover_window_steps", a.handover_window},
                        {"takeover_block", a.takeover_block},
+                       {"expert_builds_before", a.expert_builds_before},
                        {"lead_executed_steps", a.lead_executed_steps},
                        {"lead_release_steps", a.lead_release_steps},
                        {"lead_target_smoothing_s", RecordOptions{}.lead_executor.target_smoothing_s}};
@@ -323,6 +325,10 @@ void add_collect(CLI::App& app) {
                   "before it, the expert goes on from the structure as it stands; 0 = drawn per take")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  cmd->add_flag("--expert-builds-before", a.expert_builds_before,
+               "at a later --takeover-block: the scripted expert builds the blocks before it and the lead policy "
+               "drives that block alone (--lead-seconds); most takes led from the start fail with the lead "
+               "building too little");
   cmd->add_option("--lead-executed-steps", a.lead_executed_steps,
                   "steps of each of the lead policy's chunks run before it re-infers (clap eval --executed-steps)")
       ->check(CLI::Range(1, clap::policy::kChunkSize))
@@ -362,6 +368,7 @@ void add_collect(CLI::App& app) {
       base.lead_max_s = a.lead_max_s;
       base.handover_window_steps = a.handover_window;
       base.takeover_block = a.takeover_block;
+      base.expert_builds_before = a.expert_builds_before;
       if (a.lead_release_steps != 0 &&
           (a.lead_release_steps <= a.lead_executed_steps || a.lead_release_steps > clap::policy::kChunkSize))
         throw CommandError("--lead-release-steps must be 0 (off) or in (--lead-executed-steps, " +

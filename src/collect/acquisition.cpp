@@ -122,9 +122,36 @@ class CutAtTheHandover final : public policy::Policy {
   bool handed_over_ = false;
 };
 
+// The scripted expert builds the task's first `blocks` blocks from where the
+// arm stands and stops once its cup has let go of the last and risen clear
+// (the next block's approach, or home). Returns why it could not, or "".
+std::string expert_builds(sim::SimRobot& robot, const RecordOptions& o, int blocks) {
+  tasks::ExpertConfig ecfg = o.expert;
+  ecfg.mode = tasks::ExpertMode::kAssemble;
+  ecfg.seed = derive_seed(o.seed, "expert-before");
+  tasks::ScriptedExpert expert(robot, ecfg);
+  expert.reset();
+  const long max_ticks = std::lround(40.0 * blocks / kDt);
+  for (long tick = 0; tick < max_ticks; ++tick) {
+    const robot::Observation obs = robot.observe();
+    const policy::ActionChunk chunk = expert.infer(obs);
+    const ExpertPhase phase = expert.phase();
+    if (expert.gave_up()) return "the expert gave up a grasp before block " + std::to_string(blocks + 1);
+    const bool clear = phase == ExpertPhase::kApproach || phase == ExpertPhase::kHome || phase == ExpertPhase::kDone;
+    if (clear && robot.held_block() < 0 &&
+        int(tasks::filled_slots(robot.scene(), robot.block_poses(), -1).size()) >= blocks)
+      return "";
+    if (chunk.actions.empty()) return "the expert returned an empty chunk before block " + std::to_string(blocks + 1);
+    if (robot.step(chunk.actions.front()).status == robot::StepStatus::kFault)
+      return "the simulation faulted while the expert built the blocks before the takeover";
+  }
+  return "the expert built too few blocks before block " + std::to_string(blocks + 1) + " in time";
+}
+
 // The lead-in of a takeover patch at the task's `block`-th block (1 = the
 // first): the lead policy runs through the chunk executor, as in an
-// evaluation, until the handover, `block` x `max_s` at most. At the first
+// evaluation, until the handover, `block` x `max_s` at most (`max_s` alone
+// when the expert built the blocks before it). At the first
 // block, past that the arm is handed over wherever the policy has taken it;
 // at a later one the take fails unless the structure got that far. Returns
 // why the take failed, or "".
@@ -134,13 +161,16 @@ std::string lead_until_handover(sim::SimRobot& robot, const RecordOptions& o, in
   cut.reset();
   runtime::ChunkExecutor executor(cut, robot, o.lead_executor);
   robot::Observation obs = robot.observe();
-  const double end_s = obs.time_s + o.lead_max_s * block;
+  const double end_s = obs.time_s + o.lead_max_s * (o.expert_builds_before ? 1 : block);
   while (!cut.handed_over() && obs.time_s < end_s) {
     const runtime::ChunkReport report = executor.run_chunk(obs);
     if (report.end == runtime::ChunkEnd::kPolicyFault) return "the lead policy failed: " + report.error;
     if (report.end == runtime::ChunkEnd::kRobotFault) return "the simulation faulted under the lead policy";
     if (report.steps_executed == 0 && !cut.handed_over()) return "the lead policy returned an empty chunk";
   }
+  if (!cut.handed_over() && cut.built() < block - 1 && o.expert_builds_before)
+    return "of the expert's " + std::to_string(block - 1) + " blocks before block " + std::to_string(block) + ", " +
+           std::to_string(cut.built()) + " stood when the lead's time ran out";
   if (!cut.handed_over() && cut.built() < block - 1)
     return "the lead policy built " + std::to_string(cut.built()) + " of the " + std::to_string(block - 1) +
            " blocks before block " + std::to_string(block) + " in time";
@@ -235,7 +265,9 @@ RecordResult record_demonstration(const RecordOptions& o) {
     result.handover_block =
         o.takeover_block > 0 ? o.takeover_block : std::uniform_int_distribution<int>(1, blocks)(block_rng);
     Rng rng = make_rng(o.seed, "takeover");
-    result.why = lead_until_handover(robot, o, result.handover_block, rng);
+    if (o.expert_builds_before && result.handover_block > 1)
+      result.why = expert_builds(robot, o, result.handover_block - 1);
+    if (result.why.empty()) result.why = lead_until_handover(robot, o, result.handover_block, rng);
     const int held = robot.held_block();
     built = tasks::filled_slots(scene, robot.block_poses(), held);
     if (result.why.empty() && !place_takeover && held >= 0) result.why = "a block was held at the handover";

@@ -134,6 +134,14 @@ struct RecordOptions {
   // take from 1 to the task's blocks. The lead drives for lead_max_s a block
   // at most.
   int takeover_block = 1;
+  // At a later block: the scripted expert, not the lead, builds the blocks
+  // before takeover_block (from the patch's start pose, up to when its cup
+  // has risen clear of the last of them), and the lead then drives that one
+  // block, lead_max_s at most. Most takes led from the start fail with the
+  // lead building too little; these start where a lead that got that far
+  // would be, with the structure below as the expert sets it (within a few
+  // mm, where the lead's is within 40).
+  bool expert_builds_before = false;
   double lead_max_s = kTakeoverLeadDefaultS;
   int handover_window_steps = kHandoverWindowDefaultSteps;  // >= 0
   int image_px = 96;                 // both cameras; 0 = none

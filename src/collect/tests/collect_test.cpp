@@ -535,6 +535,55 @@ TEST(Acquisition, PlaceTakeoverAtTheSecondBlockSetsDownOnTheFirst) {
   EXPECT_NE(r.episode.contact_regime.back(), CLAP_REGIME_SEALED);
 }
 
+// A lead that cannot build P2's first block (it holds still until block 0
+// stands on the pad, then goes on as BuildsTheFirstBlock's set-down): led
+// from the start its takes fail; with the expert building the first block
+// they start, as the lead's own would, with block 1 held beside block 0.
+class OnlyTheSecondBlock final : public policy::Policy {
+ public:
+  policy::PolicyInfo info() const override { return {"only-the-second", "", policy::StateSemantics::kPressure}; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    const auto& row = obs.ground_truth;
+    if (std::hypot(row[6] - row[3], row[7] - row[4]) < 0.01 && row[8] < tasks::kHalfEdgeM + 0.005)
+      return then_.infer(obs);
+    policy::ActionChunk still;
+    robot::Action a;
+    for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = obs.q[j];
+    still.actions.assign(policy::kChunkSize, a);
+    return still;
+  }
+
+ private:
+  BuildsTheFirstBlock then_{BuildsTheFirstBlock::Then::kSetDown};
+};
+
+TEST(Acquisition, PlaceTakeoverWithTheExpertBuildingTheBlocksBeforeLeadsOneBlockOnly) {
+  OnlyTheSecondBlock lead;
+  RecordOptions o = fast(Recording::kPlaceTakeoverPatch, 1);
+  o.task = sim::Task::kP2;
+  o.takeover_block = 2;
+  o.lead_policy = &lead;
+  o.lead_max_s = 20.0;
+  const RecordResult led = record_demonstration(o);
+  EXPECT_FALSE(led.ok);
+  EXPECT_NE(led.why.find("built 0 of the 1 blocks before block 2"), std::string::npos) << led.why;
+
+  o.expert_builds_before = true;
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    o.seed = s;
+    r = record_demonstration(o);
+  }
+  ASSERT_TRUE(r.ok) << r.why;
+  const auto& first = r.episode.privileged_state.front();
+  const auto& last = r.episode.privileged_state.back();
+  EXPECT_LT(std::hypot(first[6] - first[3], first[7] - first[4]), 0.01);  // the expert's block 0 on the pad
+  EXPECT_EQ(r.episode.contact_regime.front(), CLAP_REGIME_SEALED);
+  EXPECT_GT(std::hypot(first[10] - first[6], first[11] - first[7]), BuildsTheFirstBlock::kSetOffM - 0.008);
+  EXPECT_LT(std::hypot(last[10] - last[6], last[11] - last[7]), 0.006);  // block 1 set down on block 0
+  EXPECT_NEAR(last[12] - last[8], 2 * tasks::kHalfEdgeM, 0.005);
+}
+
 // A lead that never builds the blocks before the handover fails the take,
 // saying so; a block past the task's is refused.
 TEST(Acquisition, TakeoverPastTheFirstBlockNeedsTheLeadToBuildTheOnesBefore) {
