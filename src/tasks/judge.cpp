@@ -363,6 +363,69 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
   return set_downs;
 }
 
+const char* to_string(SlotLossCause c) {
+  switch (c) {
+    case SlotLossCause::kPickedUp: return "picked_up";
+    case SlotLossCause::kSupportLost: return "support_lost";
+    case SlotLossCause::kHeldBlock: return "held_block";
+    case SlotLossCause::kCup: return "cup";
+    case SlotLossCause::kOther: return "other";
+  }
+  return "?";
+}
+
+std::vector<SlotLoss> slot_losses(const TrialRecord& r) {
+  std::vector<SlotLoss> losses;
+  const std::vector<GoalSlot> slots = goal_slots(r.scene.task);
+  const std::size_t blocks = r.scene.blocks.size();
+  const auto filled_of = [&](const TrialStep& step) {
+    return step.blocks.size() == blocks ? filled_slots(r.scene, step.blocks, step.held_block)
+                                        : std::vector<FilledSlot>{};
+  };
+  const auto find_slot = [](const std::vector<FilledSlot>& filled, int slot) {
+    return std::find_if(filled.begin(), filled.end(), [&](const FilledSlot& f) { return f.slot == slot; });
+  };
+  const auto look_back = static_cast<std::size_t>(std::lround(kSlotLossLookBackS * kControlHz));
+  std::vector<FilledSlot> before = r.steps.empty() ? std::vector<FilledSlot>{} : filled_of(r.steps.front());
+  for (std::size_t t = 1; t < r.steps.size(); ++t) {
+    const TrialStep& step = r.steps[t];
+    std::vector<FilledSlot> now = filled_of(step);
+    for (const FilledSlot& was : before) {
+      if (find_slot(now, was.slot) != now.end()) continue;
+      SlotLoss loss;
+      loss.time_s = step.time_s;
+      loss.slot = was.slot;
+      loss.block = was.block;
+      const int support = slots[std::size_t(was.slot)].support;
+      // The nearest the held block (or, holding none, the lip) came over the look-back.
+      double held_near = std::numeric_limits<double>::infinity(), cup_near = held_near;
+      for (std::size_t k = t > look_back ? t - look_back : 0; k <= t; ++k) {
+        const TrialStep& s = r.steps[k];
+        if (s.blocks.size() != blocks) continue;
+        const Vec3& centre = s.blocks[std::size_t(was.block)].position;
+        if (s.held_block >= 0 && s.held_block != was.block)
+          held_near = std::min(held_near, geom::dist(s.blocks[std::size_t(s.held_block)].position, centre));
+        else if (s.held_block < 0)
+          cup_near = std::min(cup_near, geom::dist(s.tool.position, centre));
+      }
+      if (step.held_block == was.block) {
+        loss.cause = SlotLossCause::kPickedUp;
+      } else if (support >= 0 && find_slot(now, support) == now.end()) {
+        loss.cause = SlotLossCause::kSupportLost;
+      } else if (held_near < kSlotLossNearM) {
+        loss.cause = SlotLossCause::kHeldBlock;
+      } else if (cup_near < kSlotLossNearM) {
+        loss.cause = SlotLossCause::kCup;
+      }
+      const double nearest = loss.cause == SlotLossCause::kHeldBlock ? held_near : std::min(held_near, cup_near);
+      loss.nearest_mm = std::isfinite(nearest) ? 1000.0 * nearest : 0.0;
+      losses.push_back(loss);
+    }
+    before = std::move(now);
+  }
+  return losses;
+}
+
 Vec3 top_face_centre(const Pose& block, Vec3* normal_out) {
   const geom::Mat3 rot = geom::quat_to_mat(block.quat_wxyz);
   Vec3 normal{0, 0, 1};

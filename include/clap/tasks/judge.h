@@ -218,4 +218,31 @@ struct SetDownGeometry {
 };
 std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& record);
 
+// ---- slots lost: what took a built block out of its slot ----
+// The E class says a placed block was knocked out; this says by what. One
+// entry per slot and tick on which a slot filled (filled_slots) on the tick
+// before is no longer, with the block that filled it and the cause, tried in
+// this order:
+enum class SlotLossCause {
+  kPickedUp,     // the cup holds that block now (picked off the structure)
+  kSupportLost,  // the slot it rests on is not filled on this tick
+  kHeldBlock,    // the cup carries another block, whose centre came within kSlotLossNearM of it
+  kCup,          // the cup, holding nothing, came with its lip within kSlotLossNearM of its centre
+  kOther,        // nothing came that near: a neighbour pushed it, or it slid out slowly
+};
+const char* to_string(SlotLossCause c);  // "picked_up", "support_lost", "held_block", "cup", "other"
+// Near: centre to centre, in 3-D, over the kSlotLossLookBackS before the
+// loss (a pushed block leaves the 40 mm capture some ticks after the touch).
+// Two blocks side by side or stacked are 80 mm apart, a lip on a face 40.
+inline constexpr double kSlotLossNearM = 0.100;
+inline constexpr double kSlotLossLookBackS = 1.0;
+struct SlotLoss {
+  double time_s = 0.0;  // the first tick without the slot
+  int slot = -1;
+  int block = -1;       // the block that filled it on the tick before
+  SlotLossCause cause = SlotLossCause::kOther;
+  double nearest_mm = 0.0;  // the held block's centre (kHeldBlock, else the lip) nearest the block, over the look-back
+};
+std::vector<SlotLoss> slot_losses(const TrialRecord& record);
+
 }  // namespace clap::tasks

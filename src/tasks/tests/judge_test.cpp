@@ -309,6 +309,52 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
   EXPECT_NEAR(set_downs[1].height_mm, 0.0, 1e-6);  // the upper slot, not the pad's
 }
 
+// P4, poly: one loss of each cause, in turn. Block 1 is pushed out of its
+// slot by the block the cup carries (90 mm away), block 2 set down on block
+// 0 and picked off again, set down again and then block 0 slides out from
+// under it with nothing near; last, block 1 back in its slot is pushed out by
+// the empty cup, its lip 60 mm off.
+TEST(SlotLosses, EachLossIsTracedToWhatCameNear) {
+  auto s = scene_with_pad(Task::kP4, Colours::kPoly, 0.35, 0.0, 0.0);
+  const auto goals = goal_poses(s);
+  TrialRecord r;
+  r.scene = s;
+  const Vec3 far{0.1, 0.35, 0.35};
+  const Pose aside = pose_from_xyz_yaw(0.1, -0.3, kHalfEdgeM, 0.0);
+  const Vec3 beside_1 = shifted(goals[1], 0.0, 0.09).position;
+  for (int t = 0; t < 320; ++t) {
+    TrialStep st;
+    st.time_s = t / 30.0;
+    st.blocks = {goals[0], goals[1], pose_from_xyz_yaw(far.x, far.y, far.z - kHalfEdgeM, 0.0), aside};
+    st.held_block = 2;
+    st.tool.position = far;
+    if (t >= 40 && t < 80) st.blocks[2].position = beside_1;   // carried beside block 1 ...
+    if (t >= 45) st.blocks[1] = shifted(goals[1], 0.05, 0.0);  // ... which leaves its slot
+    if (t >= 80 && t < 120) st.blocks[2] = goals[2], st.held_block = -1;  // set down on block 0
+    if (t >= 160) st.blocks[2] = goals[2], st.held_block = -1;            // and again, after a pick
+    if (t >= 200) st.blocks[0] = shifted(goals[0], 0.0, -0.05), st.blocks[2] = shifted(goals[2], 0.0, -0.05);
+    if (t >= 240) st.blocks[1] = goals[1];
+    if (t >= 280) st.tool.position = shifted(goals[1], 0.0, 0.06).position;
+    if (t >= 285) st.blocks[1] = shifted(goals[1], 0.05, 0.0);
+    r.steps.push_back(st);
+  }
+  const std::vector<SlotLoss> losses = slot_losses(r);
+  ASSERT_EQ(losses.size(), 5u);
+  const std::vector<std::tuple<int, int, SlotLossCause>> expected = {
+      {45, 1, SlotLossCause::kHeldBlock}, {120, 2, SlotLossCause::kPickedUp}, {200, 0, SlotLossCause::kOther},
+      {200, 2, SlotLossCause::kSupportLost}, {285, 1, SlotLossCause::kCup}};
+  for (std::size_t i = 0; i < losses.size(); ++i) {
+    const auto [tick, slot, cause] = expected[i];
+    EXPECT_NEAR(losses[i].time_s, tick / 30.0, 1e-9) << i;
+    EXPECT_EQ(losses[i].slot, slot) << i;
+    EXPECT_EQ(losses[i].block, slot) << i;  // poly: slot i holds block i
+    EXPECT_EQ(losses[i].cause, cause) << i << ": " << to_string(losses[i].cause);
+  }
+  EXPECT_NEAR(losses[0].nearest_mm, 90.0, 1e-6);
+  EXPECT_NEAR(losses[4].nearest_mm, 60.0, 1e-6);
+  EXPECT_STREQ(to_string(SlotLossCause::kSupportLost), "support_lost");
+}
+
 TEST(PressGeometry, OneEntryPerSuctionOnsetMeasuredOnTheTopFace) {
   const auto s = random_scene(Task::kP1, Colours::kMono, 4).spec;
   TrialRecord r = trial(s, /*seals=*/false, /*keeps_sucking=*/false);
