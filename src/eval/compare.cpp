@@ -110,6 +110,7 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
     d.slots += t.slots;
     d.slots_filled += t.slots_filled;
     d.slots_filled_most += t.slots_filled_most;
+    for (const std::string& cause : t.slots_lost) ++d.slots_lost[cause];
     if (t.success) {
       ++d.successes;
       d.success_errors_mm.push_back(t.error_mm);
@@ -195,6 +196,12 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
     for (const auto& [task, d] : r.by_task) digest_row(md, task, d);
     if (r.by_task.size() > 1) digest_row(md, "all", r.all);
     md << "\n";
+    if (!r.all.slots_lost.empty()) {
+      md << "Slots lost, by what took the block out (tasks::slot_losses):";
+      const char* sep = " ";
+      for (const auto& [cause, n] : r.all.slots_lost) md << sep << cause << " " << n, sep = ", ";
+      md << ".\n\n";
+    }
   }
   for (std::size_t i = 1; i < runs.size(); ++i) {
     md << "### " << runs[i].name << " against " << runs[0].name << " (two-sided Fisher exact test)\n\n"

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <stdexcept>
 
@@ -78,6 +79,10 @@ nlohmann::json to_json(const TrialResult& t) {
   j["slots"] = t.slots;
   j["slots_filled"] = t.slots_filled;
   j["slots_filled_most"] = t.slots_filled_most;
+  j["slots_lost"] = t.slots_lost;
+  j["slots_lost_s"] = t.slots_lost_s;
+  j["slots_lost_slot"] = t.slots_lost_slot;
+  j["slots_lost_nearest_mm"] = t.slots_lost_nearest_mm;
   return j;
 }
 
@@ -124,6 +129,10 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.slots = j.value("slots", 0);
   t.slots_filled = j.value("slots_filled", 0);
   t.slots_filled_most = j.value("slots_filled_most", 0);
+  t.slots_lost = j.value("slots_lost", std::vector<std::string>{});
+  t.slots_lost_s = j.value("slots_lost_s", std::vector<double>{});
+  t.slots_lost_slot = j.value("slots_lost_slot", std::vector<int>{});
+  t.slots_lost_nearest_mm = j.value("slots_lost_nearest_mm", std::vector<double>{});
   return t;
 }
 
@@ -148,7 +157,9 @@ nlohmann::json summary_json(const SettingResult& r) {
   int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0, pressed = 0;
   std::vector<double> lowest, lowest_commanded, set_down_lateral, set_down_height, set_down_yaw, grasp_yaw;
   int drops = 0, slots = 0, slots_filled = 0, slots_filled_most = 0;
+  std::map<std::string, int> slots_lost;
   for (const TrialResult& t : r.trials) {
+    for (const std::string& cause : t.slots_lost) ++slots_lost[cause];
     slots += t.slots;
     slots_filled += t.slots_filled;
     slots_filled_most += t.slots_filled_most;
@@ -201,6 +212,7 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["slots"] = slots;
   j["slots_filled"] = slots_filled;
   j["slots_filled_most"] = slots_filled_most;
+  j["slots_lost"] = slots_lost;  // by cause
   if (!r.abort_reaction_steps.empty()) {
     j["abort_reaction_steps_max"] =
         *std::max_element(r.abort_reaction_steps.begin(), r.abort_reaction_steps.end());

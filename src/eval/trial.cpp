@@ -118,6 +118,12 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.slots_filled_most = std::max(
         r.slots_filled_most, static_cast<int>(tasks::filled_slots(scene, step.blocks, step.held_block).size()));
   r.slots_filled_most = std::max(r.slots_filled_most, r.slots_filled);
+  for (const tasks::SlotLoss& loss : tasks::slot_losses(out.record)) {
+    r.slots_lost.emplace_back(tasks::to_string(loss.cause));
+    r.slots_lost_s.push_back(loss.time_s);
+    r.slots_lost_slot.push_back(loss.slot);
+    r.slots_lost_nearest_mm.push_back(loss.nearest_mm);
+  }
   const std::vector<tasks::PressGeometry> presses = tasks::press_geometry(out.record);
   r.presses = static_cast<int>(presses.size());
   if (!presses.empty()) {

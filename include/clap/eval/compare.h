@@ -50,6 +50,7 @@ struct TrialDigest {
   // Goal slots filled, summed over the trials that recorded them
   // (TrialResult::slots): once settled, and the most at once during a trial.
   int slots = 0, slots_filled = 0, slots_filled_most = 0;
+  std::map<std::string, int> slots_lost;  // by cause (TrialResult::slots_lost)
 };
 
 TrialDigest digest(const std::vector<TrialResult>& trials);

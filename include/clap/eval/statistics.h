@@ -69,6 +69,14 @@ struct TrialResult {
   // once the scene has settled, and the most at any tick. How far a failed P2
   // or P4 trial got. slots = 0: a trial written before these were recorded.
   int slots = 0, slots_filled = 0, slots_filled_most = 0;
+  // What took a built block out of its slot, once per loss, in time order
+  // (tasks::slot_losses; tasks::to_string(SlotLossCause)): the E class by cause.
+  // Per loss, as the set-downs: when (simulated s), which slot, and how near
+  // the held block's centre (held_block) or the lip came (mm).
+  std::vector<std::string> slots_lost;
+  std::vector<double> slots_lost_s;
+  std::vector<int> slots_lost_slot;
+  std::vector<double> slots_lost_nearest_mm;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

@@ -135,6 +135,24 @@ TEST(CompareRuns, SlotsFilledAreSummedAndTestedWhenBothRunsRecordThem) {
   const std::string md = comparison_markdown({ra, old});
   EXPECT_NE(md.find("| 4, 7 of 9 |"), std::string::npos) << md;  // A, all tasks
   EXPECT_NE(md.find("| 0 | - | 2.0 |"), std::string::npos) << md;  // old: no close set-down, slots not recorded
+  EXPECT_EQ(md.find("Slots lost"), std::string::npos) << md;       // none recorded, no line
+}
+
+// What took the built blocks out of their slots is counted by cause over a
+// run, and listed under its table.
+TEST(CompareRuns, SlotsLostAreCountedByCause) {
+  auto losing = [](TrialResult t, std::vector<std::string> lost) {
+    t.slots_lost = std::move(lost);
+    return t;
+  };
+  const RunDigest r = digest_run("A", {losing(trial("P4", 'E'), {"held_block", "support_lost", "held_block"}),
+                                       losing(trial("P2", 'E'), {"cup"}), trial("P2", 'F')});
+  EXPECT_EQ(r.all.slots_lost, (std::map<std::string, int>{{"cup", 1}, {"held_block", 2}, {"support_lost", 1}}));
+  EXPECT_EQ(r.by_task.at("P2").slots_lost, (std::map<std::string, int>{{"cup", 1}}));
+  const std::string md = comparison_markdown({r});
+  EXPECT_NE(md.find("Slots lost, by what took the block out (tasks::slot_losses): cup 1, held_block 2, support_lost 1."),
+            std::string::npos)
+      << md;
 }
 
 // A folder with no trials, and a corrupt line, are errors that say where:

@@ -78,6 +78,7 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
   EXPECT_EQ(out.result.slots, 1);
   EXPECT_EQ(out.result.slots_filled, 1);
   EXPECT_EQ(out.result.slots_filled_most, 1);
+  EXPECT_TRUE(out.result.slots_lost.empty());
   // Its press comes down from above onto the face centre and seals.
   EXPECT_GE(out.result.central_presses, 1);
   EXPECT_EQ(out.result.central_presses_sealed, out.result.central_presses);
@@ -266,6 +267,10 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.set_down_carry_azimuth_deg = {-24.0, 1.0};
   t.drops = 2;
   t.slots = 4, t.slots_filled = 1, t.slots_filled_most = 2;
+  t.slots_lost = {"held_block", "support_lost"};
+  t.slots_lost_s = {12.5, 12.5};
+  t.slots_lost_slot = {1, 3};
+  t.slots_lost_nearest_mm = {85.0, 85.0};
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
   EXPECT_EQ(back.central_presses_sealed, 1);
@@ -286,6 +291,10 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.slots, 4);
   EXPECT_EQ(back.slots_filled, 1);
   EXPECT_EQ(back.slots_filled_most, 2);
+  EXPECT_EQ(back.slots_lost, t.slots_lost);
+  EXPECT_EQ(back.slots_lost_s, t.slots_lost_s);
+  EXPECT_EQ(back.slots_lost_slot, t.slots_lost_slot);
+  EXPECT_EQ(back.slots_lost_nearest_mm, t.slots_lost_nearest_mm);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
   EXPECT_EQ(back.first_press_height_mm, -0.25);
@@ -302,7 +311,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
                           "central_presses_lifted_clear_sealed", "central_presses_pressed",
                           "central_press_lowest_mm", "central_press_lowest_commanded_mm",
                           "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "set_down_grasp_yaw_deg", "drops",
-                          "slots", "slots_filled", "slots_filled_most"})
+                          "slots", "slots_filled", "slots_filled_most", "slots_lost", "slots_lost_s",
+                          "slots_lost_slot", "slots_lost_nearest_mm"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);
@@ -312,6 +322,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_TRUE(from_old.central_press_lowest_mm.empty());
   EXPECT_TRUE(from_old.set_down_lateral_mm.empty());
   EXPECT_EQ(from_old.drops, 0);
+  EXPECT_TRUE(from_old.slots_lost.empty());
 }
 
 }  // namespace
