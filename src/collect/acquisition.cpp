@@ -45,6 +45,9 @@ const char* to_string(Recording r) {
 namespace {
 
 constexpr double kDt = 1.0 / kControlHz;
+// The expert's time budget a block, sized for the slowest recording
+// (forward, with hunting).
+constexpr double kExpertSecondsPerBlock = 40.0;
 
 bool is_reverse(Recording r) { return r == Recording::kReverseFull || r == Recording::kPlacePatch; }
 bool is_takeover(Recording r) { return r == Recording::kTakeoverPatch || r == Recording::kPlaceTakeoverPatch; }
@@ -131,7 +134,7 @@ std::string expert_builds(sim::SimRobot& robot, const RecordOptions& o, int bloc
   ecfg.seed = derive_seed(o.seed, "expert-before");
   tasks::ScriptedExpert expert(robot, ecfg);
   expert.reset();
-  const long max_ticks = std::lround(40.0 * blocks / kDt);
+  const long max_ticks = std::lround(kExpertSecondsPerBlock * blocks / kDt);
   for (long tick = 0; tick < max_ticks; ++tick) {
     const robot::Observation obs = robot.observe();
     const policy::ActionChunk chunk = expert.infer(obs);
@@ -348,7 +351,7 @@ RecordResult record_demonstration(const RecordOptions& o) {
   e.meta.software_version = CLAP_VERSION;
   e.meta.fovea_zoom = simcfg.fovea_zoom;
 
-  const double max_s = o.max_seconds > 0 ? o.max_seconds : 40.0 * double(scene.blocks.size()) + 20.0;
+  const double max_s = o.max_seconds > 0 ? o.max_seconds : kExpertSecondsPerBlock * double(scene.blocks.size()) + 20.0;
   const long max_ticks = std::lround(max_s / kDt);
   const std::size_t first_sample = robot.pressure_sample_count();
   int after_lift = -1;
