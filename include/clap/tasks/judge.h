@@ -241,7 +241,7 @@ struct SlotLoss {
   int slot = -1;
   int block = -1;       // the block that filled it on the tick before
   SlotLossCause cause = SlotLossCause::kOther;
-  double nearest_mm = 0.0;  // the held block's centre (kHeldBlock, else the lip) nearest the block, over the look-back
+  double nearest_mm = 0.0;  // nearest the block came, over the look-back: the held block's centre (kHeldBlock), else the nearer of it and the lip (0: neither seen)
 };
 std::vector<SlotLoss> slot_losses(const TrialRecord& record);
 
