@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "clap/data/analysis.h"
 #include "clap/eval/evaluate.h"
 
 namespace clap::eval {
@@ -41,6 +42,14 @@ std::string fixed(const std::optional<double>& v, int decimals = 1) {
   if (!v) return "-";
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.*f", decimals, *v);
+  return buf;
+}
+
+// "median (q25 to q75)", whole numbers: the spread matters more than the decimals.
+std::string median_and_quartiles(const std::vector<double>& v) {
+  const data::Quartiles q = data::quartiles(v);
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%.0f (%.0f to %.0f)", q.median, q.q25, q.q75);
   return buf;
 }
 
@@ -111,6 +120,17 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
     d.slots_filled += t.slots_filled;
     d.slots_filled_most += t.slots_filled_most;
     for (const std::string& cause : t.slots_lost) ++d.slots_lost[cause];
+    const std::size_t lost = t.slots_lost.size();
+    if (t.slots_lost_above_mm.size() == lost && t.slots_lost_aside_mm.size() == lost &&
+        t.slots_lost_vz_mm_s.size() == lost && t.slots_lost_vxy_mm_s.size() == lost) {
+      for (std::size_t i = 0; i < lost; ++i) {
+        TrialDigest::Approach& a = d.slots_lost_approach[t.slots_lost[i]];
+        a.above_mm.push_back(t.slots_lost_above_mm[i]);
+        a.aside_mm.push_back(t.slots_lost_aside_mm[i]);
+        a.vz_mm_s.push_back(t.slots_lost_vz_mm_s[i]);
+        a.vxy_mm_s.push_back(t.slots_lost_vxy_mm_s[i]);
+      }
+    }
     if (t.success) {
       ++d.successes;
       d.success_errors_mm.push_back(t.error_mm);
@@ -201,6 +221,18 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
       const char* sep = " ";
       for (const auto& [cause, n] : r.all.slots_lost) md << sep << cause << " " << n, sep = ", ";
       md << ".\n\n";
+    }
+    // Where the carried block or the empty cup met the block it took out: the
+    // two causes that are the arm's doing.
+    for (const char* cause : {"held_block", "cup"}) {
+      const auto it = r.all.slots_lost_approach.find(cause);
+      if (it == r.all.slots_lost_approach.end() || it->second.above_mm.empty()) continue;
+      const TrialDigest::Approach& a = it->second;
+      md << "How " << (std::string(cause) == "cup" ? "the empty cup's lip" : "the carried block's centre")
+         << " came at the block it took out (" << a.above_mm.size()
+         << " losses; median (quartiles), at its nearest): " << median_and_quartiles(a.above_mm) << " mm above its centre, "
+         << median_and_quartiles(a.aside_mm) << " mm aside; moving " << median_and_quartiles(a.vz_mm_s)
+         << " mm/s vertically, " << median_and_quartiles(a.vxy_mm_s) << " mm/s horizontally.\n\n";
     }
   }
   for (std::size_t i = 1; i < runs.size(); ++i) {

@@ -83,6 +83,10 @@ nlohmann::json to_json(const TrialResult& t) {
   j["slots_lost_s"] = t.slots_lost_s;
   j["slots_lost_slot"] = t.slots_lost_slot;
   j["slots_lost_nearest_mm"] = t.slots_lost_nearest_mm;
+  j["slots_lost_above_mm"] = t.slots_lost_above_mm;
+  j["slots_lost_aside_mm"] = t.slots_lost_aside_mm;
+  j["slots_lost_vz_mm_s"] = t.slots_lost_vz_mm_s;
+  j["slots_lost_vxy_mm_s"] = t.slots_lost_vxy_mm_s;
   return j;
 }
 
@@ -133,6 +137,10 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.slots_lost_s = j.value("slots_lost_s", std::vector<double>{});
   t.slots_lost_slot = j.value("slots_lost_slot", std::vector<int>{});
   t.slots_lost_nearest_mm = j.value("slots_lost_nearest_mm", std::vector<double>{});
+  t.slots_lost_above_mm = j.value("slots_lost_above_mm", std::vector<double>{});
+  t.slots_lost_aside_mm = j.value("slots_lost_aside_mm", std::vector<double>{});
+  t.slots_lost_vz_mm_s = j.value("slots_lost_vz_mm_s", std::vector<double>{});
+  t.slots_lost_vxy_mm_s = j.value("slots_lost_vxy_mm_s", std::vector<double>{});
   return t;
 }
 

@@ -123,6 +123,10 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.slots_lost_s.push_back(loss.time_s);
     r.slots_lost_slot.push_back(loss.slot);
     r.slots_lost_nearest_mm.push_back(loss.nearest_mm);
+    r.slots_lost_above_mm.push_back(loss.nearest_above_mm);
+    r.slots_lost_aside_mm.push_back(loss.nearest_aside_mm);
+    r.slots_lost_vz_mm_s.push_back(loss.nearest_vz_mm_s);
+    r.slots_lost_vxy_mm_s.push_back(loss.nearest_vxy_mm_s);
   }
   const std::vector<tasks::PressGeometry> presses = tasks::press_geometry(out.record);
   r.presses = static_cast<int>(presses.size());

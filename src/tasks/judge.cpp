@@ -397,28 +397,57 @@ std::vector<SlotLoss> slot_losses(const TrialRecord& r) {
       loss.slot = was.slot;
       loss.block = was.block;
       const int support = slots[std::size_t(was.slot)].support;
-      // The nearest the held block (or, holding none, the lip) came over the look-back.
-      double held_near = std::numeric_limits<double>::infinity(), cup_near = held_near;
+      // The nearest the held block (or, holding none, the lip) came over the
+      // look-back, and the first tick it was that near.
+      struct Nearest {
+        double distance = std::numeric_limits<double>::infinity();
+        std::size_t tick = 0;
+      } held_near, cup_near;
+      // Where the thing came from and went to over that tick: the held block's
+      // centre, or the lip.
+      const auto point_of = [&](std::size_t k, bool held) -> const Vec3& {
+        const TrialStep& s = r.steps[k];
+        return held ? s.blocks[std::size_t(s.held_block)].position : s.tool.position;
+      };
       for (std::size_t k = t > look_back ? t - look_back : 0; k <= t; ++k) {
         const TrialStep& s = r.steps[k];
         if (s.blocks.size() != blocks) continue;
         const Vec3& centre = s.blocks[std::size_t(was.block)].position;
-        if (s.held_block >= 0 && s.held_block != was.block)
-          held_near = std::min(held_near, geom::dist(s.blocks[std::size_t(s.held_block)].position, centre));
-        else if (s.held_block < 0)
-          cup_near = std::min(cup_near, geom::dist(s.tool.position, centre));
+        Nearest* nearest = s.held_block < 0 ? &cup_near : s.held_block != was.block ? &held_near : nullptr;
+        if (!nearest) continue;
+        const double d = geom::dist(point_of(k, s.held_block >= 0), centre);
+        if (d < nearest->distance) *nearest = {d, k};
       }
       if (step.held_block == was.block) {
         loss.cause = SlotLossCause::kPickedUp;
       } else if (support >= 0 && find_slot(now, support) == now.end()) {
         loss.cause = SlotLossCause::kSupportLost;
-      } else if (held_near < kSlotLossNearM) {
+      } else if (held_near.distance < kSlotLossNearM) {
         loss.cause = SlotLossCause::kHeldBlock;
-      } else if (cup_near < kSlotLossNearM) {
+      } else if (cup_near.distance < kSlotLossNearM) {
         loss.cause = SlotLossCause::kCup;
       }
-      const double nearest = loss.cause == SlotLossCause::kHeldBlock ? held_near : std::min(held_near, cup_near);
-      loss.nearest_mm = std::isfinite(nearest) ? 1000.0 * nearest : 0.0;
+      const bool held = loss.cause == SlotLossCause::kHeldBlock || held_near.distance <= cup_near.distance;
+      const Nearest& nearest = held ? held_near : cup_near;
+      if (std::isfinite(nearest.distance)) {
+        const std::size_t k = nearest.tick;
+        const Vec3& at = point_of(k, held);
+        const Vec3& centre = r.steps[k].blocks[std::size_t(was.block)].position;
+        loss.nearest_mm = 1000.0 * nearest.distance;
+        loss.nearest_above_mm = 1000.0 * (at.z - centre.z);
+        loss.nearest_aside_mm = 1000.0 * std::hypot(at.x - centre.x, at.y - centre.y);
+        // The tick before must show the same thing (the same block held, or none).
+        const bool moved_from = k > 0 && r.steps[k - 1].blocks.size() == blocks &&
+                                r.steps[k - 1].held_block == r.steps[k].held_block;
+        if (moved_from) {
+          const Vec3& from = point_of(k - 1, held);
+          const double dt = r.steps[k].time_s - r.steps[k - 1].time_s;
+          if (dt > 0.0) {
+            loss.nearest_vz_mm_s = 1000.0 * (at.z - from.z) / dt;
+            loss.nearest_vxy_mm_s = 1000.0 * std::hypot(at.x - from.x, at.y - from.y) / dt;
+          }
+        }
+      }
       losses.push_back(loss);
     }
     before = std::move(now);

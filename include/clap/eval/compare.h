@@ -51,6 +51,12 @@ struct TrialDigest {
   // (TrialResult::slots): once settled, and the most at once during a trial.
   int slots = 0, slots_filled = 0, slots_filled_most = 0;
   std::map<std::string, int> slots_lost;  // by cause (TrialResult::slots_lost)
+  // How what came nearest came at the lost block (TrialResult::slots_lost_above_mm
+  // and the rest), pooled by cause over the losses that recorded it.
+  struct Approach {
+    std::vector<double> above_mm, aside_mm, vz_mm_s, vxy_mm_s;
+  };
+  std::map<std::string, Approach> slots_lost_approach;
 };
 
 TrialDigest digest(const std::vector<TrialResult>& trials);

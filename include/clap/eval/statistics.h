@@ -77,6 +77,11 @@ struct TrialResult {
   std::vector<double> slots_lost_s;
   std::vector<int> slots_lost_slot;
   std::vector<double> slots_lost_nearest_mm;
+  // ... and how it came (SlotLoss::nearest_above_mm, nearest_aside_mm,
+  // nearest_vz_mm_s, nearest_vxy_mm_s): onto the block or against it, coming
+  // down or sweeping across. Empty in trials written before they were recorded.
+  std::vector<double> slots_lost_above_mm, slots_lost_aside_mm;
+  std::vector<double> slots_lost_vz_mm_s, slots_lost_vxy_mm_s;
 };
 
 // The paper reports alignment error only at or above this success rate (Table I).

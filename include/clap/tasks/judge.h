@@ -242,6 +242,15 @@ struct SlotLoss {
   int block = -1;       // the block that filled it on the tick before
   SlotLossCause cause = SlotLossCause::kOther;
   double nearest_mm = 0.0;  // nearest the block came, over the look-back: the held block's centre (kHeldBlock), else the nearer of it and the lip (0: neither seen)
+  // How that nearest thing came at it, on the first tick it was that near,
+  // from the lost block's centre: how high above it (80: a block resting on
+  // it, 0: a block beside it, 40: a lip on its top face) and how far aside
+  // (horizontally), and how it moved over that tick (mm/s): vertically
+  // (negative: coming down) and horizontally. A block brought down onto what
+  // stands shows as a height near 80 and a descent; one swept against it as a
+  // height under 80 and a horizontal speed. All 0 when neither was seen.
+  double nearest_above_mm = 0.0, nearest_aside_mm = 0.0;
+  double nearest_vz_mm_s = 0.0, nearest_vxy_mm_s = 0.0;
 };
 std::vector<SlotLoss> slot_losses(const TrialRecord& record);
 

@@ -145,14 +145,29 @@ TEST(CompareRuns, SlotsLostAreCountedByCause) {
     t.slots_lost = std::move(lost);
     return t;
   };
-  const RunDigest r = digest_run("A", {losing(trial("P4", 'E'), {"held_block", "support_lost", "held_block"}),
-                                       losing(trial("P2", 'E'), {"cup"}), trial("P2", 'F')});
+  // The P4 trial says how each came; the P2 one was written before that was recorded.
+  TrialResult p4 = losing(trial("P4", 'E'), {"held_block", "support_lost", "held_block"});
+  p4.slots_lost_above_mm = {80.0, 0.0, 40.0};
+  p4.slots_lost_aside_mm = {0.0, 5.0, 20.0};
+  p4.slots_lost_vz_mm_s = {-300.0, 0.0, -100.0};
+  p4.slots_lost_vxy_mm_s = {0.0, 0.0, 60.0};
+  const RunDigest r = digest_run("A", {p4, losing(trial("P2", 'E'), {"cup"}), trial("P2", 'F')});
   EXPECT_EQ(r.all.slots_lost, (std::map<std::string, int>{{"cup", 1}, {"held_block", 2}, {"support_lost", 1}}));
   EXPECT_EQ(r.by_task.at("P2").slots_lost, (std::map<std::string, int>{{"cup", 1}}));
+  ASSERT_EQ(r.all.slots_lost_approach.count("held_block"), 1u);
+  EXPECT_EQ(r.all.slots_lost_approach.at("held_block").above_mm, (std::vector<double>{80.0, 40.0}));
+  EXPECT_EQ(r.all.slots_lost_approach.at("support_lost").vz_mm_s, (std::vector<double>{0.0}));
+  EXPECT_EQ(r.all.slots_lost_approach.count("cup"), 0u);
   const std::string md = comparison_markdown({r});
   EXPECT_NE(md.find("Slots lost, by what took the block out (tasks::slot_losses): cup 1, held_block 2, support_lost 1."),
             std::string::npos)
       << md;
+  EXPECT_NE(md.find("How the carried block's centre came at the block it took out (2 losses; median (quartiles), "
+                    "at its nearest): 60 (50 to 70) mm above its centre, 10 (5 to 15) mm aside; moving -200 (-250 to "
+                    "-150) mm/s vertically, 30 (15 to 45) mm/s horizontally."),
+            std::string::npos)
+      << md;
+  EXPECT_EQ(md.find("the empty cup's lip"), std::string::npos) << md;  // none recorded how
 }
 
 // A folder with no trials, and a corrupt line, are errors that say where:

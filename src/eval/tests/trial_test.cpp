@@ -271,6 +271,10 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.slots_lost_s = {12.5, 12.5};
   t.slots_lost_slot = {1, 3};
   t.slots_lost_nearest_mm = {85.0, 85.0};
+  t.slots_lost_above_mm = {78.0, 1.5};
+  t.slots_lost_aside_mm = {12.0, 84.0};
+  t.slots_lost_vz_mm_s = {-210.0, 0.0};
+  t.slots_lost_vxy_mm_s = {35.0, 0.0};
   const TrialResult back = trial_from_json(to_json(t));
   EXPECT_EQ(back.central_presses, 4);
   EXPECT_EQ(back.central_presses_sealed, 1);
@@ -295,6 +299,10 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.slots_lost_s, t.slots_lost_s);
   EXPECT_EQ(back.slots_lost_slot, t.slots_lost_slot);
   EXPECT_EQ(back.slots_lost_nearest_mm, t.slots_lost_nearest_mm);
+  EXPECT_EQ(back.slots_lost_above_mm, t.slots_lost_above_mm);
+  EXPECT_EQ(back.slots_lost_aside_mm, t.slots_lost_aside_mm);
+  EXPECT_EQ(back.slots_lost_vz_mm_s, t.slots_lost_vz_mm_s);
+  EXPECT_EQ(back.slots_lost_vxy_mm_s, t.slots_lost_vxy_mm_s);
   EXPECT_EQ(back.presses, 3);
   EXPECT_EQ(back.first_press_lateral_mm, 31.5);
   EXPECT_EQ(back.first_press_height_mm, -0.25);
@@ -312,7 +320,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
                           "central_press_lowest_mm", "central_press_lowest_commanded_mm",
                           "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "set_down_grasp_yaw_deg", "drops",
                           "slots", "slots_filled", "slots_filled_most", "slots_lost", "slots_lost_s",
-                          "slots_lost_slot", "slots_lost_nearest_mm"})
+                          "slots_lost_slot", "slots_lost_nearest_mm", "slots_lost_above_mm",
+                          "slots_lost_aside_mm", "slots_lost_vz_mm_s", "slots_lost_vxy_mm_s"})
     old.erase(key);
   const TrialResult from_old = trial_from_json(old);
   EXPECT_EQ(from_old.presses, 0);
@@ -323,6 +332,7 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_TRUE(from_old.set_down_lateral_mm.empty());
   EXPECT_EQ(from_old.drops, 0);
   EXPECT_TRUE(from_old.slots_lost.empty());
+  EXPECT_TRUE(from_old.slots_lost_above_mm.empty());
 }
 
 }  // namespace

@@ -355,6 +355,56 @@ TEST(SlotLosses, EachLossIsTracedToWhatCameNear) {
   EXPECT_STREQ(to_string(SlotLossCause::kSupportLost), "support_lost");
 }
 
+TEST(SlotLosses, SayWhereWhatCameNearestCameFrom) {
+  auto s = scene_with_pad(Task::kP4, Colours::kPoly, 0.35, 0.0, 0.0);
+  const auto goals = goal_poses(s);
+  TrialRecord r;
+  r.scene = s;
+  const Pose aside = pose_from_xyz_yaw(0.1, -0.3, kHalfEdgeM, 0.0);
+  const Pose set_aside = pose_from_xyz_yaw(0.1, 0.3, kHalfEdgeM, 0.0);
+  for (int t = 0; t < 100; ++t) {
+    TrialStep st;
+    st.time_s = t / 30.0;
+    st.blocks = {goals[0], goals[1], goals[1], aside};
+    if (t < 40) {
+      // Block 2 carried straight down onto block 1 at 10 mm a tick, coming to
+      // rest on it at t = 20; block 1 leaves its slot at t = 22.
+      st.held_block = 2;
+      st.blocks[2].position.z += 0.08 + 0.01 * std::max(0, 20 - t);
+      st.tool.position = st.blocks[2].position;
+      st.tool.position.z += kHalfEdgeM;
+    } else {
+      // Then set aside, and the empty cup's lip swept across block 0's top
+      // face at 5 mm a tick (150 mm/s): it goes on the tick after the lip
+      // came 20 mm short of its centre (t = 76), at t = 77.
+      st.blocks[2] = set_aside;
+      st.tool.position = goals[0].position;
+      st.tool.position.y += -0.2 + 0.005 * (t - 40);
+      st.tool.position.z += kHalfEdgeM;
+    }
+    if (t >= 22) st.blocks[1].position.x += 0.05;
+    if (t >= 77) st.blocks[0].position.y += 0.05;
+    r.steps.push_back(st);
+  }
+  const std::vector<SlotLoss> losses = slot_losses(r);
+  ASSERT_EQ(losses.size(), 2u);
+  EXPECT_EQ(losses[0].slot, 1);
+  EXPECT_EQ(losses[0].cause, SlotLossCause::kHeldBlock);
+  EXPECT_NEAR(losses[0].time_s, 22 / 30.0, 1e-9);
+  EXPECT_NEAR(losses[0].nearest_mm, 80.0, 1e-6);
+  EXPECT_NEAR(losses[0].nearest_above_mm, 80.0, 1e-6);  // resting on it ...
+  EXPECT_NEAR(losses[0].nearest_aside_mm, 0.0, 1e-6);
+  EXPECT_NEAR(losses[0].nearest_vz_mm_s, -300.0, 1e-6);  // ... arrived coming down
+  EXPECT_NEAR(losses[0].nearest_vxy_mm_s, 0.0, 1e-6);
+  EXPECT_EQ(losses[1].slot, 0);
+  EXPECT_EQ(losses[1].cause, SlotLossCause::kCup);
+  EXPECT_NEAR(losses[1].time_s, 77 / 30.0, 1e-9);
+  EXPECT_NEAR(losses[1].nearest_above_mm, 40.0, 1e-6);  // on its top face ...
+  EXPECT_NEAR(losses[1].nearest_aside_mm, 20.0, 1e-6);
+  EXPECT_NEAR(losses[1].nearest_vz_mm_s, 0.0, 1e-6);
+  EXPECT_NEAR(losses[1].nearest_vxy_mm_s, 150.0, 1e-6);  // ... swept across it
+}
+
 TEST(PressGeometry, OneEntryPerSuctionOnsetMeasuredOnTheTopFace) {
   const auto s = random_scene(Task::kP1, Colours::kMono, 4).spec;
   TrialRecord r = trial(s, /*seals=*/false, /*keeps_sucking=*/false);
