@@ -229,8 +229,8 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
       if (it == r.all.slots_lost_approach.end() || it->second.above_mm.empty()) continue;
       const TrialDigest::Approach& a = it->second;
       md << "How " << (std::string(cause) == "cup" ? "the empty cup's lip" : "the carried block's centre")
-         << " came at the block it took out (" << a.above_mm.size()
-         << " losses; median (quartiles), at its nearest): " << median_and_quartiles(a.above_mm) << " mm above its centre, "
+         << " came at the block it took out (" << a.above_mm.size() << (a.above_mm.size() == 1 ? " loss" : " losses")
+         << "; median (quartiles), at its nearest): " << median_and_quartiles(a.above_mm) << " mm above its centre, "
          << median_and_quartiles(a.aside_mm) << " mm aside; moving " << median_and_quartiles(a.vz_mm_s)
          << " mm/s vertically, " << median_and_quartiles(a.vxy_mm_s) << " mm/s horizontally.\n\n";
     }
