@@ -67,6 +67,7 @@ struct EvalArgs {
   double budget_scale = 1.0, smoothing_s = clap::eval::kDefaultTargetSmoothingS;
   double noise_scale = 1.0;
   double perception_error_mm = 0.0;
+  double side_gap_mm = 0.0;
 };
 
 void run_eval(const EvalArgs& a) {
@@ -85,6 +86,9 @@ void run_eval(const EvalArgs& a) {
   if (!(a.perception_error_mm >= 0)) throw CommandError("--perception-error must be >= 0 mm");
   if (a.perception_error_mm > 0 && !a.expert) throw CommandError("--perception-error is the scripted expert's: give --expert");
   source.expert_perception_error_m = a.perception_error_mm * 1e-3;
+  if (!(a.side_gap_mm >= 0)) throw CommandError("--side-gap must be >= 0 mm");
+  if (a.side_gap_mm > 0 && !a.expert) throw CommandError("--side-gap is the scripted expert's: give --expert");
+  source.expert_side_gap_m = a.side_gap_mm * 1e-3;
   eval::SettingSpec setting;
   std::tie(setting.task, setting.colours) = parse_setting(a.task, a.colours);
   setting.trials = a.trials;
@@ -130,6 +134,7 @@ void run_eval(const EvalArgs& a) {
                              {"target_smoothing_s", a.smoothing_s},
                              {"noise_scale", a.noise_scale},
                              {"perception_error_mm", a.perception_error_mm},
+                             {"side_gap_mm", a.side_gap_mm},
                              {"executed_steps", a.executed_steps},
                              {"contact_steps", a.contact_steps},
                              {"release_steps", a.release_steps},
@@ -332,6 +337,7 @@ struct PerceptionSweepArgs {
   std::string tasks = "P1,P2,P4", errors = "0,2,4,6,8,10,12,15,20", colours = "mono", out;
   int trials = 20;
   std::uint64_t seed = 0;
+  double side_gap_mm = 0.0;
 };
 
 // The scripted expert given a perception error of each size in turn
@@ -348,6 +354,7 @@ void run_perception_sweep(const PerceptionSweepArgs& a) {
     errors_mm.push_back(v);
   }
   if (errors_mm.empty()) throw CommandError("--errors lists no size");
+  if (!(a.side_gap_mm >= 0)) throw CommandError("--side-gap must be >= 0 mm");
   eval::SettingSpec base;
   try {
     base.colours = clap::sim::colours_from_string(a.colours);
@@ -382,6 +389,7 @@ void run_perception_sweep(const PerceptionSweepArgs& a) {
       source.expert = true;
       source.seed = a.seed;
       source.expert_perception_error_m = e * 1e-3;
+      source.expert_side_gap_m = a.side_gap_mm * 1e-3;
       eval::ArtefactOptions quiet;
       quiet.progress = false;  // one table row a point instead
       const auto r = eval::evaluate_setting(source, setting, quiet);
@@ -402,7 +410,7 @@ void run_perception_sweep(const PerceptionSweepArgs& a) {
   clap::write_text_atomically(out / "sweep.csv", csv.str());
   plot.save_png(out / "sweep.png");
   const nlohmann::json config = {{"tasks", a.tasks}, {"errors_mm", errors_mm}, {"colours", a.colours},
-                                 {"trials", a.trials}, {"seed", a.seed}};
+                                 {"trials", a.trials}, {"seed", a.seed}, {"side_gap_mm", a.side_gap_mm}};
   clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
   std::printf("\nsweep: %s, %s\n", (out / "sweep.csv").c_str(), (out / "sweep.png").c_str());
 }
@@ -497,6 +505,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                   "with --expert: each block and the goal layout seen this far off (mm, Gaussian per axis, "
                   "fixed per trial), to ask how precisely a policy must see")
         ->capture_default_str();
+    c->add_option("--side-gap", a.side_gap_mm,
+                  "with --expert: aim P4's side-by-side slots this far apart (mm), so that a set-down that errs "
+                  "towards the block beside does not land on its edge")
+        ->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_flag("--json", a.json, "print the summary as one JSON object");
     c->callback([] { run_eval(a); });
@@ -524,6 +536,8 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--colours", a.colours, "mono or poly")->capture_default_str();
     c->add_option("--trials", a.trials, "scenes per point")->capture_default_str()->check(CLI::PositiveNumber);
     c->add_option("--seed", a.seed, "scene, simulator and error seed")->capture_default_str();
+    c->add_option("--side-gap", a.side_gap_mm, "aim P4's side-by-side slots this far apart (mm; clap eval --side-gap)")
+        ->capture_default_str();
     c->callback([] { run_perception_sweep(a); });
   }
   {

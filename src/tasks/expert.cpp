@@ -284,7 +284,16 @@ Pose ScriptedExpert::goal_of(int block) const {
     return pose_from_xyz_yaw(under.position.x, under.position.y,
                              under.position.z + sim::kBlockEdgeM, yaw_of(under));
   }
-  Pose goal = goal_poses(robot_.scene())[static_cast<std::size_t>(s)];
+  const std::vector<Pose> goals = goal_poses(robot_.scene());
+  Pose goal = goals[static_cast<std::size_t>(s)];
+  if (slot.side_neighbour >= 0 && config_.side_gap_m > 0.0) {
+    // Away from the slot beside, by half the gap (ExpertConfig::side_gap_m).
+    const Vec3& beside = goals[static_cast<std::size_t>(slot.side_neighbour)].position;
+    const double dx = goal.position.x - beside.x, dy = goal.position.y - beside.y;
+    const double apart = std::hypot(dx, dy);
+    goal.position.x += 0.5 * config_.side_gap_m * dx / apart;
+    goal.position.y += 0.5 * config_.side_gap_m * dy / apart;
+  }
   goal.position.x += goal_error_.x;
   goal.position.y += goal_error_.y;
   return goal;

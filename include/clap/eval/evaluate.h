@@ -44,6 +44,7 @@ struct PolicySource {
   double noise_scale = 1.0;          // policy::NativePolicy::Options::noise_scale
   int euler_steps = 0;               // policy::NativePolicy::Options::euler_steps (0: the checkpoint's)
   double expert_perception_error_m = 0.0;  // tasks::ExpertConfig::perception_error_m
+  double expert_side_gap_m = 0.0;          // tasks::ExpertConfig::side_gap_m
 };
 
 // Owns whichever policy a trial uses: the checkpoint's NativePolicy, loaded

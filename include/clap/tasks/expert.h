@@ -138,6 +138,13 @@ struct ExpertConfig {
   // in the cup is read through the same error, so a pick off centre by it is
   // not corrected at the place.
   double perception_error_m = 0.0;
+  // Assembly: first-layer slots with a side neighbour (P4's) are aimed this
+  // far apart (m), each moved away from the other by half, and the blocks
+  // stacked on them follow. P4's slots touch, so a flush set-down that errs
+  // towards the block beside lands on its edge and pushes it out (the E
+  // class; docs/results.md); a gap trades that for an alignment error of
+  // the gap's size, within P4's 40 mm tolerance. 0: flush, as the slots are.
+  double side_gap_m = 0.0;
   // Assembly, for an arm handed over mid-task (Recording::kTakeoverPatch,
   // kPlaceTakeoverPatch): the first move stays at the cup's own height
   // instead of rising to the transit height first, so the correction is the

@@ -199,6 +199,22 @@ TEST(ScriptedExpert, SetsTheBlockDownAsFarOffAsItSeesWrong) {
   EXPECT_EQ(run_expert_trial(scene, opt).goal_perception_error.x, g.x);
 }
 
+TEST(ScriptedExpert, LeavesTheGapItIsToldBetweenP4sStacks) {
+  const auto scene = random_scene(sim::Task::kP4, sim::Colours::kPoly, 1).spec;
+  auto opt = fast_options();
+  opt.sim.seed = 1;
+  opt.expert.side_gap_m = 0.010;
+  const ExpertTrialOutcome out = run_expert_trial(scene, opt);
+  ASSERT_TRUE(out.verdict.success) << out.verdict.reason;
+  // The first-layer blocks (slots 0 and 1) stand 10 mm further apart than
+  // the slots' 80 mm, and the corner pairs across the gap say so.
+  const auto& settled = out.record.settled;
+  const double apart = std::hypot(settled[0].position.x - settled[1].position.x,
+                                  settled[0].position.y - settled[1].position.y);
+  EXPECT_NEAR(apart, 0.090, 0.003);
+  EXPECT_NEAR(out.verdict.error_mm, 10.0, 3.0);
+}
+
 TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
   const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
   auto opt = fast_options();
