@@ -67,7 +67,7 @@ struct EvalArgs {
   double budget_scale = 1.0, smoothing_s = clap::eval::kDefaultTargetSmoothingS;
   double noise_scale = 1.0;
   double perception_error_mm = 0.0;
-  double side_gap_mm = 0.0;
+  double side_gap_mm = 0.0, side_approach_mm = 0.0;
 };
 
 void run_eval(const EvalArgs& a) {
@@ -87,8 +87,12 @@ void run_eval(const EvalArgs& a) {
   if (a.perception_error_mm > 0 && !a.expert) throw CommandError("--perception-error is the scripted expert's: give --expert");
   source.expert_perception_error_m = a.perception_error_mm * 1e-3;
   if (!(a.side_gap_mm >= 0)) throw CommandError("--side-gap must be >= 0 mm");
+  if (!(a.side_approach_mm >= 0)) throw CommandError("--side-approach must be >= 0 mm");
   if (a.side_gap_mm > 0 && !a.expert) throw CommandError("--side-gap is the scripted expert's: give --expert");
   source.expert_side_gap_m = a.side_gap_mm * 1e-3;
+  if (!(a.side_approach_mm >= 0)) throw CommandError("--side-approach must be >= 0 mm");
+  if (a.side_approach_mm > 0 && !a.expert) throw CommandError("--side-approach is the scripted expert's: give --expert");
+  source.expert_side_approach_m = a.side_approach_mm * 1e-3;
   eval::SettingSpec setting;
   std::tie(setting.task, setting.colours) = parse_setting(a.task, a.colours);
   setting.trials = a.trials;
@@ -135,6 +139,7 @@ void run_eval(const EvalArgs& a) {
                              {"noise_scale", a.noise_scale},
                              {"perception_error_mm", a.perception_error_mm},
                              {"side_gap_mm", a.side_gap_mm},
+                             {"side_approach_mm", a.side_approach_mm},
                              {"executed_steps", a.executed_steps},
                              {"contact_steps", a.contact_steps},
                              {"release_steps", a.release_steps},
@@ -337,7 +342,7 @@ struct PerceptionSweepArgs {
   std::string tasks = "P1,P2,P4", errors = "0,2,4,6,8,10,12,15,20", colours = "mono", out;
   int trials = 20;
   std::uint64_t seed = 0;
-  double side_gap_mm = 0.0;
+  double side_gap_mm = 0.0, side_approach_mm = 0.0;
 };
 
 // The scripted expert given a perception error of each size in turn
@@ -390,6 +395,7 @@ void run_perception_sweep(const PerceptionSweepArgs& a) {
       source.seed = a.seed;
       source.expert_perception_error_m = e * 1e-3;
       source.expert_side_gap_m = a.side_gap_mm * 1e-3;
+      source.expert_side_approach_m = a.side_approach_mm * 1e-3;
       eval::ArtefactOptions quiet;
       quiet.progress = false;  // one table row a point instead
       const auto r = eval::evaluate_setting(source, setting, quiet);
@@ -410,7 +416,8 @@ void run_perception_sweep(const PerceptionSweepArgs& a) {
   clap::write_text_atomically(out / "sweep.csv", csv.str());
   plot.save_png(out / "sweep.png");
   const nlohmann::json config = {{"tasks", a.tasks}, {"errors_mm", errors_mm}, {"colours", a.colours},
-                                 {"trials", a.trials}, {"seed", a.seed}, {"side_gap_mm", a.side_gap_mm}};
+                                 {"trials", a.trials}, {"seed", a.seed}, {"side_gap_mm", a.side_gap_mm},
+                                 {"side_approach_mm", a.side_approach_mm}};
   clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
   std::printf("\nsweep: %s, %s\n", (out / "sweep.csv").c_str(), (out / "sweep.png").c_str());
 }
@@ -509,6 +516,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                   "with --expert: aim P4's side-by-side slots this far apart (mm), so that a set-down that errs "
                   "towards the block beside does not land on its edge")
         ->capture_default_str();
+    c->add_option("--side-approach", a.side_approach_mm,
+                  "with --expert: bring a block down this far (mm) outside a P4 slot with a block beside it, "
+                  "and move it in at the hover")
+        ->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_flag("--json", a.json, "print the summary as one JSON object");
     c->callback([] { run_eval(a); });
@@ -537,6 +548,9 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--trials", a.trials, "scenes per point")->capture_default_str()->check(CLI::PositiveNumber);
     c->add_option("--seed", a.seed, "scene, simulator and error seed")->capture_default_str();
     c->add_option("--side-gap", a.side_gap_mm, "aim P4's side-by-side slots this far apart (mm; clap eval --side-gap)")
+        ->capture_default_str();
+    c->add_option("--side-approach", a.side_approach_mm,
+                  "bring P4's second first-layer block down this far outside its slot (mm; clap eval --side-approach)")
         ->capture_default_str();
     c->callback([] { run_perception_sweep(a); });
   }

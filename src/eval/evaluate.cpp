@@ -304,6 +304,7 @@ policy::Policy& PolicyFactory::for_robot(const sim::SimRobot& robot) {
   cfg.seed = source_.seed;
   cfg.perception_error_m = source_.expert_perception_error_m;
   cfg.side_gap_m = source_.expert_side_gap_m;
+  cfg.side_approach_m = source_.expert_side_approach_m;
   expert_ = std::make_unique<tasks::ScriptedExpert>(robot, cfg);
   return *expert_;
 }

@@ -391,8 +391,26 @@ void ScriptedExpert::plan_after_seal(int block) {
   double cup = yaw_of(goal) - rel_yaw;
   cup = goal_azimuth + symmetric_yaw_residual(goal_azimuth, cup, 4);
   const double cc = std::cos(cup), cs = std::sin(cup);
-  const double cup_x = goal.position.x - (cc * lx - cs * ly);
-  const double cup_y = goal.position.y - (cs * lx + cc * ly);
+  double cup_x = goal.position.x - (cc * lx - cs * ly);
+  double cup_y = goal.position.y - (cs * lx + cc * ly);
+  if (config_.side_approach_m > 0.0 && config_.mode == ExpertMode::kAssemble) {
+    // Come down outside the slot, away from a block standing beside it
+    // (ExpertConfig::side_approach_m); plan_place() moves it in at the hover.
+    const GoalSlot slot = goal_slots(robot_.scene().task)[static_cast<std::size_t>(slot_of(block))];
+    if (slot.side_neighbour >= 0) {
+      const Vec3 beside = goal_poses(robot_.scene())[static_cast<std::size_t>(slot.side_neighbour)].position;
+      const auto poses = robot_.block_poses();
+      const bool standing = std::any_of(poses.begin(), poses.end(), [&](const Pose& p) {
+        return &p - poses.data() != block && geom::dist(p.position, beside) < kSlotCaptureM;
+      });
+      const double out_x = goal.position.x - beside.x, out_y = goal.position.y - beside.y;
+      const double apart = std::hypot(out_x, out_y);
+      if (standing && apart > 1e-6) {
+        cup_x += config_.side_approach_m * out_x / apart;
+        cup_y += config_.side_approach_m * out_y / apart;
+      }
+    }
+  }
   const double support_top = goal.position.z - kHalfEdgeM;
   const double hover_z = support_top + kPlaceHoverM + hang;
   double carry_z = std::max({kCarryTransitZ, tool.position.z + 0.015, hover_z});

@@ -45,6 +45,7 @@ struct PolicySource {
   int euler_steps = 0;               // policy::NativePolicy::Options::euler_steps (0: the checkpoint's)
   double expert_perception_error_m = 0.0;  // tasks::ExpertConfig::perception_error_m
   double expert_side_gap_m = 0.0;          // tasks::ExpertConfig::side_gap_m
+  double expert_side_approach_m = 0.0;     // tasks::ExpertConfig::side_approach_m
 };
 
 // Owns whichever policy a trial uses: the checkpoint's NativePolicy, loaded

@@ -145,6 +145,12 @@ struct ExpertConfig {
   // class; docs/results.md); a gap trades that for an alignment error of
   // the gap's size, within P4's 40 mm tolerance. 0: flush, as the slots are.
   double side_gap_m = 0.0;
+  // Assembly: a block whose first-layer slot has a block standing beside it
+  // (P4's second) comes down this far (m) outside its slot, away from that
+  // block, and is moved in at the hover, its bottom kPlaceHoverM over the
+  // pad: an inward error then meets the standing block's side low down
+  // instead of landing on its top edge on the way down. 0: straight down.
+  double side_approach_m = 0.0;
   // Assembly, for an arm handed over mid-task (Recording::kTakeoverPatch,
   // kPlaceTakeoverPatch): the first move stays at the cup's own height
   // instead of rising to the transit height first, so the correction is the

@@ -215,6 +215,33 @@ TEST(ScriptedExpert, LeavesTheGapItIsToldBetweenP4sStacks) {
   EXPECT_NEAR(out.verdict.error_mm, 10.0, 3.0);
 }
 
+TEST(ScriptedExpert, BringsP4sSecondBlockDownOutsideItsSlotWhenToldTo) {
+  const auto scene = random_scene(sim::Task::kP4, sim::Colours::kPoly, 1).spec;
+  auto opt = fast_options();
+  opt.sim.seed = 1;
+  // Where block 1 (slot 1, beside block 0) was when its bottom first came
+  // below block 0's top: beside it by the 80 mm of the slots, plus the offset.
+  auto apart_when_below_its_top = [&](double side_approach_m) {
+    opt.expert.side_approach_m = side_approach_m;
+    const ExpertTrialOutcome out = run_expert_trial(scene, opt);
+    EXPECT_TRUE(out.verdict.success) << out.verdict.reason;
+    bool carried_above = false;  // the carry, on its way from the pick
+    for (const TrialStep& st : out.record.steps) {
+      if (st.held_block != 1) continue;
+      const Pose& carried = st.blocks[1];
+      const Pose& standing = st.blocks[0];
+      const bool above = carried.position.z - kHalfEdgeM > standing.position.z + kHalfEdgeM;
+      if (carried_above && !above)
+        return std::hypot(carried.position.x - standing.position.x, carried.position.y - standing.position.y);
+      carried_above = carried_above || above;
+    }
+    ADD_FAILURE() << "block 1 never came below block 0's top while held";
+    return 0.0;
+  };
+  EXPECT_NEAR(apart_when_below_its_top(0.0), 0.080, 0.003);
+  EXPECT_NEAR(apart_when_below_its_top(0.010), 0.090, 0.003);
+}
+
 TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
   const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
   auto opt = fast_options();
