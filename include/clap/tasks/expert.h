@@ -142,8 +142,10 @@ struct ExpertConfig {
   // far apart (m), each moved away from the other by half, and the blocks
   // stacked on them follow. P4's slots touch, so a flush set-down that errs
   // towards the block beside lands on its edge and pushes it out (the E
-  // class; docs/results.md); a gap trades that for an alignment error of
-  // the gap's size, within P4's 40 mm tolerance. 0: flush, as the slots are.
+  // class). A gap gives that error room but costs an alignment error of its
+  // size and half of it off each end's 10 mm clearance to the pad's edge:
+  // measured, it trades the knock-downs for overhangs (docs/results.md;
+  // side_approach_m does better). 0: flush, as the slots are.
   double side_gap_m = 0.0;
   // Assembly: a block whose first-layer slot has a block standing beside it
   // (P4's second) comes down this far (m) outside its slot, away from that
