@@ -397,7 +397,7 @@ void ScriptedExpert::plan_after_seal(int block) {
     // Come down outside the slot, away from a block standing beside it
     // (ExpertConfig::side_approach_m); plan_place() moves it in at the hover.
     const GoalSlot slot = goal_slots(robot_.scene().task)[static_cast<std::size_t>(slot_of(block))];
-    if (slot.side_neighbour >= 0) {
+    if (slot.side_neighbour >= 0 && slot.layer == 0) {
       const Vec3 beside = goal_poses(robot_.scene())[static_cast<std::size_t>(slot.side_neighbour)].position;
       const auto poses = robot_.block_poses();
       const bool standing = std::any_of(poses.begin(), poses.end(), [&](const Pose& p) {

@@ -151,7 +151,9 @@ struct ExpertConfig {
   // (P4's second) comes down this far (m) outside its slot, away from that
   // block, and is moved in at the hover, its bottom kPlaceHoverM over the
   // pad: an inward error then meets the standing block's side low down
-  // instead of landing on its top edge on the way down. 0: straight down.
+  // instead of landing on its top edge on the way down. Not the second
+  // layer: a block standing on a block is pushed off by the move in
+  // (docs/results.md). 0: straight down.
   double side_approach_m = 0.0;
   // Assembly, for an arm handed over mid-task (Recording::kTakeoverPatch,
   // kPlaceTakeoverPatch): the first move stays at the cup's own height

@@ -219,27 +219,32 @@ TEST(ScriptedExpert, BringsP4sSecondBlockDownOutsideItsSlotWhenToldTo) {
   const auto scene = random_scene(sim::Task::kP4, sim::Colours::kPoly, 1).spec;
   auto opt = fast_options();
   opt.sim.seed = 1;
-  // Where block 1 (slot 1, beside block 0) was when its bottom first came
-  // below block 0's top: beside it by the 80 mm of the slots, plus the offset.
-  auto apart_when_below_its_top = [&](double side_approach_m) {
-    opt.expert.side_approach_m = side_approach_m;
-    const ExpertTrialOutcome out = run_expert_trial(scene, opt);
-    EXPECT_TRUE(out.verdict.success) << out.verdict.reason;
+  // How far the carried block was from the one standing beside its slot
+  // (on the same support) when its bottom came down to within 12 mm of that
+  // support (the hover leaves 8), on its way there.
+  auto apart_near_the_support = [&](const ExpertTrialOutcome& out, int carried_block, int standing_block) {
     bool carried_above = false;  // the carry, on its way from the pick
     for (const TrialStep& st : out.record.steps) {
-      if (st.held_block != 1) continue;
-      const Pose& carried = st.blocks[1];
-      const Pose& standing = st.blocks[0];
-      const bool above = carried.position.z - kHalfEdgeM > standing.position.z + kHalfEdgeM;
-      if (carried_above && !above)
+      if (st.held_block != carried_block) continue;
+      const Pose& carried = st.blocks[static_cast<std::size_t>(carried_block)];
+      const Pose& standing = st.blocks[static_cast<std::size_t>(standing_block)];
+      const double over_support = carried.position.z - standing.position.z;  // both bottoms
+      if (carried_above && over_support < 0.012)
         return std::hypot(carried.position.x - standing.position.x, carried.position.y - standing.position.y);
-      carried_above = carried_above || above;
+      carried_above = carried_above || over_support > 0.015;
     }
-    ADD_FAILURE() << "block 1 never came below block 0's top while held";
+    ADD_FAILURE() << "block " << carried_block << " never came down beside block " << standing_block;
     return 0.0;
   };
-  EXPECT_NEAR(apart_when_below_its_top(0.0), 0.080, 0.003);
-  EXPECT_NEAR(apart_when_below_its_top(0.010), 0.090, 0.003);
+  const ExpertTrialOutcome straight = run_expert_trial(scene, opt);
+  ASSERT_TRUE(straight.verdict.success) << straight.verdict.reason;
+  EXPECT_NEAR(apart_near_the_support(straight, 1, 0), 0.080, 0.003);  // the slots' 80 mm
+  opt.expert.side_approach_m = 0.010;
+  const ExpertTrialOutcome outside = run_expert_trial(scene, opt);
+  ASSERT_TRUE(outside.verdict.success) << outside.verdict.reason;
+  EXPECT_NEAR(apart_near_the_support(outside, 1, 0), 0.090, 0.003);  // ... plus the 10 mm
+  // The second layer's last block (slot 3, beside block 2) still comes straight down.
+  EXPECT_NEAR(apart_near_the_support(outside, 3, 2), 0.080, 0.003);
 }
 
 TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
