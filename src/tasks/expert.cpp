@@ -289,10 +289,7 @@ Pose ScriptedExpert::goal_of(int block) const {
   if (slot.side_neighbour >= 0 && config_.side_gap_m > 0.0) {
     // Away from the slot beside, by half the gap (ExpertConfig::side_gap_m).
     const Vec3& beside = goals[static_cast<std::size_t>(slot.side_neighbour)].position;
-    const double dx = goal.position.x - beside.x, dy = goal.position.y - beside.y;
-    const double apart = std::hypot(dx, dy);
-    goal.position.x += 0.5 * config_.side_gap_m * dx / apart;
-    goal.position.y += 0.5 * config_.side_gap_m * dy / apart;
+    goal.position = geom::add(goal.position, geom::horizontal_step_away(beside, goal.position, 0.5 * config_.side_gap_m));
   }
   goal.position.x += goal_error_.x;
   goal.position.y += goal_error_.y;
@@ -403,11 +400,10 @@ void ScriptedExpert::plan_after_seal(int block) {
       const bool standing = std::any_of(poses.begin(), poses.end(), [&](const Pose& p) {
         return &p - poses.data() != block && geom::dist(p.position, beside) < kSlotCaptureM;
       });
-      const double out_x = goal.position.x - beside.x, out_y = goal.position.y - beside.y;
-      const double apart = std::hypot(out_x, out_y);
-      if (standing && apart > 1e-6) {
-        cup_x += config_.side_approach_m * out_x / apart;
-        cup_y += config_.side_approach_m * out_y / apart;
+      if (standing) {
+        const Vec3 out = geom::horizontal_step_away(beside, goal.position, config_.side_approach_m);
+        cup_x += out.x;
+        cup_y += out.y;
       }
     }
   }

@@ -38,6 +38,13 @@ inline Vec3 scale(const Vec3& a, double s) { return {a.x * s, a.y * s, a.z * s};
 inline double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
 inline double dist(const Vec3& a, const Vec3& b) { return norm(sub(a, b)); }
+// A horizontal move of `length` from `at` directly away from `from` (zero
+// where they share x and y).
+inline Vec3 horizontal_step_away(const Vec3& from, const Vec3& at, double length) {
+  const double dx = at.x - from.x, dy = at.y - from.y, apart = std::hypot(dx, dy);
+  if (apart <= 1e-9) return {0.0, 0.0, 0.0};
+  return {length * dx / apart, length * dy / apart, 0.0};
+}
 
 // Wraps an angle to (-pi, pi].
 inline double wrap_pi(double a) {
