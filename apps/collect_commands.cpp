@@ -46,6 +46,7 @@ struct CollectArgs {
   int image_px = 96;
   double fovea_zoom = 0.0;
   double max_seconds = 0.0;
+  double side_approach_mm = 0.0;
   std::uint64_t seed = 0;
   fs::path out;
 };
@@ -102,7 +103,8 @@ nlohmann::json expert_json(const tasks::ExpertConfig& e) {
           {"press_depth_m", e.press_depth_m},   {"wait_seal_s", e.wait_seal_s},
           {"release_s", e.release_s},           {"max_grasp_attempts", e.max_grasp_attempts},
           {"detour_clearance_m", e.detour_clearance_m},
-          {"disassembly_turns_at_pick", e.disassembly_turns_at_pick}};
+          {"disassembly_turns_at_pick", e.disassembly_turns_at_pick},
+          {"side_approach_m", e.side_approach_m}};
 }
 
 nlohmann::json operator_json(const OperatorConfig& o) {
@@ -350,11 +352,18 @@ void add_collect(CLI::App& app) {
                   "also record the head camera's window around the cup (\"fovea\") at this zoom, 1-16; 0 = none")
       ->check(CLI::Range(0.0, clap::sim::kMaxFoveaZoom));
   cmd->add_option("--max-seconds", a.max_seconds, "time budget of one demonstration (0 = by block count)");
+  cmd->add_option("--side-approach", a.side_approach_mm,
+                  "a block whose P4 first-layer slot has a block beside it comes down this far (mm) outside it and "
+                  "moves in at the hover; a disassembly leaves it that way, so reversed it approaches so too "
+                  "(clap eval --expert --side-approach)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->callback([] {
     RecordOptions base;
     base.image_px = a.image_px;
     base.fovea_zoom = a.fovea_zoom;
     base.max_seconds = a.max_seconds;
+    base.expert.side_approach_m = 1e-3 * a.side_approach_mm;
     base.correction_offset_min_m = 1e-3 * a.correction_offsets_mm.at(0);
     base.correction_offset_max_m = 1e-3 * a.correction_offsets_mm.at(1);
     base.correction_dwell_s = a.correction_dwell_s;

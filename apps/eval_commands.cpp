@@ -90,7 +90,6 @@ void run_eval(const EvalArgs& a) {
   if (!(a.side_approach_mm >= 0)) throw CommandError("--side-approach must be >= 0 mm");
   if (a.side_gap_mm > 0 && !a.expert) throw CommandError("--side-gap is the scripted expert's: give --expert");
   source.expert_side_gap_m = a.side_gap_mm * 1e-3;
-  if (!(a.side_approach_mm >= 0)) throw CommandError("--side-approach must be >= 0 mm");
   if (a.side_approach_mm > 0 && !a.expert) throw CommandError("--side-approach is the scripted expert's: give --expert");
   source.expert_side_approach_m = a.side_approach_mm * 1e-3;
   eval::SettingSpec setting;

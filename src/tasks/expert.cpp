@@ -36,6 +36,12 @@ CupWaypoint lerp(const CupWaypoint& a, const CupWaypoint& b, double s) {
 
 double xy_distance(const Vec3& a, double x, double y) { return std::hypot(a.x - x, a.y - y); }
 
+// The set-down: the descent goes this far past the support, so that the
+// compliant hold gives way and the block sits flat; the horizontal move that
+// aligns the block over it at the hover takes this long.
+constexpr double kPlaceOvershootM = 0.002;
+constexpr double kPlaceAlignS = 0.4;
+
 }  // namespace
 
 const char* to_string(ExpertPhase p) {
@@ -153,6 +159,18 @@ Pose ScriptedExpert::seen_block_pose(int block) const {
   p.position.x += e.x;
   p.position.y += e.y;
   return p;
+}
+
+Vec3 ScriptedExpert::side_approach_offset(int block, int slot_index, const Vec3& at) const {
+  if (config_.side_approach_m <= 0.0) return {};
+  const GoalSlot slot = goal_slots(robot_.scene().task)[static_cast<std::size_t>(slot_index)];
+  if (slot.side_neighbour < 0 || slot.layer != 0) return {};
+  const Vec3 beside = goal_poses(robot_.scene())[static_cast<std::size_t>(slot.side_neighbour)].position;
+  const auto poses = robot_.block_poses();
+  const bool standing = std::any_of(poses.begin(), poses.end(), [&](const Pose& p) {
+    return &p - poses.data() != block && geom::dist(p.position, beside) < kSlotCaptureM;
+  });
+  return standing ? geom::horizontal_step_away(beside, at, config_.side_approach_m) : Vec3{};
 }
 
 namespace {
@@ -390,22 +408,12 @@ void ScriptedExpert::plan_after_seal(int block) {
   const double cc = std::cos(cup), cs = std::sin(cup);
   double cup_x = goal.position.x - (cc * lx - cs * ly);
   double cup_y = goal.position.y - (cs * lx + cc * ly);
-  if (config_.side_approach_m > 0.0 && config_.mode == ExpertMode::kAssemble) {
+  if (config_.mode == ExpertMode::kAssemble) {
     // Come down outside the slot, away from a block standing beside it
     // (ExpertConfig::side_approach_m); plan_place() moves it in at the hover.
-    const GoalSlot slot = goal_slots(robot_.scene().task)[static_cast<std::size_t>(slot_of(block))];
-    if (slot.side_neighbour >= 0 && slot.layer == 0) {
-      const Vec3 beside = goal_poses(robot_.scene())[static_cast<std::size_t>(slot.side_neighbour)].position;
-      const auto poses = robot_.block_poses();
-      const bool standing = std::any_of(poses.begin(), poses.end(), [&](const Pose& p) {
-        return &p - poses.data() != block && geom::dist(p.position, beside) < kSlotCaptureM;
-      });
-      if (standing) {
-        const Vec3 out = geom::horizontal_step_away(beside, goal.position, config_.side_approach_m);
-        cup_x += out.x;
-        cup_y += out.y;
-      }
-    }
+    const Vec3 out = side_approach_offset(block, slot_of(block), goal.position);
+    cup_x += out.x;
+    cup_y += out.y;
   }
   const double support_top = goal.position.z - kHalfEdgeM;
   const double hover_z = support_top + kPlaceHoverM + hang;
@@ -414,6 +422,25 @@ void ScriptedExpert::plan_after_seal(int block) {
   carry_from_handover_ = false;
 
   CupWaypoint start = CupWaypoint::at(tool.position.x, tool.position.y, tool.position.z, yaw_tool);
+  if (config_.mode == ExpertMode::kDisassemble) {
+    // Leave a first-layer slot with a block standing beside it outwards, low
+    // (ExpertConfig::side_approach_m): up to the assembly's hover height,
+    // then away from that block, then up. Reversed (eq. 8) it is the
+    // assembly's approach from outside: down outside the slot, in at the
+    // hover, down onto the pad. In a built structure block i stands in slot i.
+    const Vec3 out = side_approach_offset(block, block, b.position);
+    if (out.x != 0.0 || out.y != 0.0) {
+      CupWaypoint clear = start;
+      clear.z += kPlaceHoverM + kPlaceOvershootM;  // the assembly's last descent, undone
+      push({ExpertPhase::kLift, block, start, clear, false, {},
+            static_cast<int>(std::max(0.5 / kDt, seg_ticks(start, clear))), SuctionCode::kSuck, false});
+      const Vec3 p = geom::add(clear.position(), out);
+      CupWaypoint slid = CupWaypoint::at(p.x, p.y, p.z, clear.yaw());
+      push({ExpertPhase::kLift, block, clear, slid, false, {}, static_cast<int>(kPlaceAlignS / kDt),
+            SuctionCode::kSuck, false});
+      start = slid;
+    }
+  }
   CupWaypoint lifted = start;
   lifted.z = carry_z;
   push({ExpertPhase::kLift, block, start, lifted, false, {},
@@ -529,14 +556,14 @@ void ScriptedExpert::plan_place(int block, const robot::Observation& /*obs*/) {
   const double cup_y = goal.position.y + s * rx + c * ry;
   // Down until the block's bottom meets its support (a little further: the
   // compliant hold gives way and the block sits flat).
-  const double cup_z = tool.position.z + (goal.position.z - b.position.z) - 0.002;
+  const double cup_z = tool.position.z + (goal.position.z - b.position.z) - kPlaceOvershootM;
 
   const CupWaypoint from = last_waypoint();
   CupWaypoint aligned = CupWaypoint::at(cup_x, cup_y, from.z, yaw_tool + dyaw);
   CupWaypoint down = aligned;
   down.z = cup_z;
   if (geom::dist(from.position(), aligned.position()) > 5e-4 || std::fabs(dyaw) > 1e-3)
-    push({ExpertPhase::kPlaceDescend, block, from, aligned, false, {}, static_cast<int>(0.4 / kDt),
+    push({ExpertPhase::kPlaceDescend, block, from, aligned, false, {}, static_cast<int>(kPlaceAlignS / kDt),
           SuctionCode::kSuck, false});
   push({ExpertPhase::kPlaceDescend, block, aligned, down, false, {},
         static_cast<int>(std::max(0.5 / kDt, seg_ticks(aligned, down))), SuctionCode::kSuck,

@@ -153,7 +153,10 @@ struct ExpertConfig {
   // pad: an inward error then meets the standing block's side low down
   // instead of landing on its top edge on the way down. Not the second
   // layer: a block standing on a block is pushed off by the move in
-  // (docs/results.md). 0: straight down.
+  // (docs/results.md). Disassembly: such a block leaves its slot the same
+  // way backwards (up to the hover height, out by this much, then up), so
+  // that the reversed demonstration (eq. 8) approaches as the assembly does.
+  // 0: straight down and up.
   double side_approach_m = 0.0;
   // Assembly, for an arm handed over mid-task (Recording::kTakeoverPatch,
   // kPlaceTakeoverPatch): the first move stays at the cup's own height
@@ -231,6 +234,11 @@ class ScriptedExpert final : public policy::Policy {
   CupWaypoint last_waypoint() const;
   Pose goal_of(int block) const;
   Pose seen_block_pose(int block) const;  // the block's pose through perception_error_m
+  // ExpertConfig::side_approach_m for `block` at first-layer slot `slot`:
+  // the horizontal step from `at` away from a block standing in the slot
+  // beside; zero when the slot has none beside, is not on the pad, or the
+  // setting is 0.
+  Vec3 side_approach_offset(int block, int slot, const Vec3& at) const;
   std::vector<int> order() const;
   std::vector<int> slot_order() const;    // the goal slots in the order they are filled (assembly)
   int slot_of(int block) const;           // the goal slot a block fills (assembly)
