@@ -247,18 +247,19 @@ TEST(ScriptedExpert, BringsP4sSecondBlockDownOutsideItsSlotWhenToldTo) {
   EXPECT_NEAR(apart_near_the_support(outside, 3, 2), 0.080, 0.003);
 }
 
-// How far the carried block was from the one standing beside its slot (on
-// the same support) when its bottom first rose 12 mm above that support (the
-// hover height is 8) on its way up from it.
-double apart_leaving_the_support(const ExpertTrialOutcome& out, int carried_block, int standing_block) {
+// Where a carried block first rose 12 mm above where it stood at the start
+// (the hover height is 8), on its way up: its horizontal distance from where
+// block `from` stood at the start (itself, or the block beside it).
+double where_it_rose_from(const ExpertTrialOutcome& out, int block, int from) {
+  const auto b = static_cast<std::size_t>(block);
+  const Pose& start = out.record.steps.front().blocks[b];
+  const Pose& reference = out.record.steps.front().blocks[static_cast<std::size_t>(from)];
   for (const TrialStep& st : out.record.steps) {
-    if (st.held_block != carried_block) continue;
-    const Pose& carried = st.blocks[static_cast<std::size_t>(carried_block)];
-    const Pose& standing = st.blocks[static_cast<std::size_t>(standing_block)];
-    if (carried.position.z - standing.position.z > 0.012)
-      return std::hypot(carried.position.x - standing.position.x, carried.position.y - standing.position.y);
+    const Pose& p = st.blocks[b];
+    if (st.held_block == block && p.position.z - start.position.z > 0.012)
+      return std::hypot(p.position.x - reference.position.x, p.position.y - reference.position.y);
   }
-  ADD_FAILURE() << "block " << carried_block << " never rose from beside block " << standing_block;
+  ADD_FAILURE() << "block " << block << " never rose from where it stood";
   return 0.0;
 }
 
@@ -270,23 +271,16 @@ TEST(ScriptedExpert, TakesP4sSecondBlockOutOfItsSlotSidewaysWhenToldTo) {
   opt.expert.mode = ExpertMode::kDisassemble;
   const ExpertTrialOutcome straight = run_expert_trial(built, opt);
   ASSERT_TRUE(straight.disassembled);
-  EXPECT_NEAR(apart_leaving_the_support(straight, 1, 0), 0.080, 0.003);  // straight up: the slots' 80 mm
+  EXPECT_NEAR(where_it_rose_from(straight, 1, 0), 0.080, 0.003);  // straight up: the slots' 80 mm
   opt.expert.side_approach_m = 0.010;
   const ExpertTrialOutcome sideways = run_expert_trial(built, opt);
   ASSERT_TRUE(sideways.disassembled);
-  EXPECT_NEAR(apart_leaving_the_support(sideways, 1, 0), 0.090, 0.003);  // out 10 mm first
+  EXPECT_NEAR(where_it_rose_from(sideways, 1, 0), 0.090, 0.003);  // out 10 mm first
   // The second layer's block beside another (slot 3, beside block 2) still
   // rises straight up, and so does the first-layer block taken last, with
   // nothing left beside it.
-  EXPECT_NEAR(apart_leaving_the_support(sideways, 3, 2), 0.080, 0.003);
-  const Pose& slot_0 = sideways.record.steps.front().blocks[0];
-  for (const TrialStep& st : sideways.record.steps) {
-    const Pose& p = st.blocks[0];
-    if (st.held_block == 0 && p.position.z - slot_0.position.z > 0.012) {
-      EXPECT_LT(std::hypot(p.position.x - slot_0.position.x, p.position.y - slot_0.position.y), 0.003);
-      break;
-    }
-  }
+  EXPECT_NEAR(where_it_rose_from(sideways, 3, 2), 0.080, 0.003);
+  EXPECT_LT(where_it_rose_from(sideways, 0, 0), 0.003);
 }
 
 TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
