@@ -20,6 +20,15 @@ ExpertTrialOptions fast_options() {
   return o;
 }
 
+ExpertTrialOptions fast_disassembly_options() {
+  ExpertTrialOptions o = fast_options();
+  o.expert.mode = ExpertMode::kDisassemble;
+  return o;
+}
+
+// The P4 structure of scene seed 3, built by hand (reverse-order acquisition).
+sim::SceneSpec built_p4() { return built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec); }
+
 void expect_success(sim::Task task, std::uint64_t seed) {
   const auto scene = random_scene(task, sim::Colours::kPoly, seed).spec;
   auto opt = fast_options();
@@ -266,9 +275,8 @@ double where_it_rose_from(const ExpertTrialOutcome& out, int block, int from) {
 // The disassembly mirrors the assembly's approach from outside, so that the
 // reversed demonstration (eq. 8) shows it.
 TEST(ScriptedExpert, TakesP4sSecondBlockOutOfItsSlotSidewaysWhenToldTo) {
-  const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
-  auto opt = fast_options();
-  opt.expert.mode = ExpertMode::kDisassemble;
+  const auto built = built_p4();
+  auto opt = fast_disassembly_options();
   const ExpertTrialOutcome straight = run_expert_trial(built, opt);
   ASSERT_TRUE(straight.disassembled);
   EXPECT_NEAR(where_it_rose_from(straight, 1, 0), 0.080, 0.003);  // straight up: the slots' 80 mm
@@ -284,9 +292,8 @@ TEST(ScriptedExpert, TakesP4sSecondBlockOutOfItsSlotSidewaysWhenToldTo) {
 }
 
 TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
-  const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
-  auto opt = fast_options();
-  opt.expert.mode = ExpertMode::kDisassemble;
+  const auto built = built_p4();
+  auto opt = fast_disassembly_options();
   const ExpertTrialOutcome out = run_expert_trial(built, opt);
   EXPECT_TRUE(out.disassembled);
   // Strict reverse order: the first time each block is held.
@@ -302,9 +309,8 @@ TEST(ScriptedExpert, DisassemblesABuiltStructureInReverseOrder) {
 // 90 deg, degrees) at each let-go of a disassembly: what the reversed
 // demonstration (eq. 8) meets that block with.
 std::vector<double> wrist_turn_at_each_let_go(bool turns_at_pick) {
-  const auto built = built_structure(random_scene(sim::Task::kP4, sim::Colours::kPoly, 3).spec);
-  auto opt = fast_options();
-  opt.expert.mode = ExpertMode::kDisassemble;
+  const auto built = built_p4();
+  auto opt = fast_disassembly_options();
   opt.expert.disassembly_turns_at_pick = turns_at_pick;
   std::vector<double> turns;
   int held = -1;
