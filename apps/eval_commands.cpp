@@ -243,18 +243,22 @@ void run_demo(const DemoArgs& a) {
 }
 
 struct AimProbeArgs {
-  std::string checkpoint, task = "P1", colours = "mono", out, move = "cup";
+  std::string checkpoint, task = "P1", colours = "mono", out, move = "cup", phase = "press";
   bool expert = false;
   int scenes = 10, lead = 10, threads = 1;
   double offset_mm = 15.0;
   std::uint64_t seed = 0;
 };
 
-// eval::probe_aim: where the policy plans the press from the expert's hover
-// and from it moved sideways; prints each hover and the medians.
+// eval::probe_aim: where the policy plans the press (or the set-down) from
+// the expert's hover and from it moved sideways; prints each hover and the medians.
 void run_aim_probe(const AimProbeArgs& a) {
   if (a.expert == !a.checkpoint.empty()) throw CommandError("give exactly one of --checkpoint CKPT or --expert");
   if (!(a.offset_mm > 0)) throw CommandError("--offset must be > 0 mm");
+  const bool set_down = eval::aim_phase_from_string(a.phase) == eval::AimPhase::kSetDown;
+  if (set_down && a.move != "cup") throw CommandError("--phase set-down moves the cup only (--move cup)");
+  // The expert re-plans at its hover gate, so its first chunk from a carry plans no let-go.
+  if (set_down && a.expert) throw CommandError("--phase set-down probes a checkpoint: the expert plans its let-go only at its next chunk");
   eval::AimProbeSpec spec;
   std::tie(spec.task, spec.colours) = parse_setting(a.task, a.colours);
   spec.scenes = a.scenes;
@@ -262,6 +266,7 @@ void run_aim_probe(const AimProbeArgs& a) {
   spec.lead = a.lead;
   spec.offset_m = a.offset_mm * 1e-3;
   spec.move = eval::aim_move_from_string(a.move);
+  spec.phase = eval::aim_phase_from_string(a.phase);
   const bool block = spec.move == eval::AimMove::kBlock;
   eval::PolicySource source;
   source.expert = a.expert;
@@ -281,11 +286,19 @@ void run_aim_probe(const AimProbeArgs& a) {
     return factory->for_robot(robot);
   };
   const eval::AimProbeResult r = eval::probe_aim(provider, spec);
-  std::printf("# %s, %s %s: the planned press (the chunk's first sucking target) from the expert's hover %d "
-              "frames before its first press, and with %s moved %.0f mm along +-x and +-y; mm from the face "
-              "centre as it lies\n", name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead,
-              block ? "the pressed block" : "the cup", a.offset_mm);
-  std::printf("# scene  move_x  move_y   cup_x   cup_y  press_step  press_x  press_y  press_lateral\n");
+  if (set_down) {
+    std::printf("# %s, %s %s: the planned let-go (where the chunk's first releasing step puts the held block's "
+                "centre) from the expert's carry %d frames before it lets go, and with the cup, block held, moved "
+                "%.0f mm along +-x and +-y; mm from the slot's centre (cup_x, cup_y: the held block's)\n",
+                name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead, a.offset_mm);
+    std::printf("# scene  move_x  move_y   cup_x   cup_y  let_go_step  let_go_x  let_go_y  let_go_lateral\n");
+  } else {
+    std::printf("# %s, %s %s: the planned press (the chunk's first sucking target) from the expert's hover %d "
+                "frames before its first press, and with %s moved %.0f mm along +-x and +-y; mm from the face "
+                "centre as it lies\n", name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead,
+                block ? "the pressed block" : "the cup", a.offset_mm);
+    std::printf("# scene  move_x  move_y   cup_x   cup_y  press_step  press_x  press_y  press_lateral\n");
+  }
   std::ostringstream jsonl;
   for (const auto& s : r.samples) {
     std::printf("%7d %7.1f %7.1f %7.1f %7.1f", s.scene, 1e3 * s.offset.x, 1e3 * s.offset.y, 1e3 * s.cup.x, 1e3 * s.cup.y);
@@ -307,14 +320,17 @@ void run_aim_probe(const AimProbeArgs& a) {
   };
   const auto unmoved = scaled(r.press_lateral(false)), moved = scaled(r.press_lateral(true));
   const auto follow = clap::data::quartiles(r.follow());
-  std::printf("# planned press from the face centre (median, q25-q75): from the hover %.1f mm (%.1f-%.1f, %zu "
-              "presses), moved %.1f mm (%.1f-%.1f, %zu)\n",
-              unmoved.median, unmoved.q25, unmoved.q75, unmoved.count, moved.median, moved.q25, moved.q75, moved.count);
-  std::printf("# follow (%s): median %.2f (%.2f-%.2f, %zu moves); %d scenes without a press to probe, %d moves %s\n",
-              block ? "1: the press moves with the block, it aims; 0: it stays below the cup"
-                    : "1: the press moves with the arm, 0: it stays on the block",
-              follow.median, follow.q25, follow.q75, follow.count, r.scenes_without_press, r.unreachable,
-              block ? "into another block" : "out of reach");
+  const char* planned = set_down ? "let-go" : "press";
+  std::printf("# planned %s from the %s centre (median, q25-q75): from the hover %.1f mm (%.1f-%.1f, %zu "
+              "%ss), moved %.1f mm (%.1f-%.1f, %zu)\n",
+              planned, set_down ? "slot's" : "face", unmoved.median, unmoved.q25, unmoved.q75, unmoved.count, planned,
+              moved.median, moved.q25, moved.q75, moved.count);
+  std::printf("# follow (%s): median %.2f (%.2f-%.2f, %zu moves); %d scenes without a %s to probe, %d moves %s\n",
+              set_down ? "1: the let-go moves with the arm, it sets down below itself; 0: it stays on the slot"
+              : block  ? "1: the press moves with the block, it aims; 0: it stays below the cup"
+                       : "1: the press moves with the arm, 0: it stays on the block",
+              follow.median, follow.q25, follow.q75, follow.count, r.scenes_without_press, planned, r.unreachable,
+              set_down ? "out of reach or the block lost" : block ? "into another block" : "out of reach");
   if (!a.out.empty()) {
     const fs::path out(a.out);
     fs::create_directories(out);
@@ -322,7 +338,7 @@ void run_aim_probe(const AimProbeArgs& a) {
     const nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert}, {"task", a.task},
                                    {"colours", a.colours},       {"scenes", a.scenes}, {"seed", a.seed},
                                    {"lead", a.lead},             {"offset_mm", a.offset_mm},
-                                   {"move", a.move},
+                                   {"move", a.move},             {"phase", a.phase},
                                    {"settle_s", spec.settle_s}};
     clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
     const nlohmann::json summary = {{"press_lateral_mm_median", unmoved.median},
@@ -565,7 +581,7 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--colours", a.colours, "mono or poly")->capture_default_str();
     c->add_option("--scenes", a.scenes, "evaluation scenes from --seed")->capture_default_str()->check(CLI::PositiveNumber);
     c->add_option("--seed", a.seed, "scene and flow-noise seed")->capture_default_str();
-    c->add_option("--lead", a.lead, "frames before the expert's first press to take its hover at")
+    c->add_option("--lead", a.lead, "frames before the expert's first press (set-down: its first let-go) to take its hover at")
         ->capture_default_str()->check(CLI::Range(1, 90));
     c->add_option("--offset", a.offset_mm, "how far the hover (or the block) is moved sideways, mm")
         ->capture_default_str();
@@ -574,6 +590,11 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                   "pressed block beside the cup, arm unmoved; follow 1 = sees it and aims)")
         ->capture_default_str()
         ->check(CLI::IsMember({"cup", "block"}));
+    c->add_option("--phase", a.phase,
+                  "what is probed: press (the empty cup onto a block) or set-down (the carried block onto its "
+                  "slot, from the expert's carry --lead frames before it lets go; follow 1 = sets down below itself)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"press", "set-down"}));
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_option("--out", a.out, "write samples.jsonl, summary.json and config.json here");
     c->callback([] { run_aim_probe(a); });

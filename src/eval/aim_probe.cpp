@@ -101,7 +101,128 @@ AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const Joi
   return s;
 }
 
+// The expert's carry `lead` frames before its first release of a held
+// block: the actions it applied up to there (replayed, they bring the scene
+// back to that tick), the block, and the centre of the slot it let it go on.
+struct SetDownHover {
+  std::vector<robot::Action> lead_in;
+  int block = -1;
+  Vec3 slot;
+};
+
+std::optional<SetDownHover> expert_set_down(const sim::SceneSpec& scene, const AimProbeSpec& spec) {
+  tasks::ExpertTrialOptions options;
+  options.sim = spec.sim;
+  options.sim.image_width = options.sim.image_height = 0;  // physics only: replayed below with the cameras
+  options.sim.fovea_zoom = 0;
+  std::vector<robot::Action> applied;
+  std::optional<SetDownHover> hover;
+  int held = -1;  // the block held under suction on the tick before
+  tasks::run_expert_trial(scene, options, [&](const sim::SimRobot& robot, const tasks::ExpertTick& tick) {
+    const int t = static_cast<int>(applied.size());
+    applied.push_back(robot.last_applied());
+    if (!hover && held >= 0 && tick.command == SuctionCode::kRelease && t - spec.lead >= 1) {
+      SetDownHover h;
+      h.lead_in.assign(applied.begin(), applied.begin() + (t - spec.lead));
+      h.block = held;
+      const Vec3 at = robot.block_pose(held).position;
+      double nearest = std::numeric_limits<double>::infinity();
+      for (const Pose& goal : tasks::goal_poses(scene)) {
+        const double d = std::hypot(goal.position.x - at.x, goal.position.y - at.y);
+        if (d < nearest) nearest = d, h.slot = goal.position;
+      }
+      hover = std::move(h);
+    }
+    held = tick.command == SuctionCode::kSuck ? tick.held_block : -1;
+  });
+  return hover;
+}
+
+// `p` (world) carried from the tool frame `from` into the tool frame `to`.
+Vec3 carried_with_tool(const Vec3& p, const kinematics::Transform& from, const kinematics::Transform& to) {
+  const Vec3 d = minus(p, from.position);
+  const auto& r = from.rotation;
+  const double lx = r[0][0] * d.x + r[1][0] * d.y + r[2][0] * d.z;  // R^T d
+  const double ly = r[0][1] * d.x + r[1][1] * d.y + r[2][1] * d.z;
+  const double lz = r[0][2] * d.x + r[1][2] * d.y + r[2][2] * d.z;
+  const auto& q = to.rotation;
+  return {to.position.x + q[0][0] * lx + q[0][1] * ly + q[0][2] * lz,
+          to.position.y + q[1][0] * lx + q[1][1] * ly + q[1][2] * lz,
+          to.position.z + q[2][0] * lx + q[2][1] * ly + q[2][2] * lz};
+}
+
+// The chunk's planned let-go from the expert's carry, the arm moved by
+// `offset` (block held) and at rest; nullopt when the block was lost first.
+std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::SimRobot& robot,
+                                                 const SetDownHover& hover, const Vec3& offset,
+                                                 const AimProbeSpec& spec, bool& unreachable) {
+  robot.reset();
+  for (const robot::Action& a : hover.lead_in) robot.step(a);
+  const JointVector q0 = robot.q();
+  const auto tool = robot.config().tool;
+  JointVector q1 = q0;
+  if (offset.x != 0 || offset.y != 0) {
+    kinematics::Transform beside = kinematics::forward_kinematics(q0, kinematics::Frame::kTool, tool);
+    beside.position.x += offset.x;
+    beside.position.y += offset.y;
+    kinematics::IkOptions ik;
+    ik.tool = tool;
+    const auto solved = kinematics::inverse_kinematics(beside, q0, ik);
+    if (!solved.success) {
+      unreachable = true;
+      return std::nullopt;
+    }
+    q1 = solved.q;
+  }
+  // Moved (or held where it is, for the unmoved hover: the same time at rest), sucking.
+  const int move_ticks = std::max(1, static_cast<int>(std::lround(spec.move_s / kControlPeriodS)));
+  const int rest_ticks = std::max(1, static_cast<int>(std::lround(spec.settle_s / kControlPeriodS)));
+  robot::Action a;
+  a.suction = SuctionCode::kSuck;
+  for (int k = 1; k <= move_ticks + rest_ticks; ++k) {
+    const double u = std::min(1.0, static_cast<double>(k) / move_ticks);
+    for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = q0[j] + (q1[j] - q0[j]) * u;
+    robot.step(a);
+  }
+  if (robot.held_block() != hover.block) {
+    unreachable = true;
+    return std::nullopt;
+  }
+  const robot::Observation observation = robot.observe();
+  policy.reset();
+  const policy::ActionChunk chunk = policy.infer(observation);
+  AimProbeSample s;
+  const Vec3 block = robot.block_pose(hover.block).position;
+  s.cup = minus(block, hover.slot);
+  bool sucking = false;
+  for (std::size_t k = 0; k < chunk.actions.size(); ++k) {
+    const SuctionCode code = chunk.actions[k].suction;
+    if (sucking && code == SuctionCode::kRelease) {
+      s.planned_press = true;
+      s.press_step = static_cast<int>(k);
+      const auto now = kinematics::forward_kinematics(observation.q, kinematics::Frame::kTool, tool);
+      const auto then = kinematics::forward_kinematics(chunk.actions[k].q_target, kinematics::Frame::kTool, tool);
+      s.press = minus(carried_with_tool(block, now, then), hover.slot);
+      break;
+    }
+    sucking = sucking || code == SuctionCode::kSuck;
+  }
+  return s;
+}
+
+std::vector<Vec3> probe_offsets(double o) {
+  return {Vec3{0, 0, 0}, Vec3{o, 0, 0}, Vec3{-o, 0, 0}, Vec3{0, o, 0}, Vec3{0, -o, 0}};
+}
+
 }  // namespace
+
+const char* to_string(AimPhase phase) { return phase == AimPhase::kSetDown ? "set-down" : "press"; }
+
+AimPhase aim_phase_from_string(const std::string& name) {
+  if (name == "press") return AimPhase::kPress;
+  if (name == "set-down") return AimPhase::kSetDown;
+  throw std::invalid_argument("aim probe: phase '" + name + "' is neither press nor set-down");
+}
 
 const char* to_string(AimMove move) { return move == AimMove::kBlock ? "block" : "cup"; }
 
@@ -141,10 +262,31 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
   if (spec.scenes < 1) throw std::invalid_argument("aim probe: scenes must be >= 1");
   if (spec.lead < 1) throw std::invalid_argument("aim probe: lead must be >= 1 frame");
   if (!(spec.offset_m > 0)) throw std::invalid_argument("aim probe: the offset must be > 0");
+  if (spec.phase == AimPhase::kSetDown && spec.move != AimMove::kCup)
+    throw std::invalid_argument("aim probe: the set-down is probed by moving the cup only");
   AimProbeResult result;
   const auto scenes = tasks::evaluation_scenes(spec.task, spec.colours, spec.scenes, spec.seed);
   for (int i = 0; i < spec.scenes; ++i) {
     const sim::SceneSpec& scene = scenes[static_cast<std::size_t>(i)].spec;
+    if (spec.phase == AimPhase::kSetDown) {
+      const auto hover = expert_set_down(scene, spec);
+      if (!hover) {
+        ++result.scenes_without_press;
+        continue;
+      }
+      sim::SimRobot robot(scene, spec.sim);
+      policy::Policy& policy = provider(robot);
+      for (const Vec3& offset : probe_offsets(spec.offset_m)) {
+        bool unreachable = false;
+        auto s = plan_set_down_from(policy, robot, *hover, offset, spec, unreachable);
+        result.unreachable += unreachable;
+        if (!s) continue;
+        s->scene = i;
+        s->offset = offset;
+        result.samples.push_back(*s);
+      }
+      continue;
+    }
     const auto hover = expert_hover(scene, spec);
     if (!hover) {
       ++result.scenes_without_press;
@@ -155,7 +297,7 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
     const auto tool = robot.config().tool;
     const kinematics::Transform at = kinematics::forward_kinematics(hover->q, kinematics::Frame::kTool, tool);
     const double o = spec.offset_m;
-    for (const Vec3& offset : {Vec3{0, 0, 0}, Vec3{o, 0, 0}, Vec3{-o, 0, 0}, Vec3{0, o, 0}, Vec3{0, -o, 0}}) {
+    for (const Vec3& offset : probe_offsets(o)) {
       JointVector q = hover->q;
       const bool moved = offset.x != 0 || offset.y != 0;
       Vec3 block_move{0, 0, 0};

@@ -26,6 +26,16 @@
 // is and aims) and 0 when it stays below the cup (it does not see the move, or
 // trusts the joints over it). Moving the cup moves both what the joints read
 // and what the cameras see; moving the block, only the latter.
+//
+// AimPhase::kSetDown asks the same of the set-down: the expert runs to `lead`
+// frames before its first release of a carried block (its hover over the
+// slot), the arm is moved sideways there with the block still held and let
+// come to rest, and the chunk's first releasing step is its planned let-go:
+// where that step's joint targets put the held block's centre (held as it
+// hangs at rest), measured from the centre of the slot the expert set it on.
+// follow is then 1 when the let-go moves with the arm (it sets the block
+// down below itself) and 0 when it stays on the slot (it aims). Only the cup
+// is moved for the set-down.
 #pragma once
 
 #include <cstdint>
@@ -46,19 +56,30 @@ enum class AimMove {
 const char* to_string(AimMove move);
 AimMove aim_move_from_string(const std::string& name);  // "cup" or "block"; throws std::invalid_argument
 
+enum class AimPhase {
+  kPress,    // the empty cup's press onto a block (the first suction onset)
+  kSetDown,  // the carried block's let-go onto its slot (the first release of a held block)
+};
+const char* to_string(AimPhase phase);
+AimPhase aim_phase_from_string(const std::string& name);  // "press" or "set-down"; throws std::invalid_argument
+
 struct AimProbeSpec {
   sim::Task task = sim::Task::kP1;
   sim::Colours colours = sim::Colours::kMono;
   int scenes = 10;           // evaluation scenes (tasks::evaluation_scenes) from `seed`
   std::uint64_t seed = 0;
-  int lead = 10;             // frames before the expert's first suction onset
+  AimPhase phase = AimPhase::kPress;
+  int lead = 10;             // frames before the expert's first suction onset (set-down: first release)
   double offset_m = 0.015;   // the sideways move of the cup (or the block)
-  AimMove move = AimMove::kCup;
-  double settle_s = 0.2;     // at rest there, suction released, before observing
+  AimMove move = AimMove::kCup;  // kSetDown: kCup only
+  double settle_s = 0.2;     // at rest there (press: suction released; set-down: still held) before observing
+  double move_s = 0.4;       // set-down: the move sideways, block held (the press's arm is put there at rest)
   sim::SimConfig sim;        // cameras as the policy reads them (image size, fovea)
 };
 
 // One hover the policy planned from: the expert's own (offset zero) or moved.
+// Set-down: "face" reads "slot", "cup" the held block's centre, and the
+// planned press the planned let-go of the block's centre.
 struct AimProbeSample {
   int scene = 0;
   Vec3 offset;                 // the move of the cup (or the block) from the expert's scene (m, world)
@@ -66,7 +87,7 @@ struct AimProbeSample {
   // (m): zero when the cup was moved, about `offset` when the block was.
   Vec3 face_shift;
   Vec3 cup;                    // the lip centre it came to rest at, from the face centre (m)
-  bool planned_press = false;  // some step of the chunk sucks
+  bool planned_press = false;  // some step of the chunk sucks (set-down: releases)
   int press_step = -1;         // the first that does
   Vec3 press;                  // that step's lip target, from the face centre as it lies (m)
   bool moved() const { return offset.x != 0 || offset.y != 0; }
@@ -74,9 +95,10 @@ struct AimProbeSample {
 
 struct AimProbeResult {
   std::vector<AimProbeSample> samples;
-  int scenes_without_press = 0;  // the expert never sucked, or too early for `lead`
+  int scenes_without_press = 0;  // the expert never sucked (set-down: let a carried block go), or too early for `lead`
   int unreachable = 0;           // moved hovers the inverse kinematics could not reach,
-                                 // or (kBlock) moves that would put the block into another
+                                 // or (kBlock) moves that would put the block into another,
+                                 // or (set-down) hovers the block was lost from before the chunk
 
   // Lateral distances (x, y) of the planned presses from the face centre, of
   // the unmoved (moved = false) or the moved hovers; metres.
@@ -89,8 +111,8 @@ struct AimProbeResult {
 
 // The policy comes from `provider` once per scene's robot (the scripted
 // expert reads that robot; a learned policy ignores it) and is reset before
-// each chunk. Throws std::invalid_argument for scenes < 1, lead < 1 or
-// offset <= 0.
+// each chunk. Throws std::invalid_argument for scenes < 1, lead < 1,
+// offset <= 0, or a set-down probe that moves the block.
 AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spec);
 
 }  // namespace clap::eval

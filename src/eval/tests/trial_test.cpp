@@ -5,9 +5,11 @@
 #include "clap/eval/aim_probe.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/trial.h"
+#include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/sim_robot.h"
 #include "clap/tasks/expert.h"
 #include "clap/tasks/scene_random.h"
+#include "clap/tasks/task_layout.h"
 
 namespace clap::eval {
 namespace {
@@ -236,6 +238,87 @@ TEST(AimProbe, MovingTheBlockTellsAimFromPressingBelowTheCupTheOtherWayRound) {
   for (double d : below_result.press_lateral(true)) EXPECT_GT(d, 0.012);
   EXPECT_EQ(aim_move_from_string("block"), AimMove::kBlock);
   EXPECT_THROW(aim_move_from_string("pad"), std::invalid_argument);
+}
+
+// Lets the held block go where it is: holds the measured joints, sucking,
+// and releases from step 3.
+class LetGoBelowItself final : public policy::Policy {
+ public:
+  policy::PolicyInfo info() const override { return {"let-go-below", "full", policy::StateSemantics::kPressure, policy::kChunkSize}; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    policy::ActionChunk c;
+    for (int k = 0; k < policy::kChunkSize; ++k)
+      c.actions.push_back({obs.q, k >= 3 ? SuctionCode::kRelease : SuctionCode::kSuck});
+    return c;
+  }
+};
+
+// Aims the set-down: moves the cup so that the held block comes over the
+// nearest goal slot (read from the simulator), and releases from step 10.
+class LetGoOnTheSlot final : public policy::Policy {
+ public:
+  explicit LetGoOnTheSlot(const sim::SimRobot& robot) : robot_(robot) {}
+  policy::PolicyInfo info() const override { return {"let-go-on-slot", "full", policy::StateSemantics::kPressure, policy::kChunkSize}; }
+  policy::ActionChunk infer(const robot::Observation& obs) override {
+    const Vec3 block = robot_.block_pose(robot_.held_block()).position;
+    Vec3 slot;
+    double nearest = 1e9;
+    for (const Pose& g : tasks::goal_poses(robot_.scene()))
+      if (std::hypot(g.position.x - block.x, g.position.y - block.y) < nearest)
+        nearest = std::hypot(g.position.x - block.x, g.position.y - block.y), slot = g.position;
+    kinematics::IkOptions ik;
+    ik.tool = robot_.config().tool;
+    kinematics::Transform over = kinematics::forward_kinematics(obs.q, kinematics::Frame::kTool, ik.tool);
+    over.position.x += slot.x - block.x;
+    over.position.y += slot.y - block.y;
+    const JointVector q = kinematics::inverse_kinematics(over, obs.q, ik).q;
+    policy::ActionChunk c;
+    for (int k = 0; k < policy::kChunkSize; ++k)
+      c.actions.push_back({q, k >= 10 ? SuctionCode::kRelease : SuctionCode::kSuck});
+    return c;
+  }
+
+ private:
+  const sim::SimRobot& robot_;
+};
+
+// The set-down probed the same way: a let-go where the block already hangs
+// moves with the arm (follow 1), one aimed at the slot stays on it (0).
+TEST(AimProbe, TellsASetDownAimedAtTheSlotFromOneBelowTheCup) {
+  AimProbeSpec spec = one_scene_probe(AimMove::kCup);
+  spec.phase = AimPhase::kSetDown;
+  LetGoBelowItself below;
+  std::unique_ptr<LetGoOnTheSlot> aims;
+  const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
+  const auto aims_result = probe_aim(
+      [&](const sim::SimRobot& robot) -> policy::Policy& {
+        aims = std::make_unique<LetGoOnTheSlot>(robot);
+        return *aims;
+      },
+      spec);
+  for (const auto* r : {&below_result, &aims_result}) {
+    EXPECT_EQ(r->scenes_without_press, 0);
+    EXPECT_EQ(r->unreachable, 0);
+    ASSERT_EQ(r->samples.size(), 5u);
+    ASSERT_EQ(r->follow().size(), 4u);
+    // The expert's carry, 10 frames before it lets go: the block over its slot.
+    EXPECT_LT(std::hypot(r->samples[0].cup.x, r->samples[0].cup.y), 0.003);
+    for (const auto& s : r->samples) {
+      ASSERT_TRUE(s.planned_press);
+      EXPECT_NEAR(s.cup.x - r->samples[0].cup.x, s.offset.x, 0.003);  // the block came to rest moved with the cup
+      EXPECT_NEAR(s.cup.y - r->samples[0].cup.y, s.offset.y, 0.003);
+    }
+  }
+  EXPECT_EQ(below_result.samples[0].press_step, 3);
+  EXPECT_EQ(aims_result.samples[0].press_step, 10);
+  for (double f : below_result.follow()) EXPECT_NEAR(f, 1.0, 0.1);
+  for (double f : aims_result.follow()) EXPECT_NEAR(f, 0.0, 0.1);
+  for (double d : below_result.press_lateral(true)) EXPECT_GT(d, 0.012);
+  for (double d : aims_result.press_lateral(true)) EXPECT_LT(d, 0.003);
+  EXPECT_EQ(aim_phase_from_string("set-down"), AimPhase::kSetDown);
+  EXPECT_THROW(aim_phase_from_string("carry"), std::invalid_argument);
+  spec.move = AimMove::kBlock;  // the set-down moves the cup only
+  EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec), std::invalid_argument);
 }
 
 TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
