@@ -92,6 +92,35 @@ TEST(Acquisition, ReversedDisassemblyEndsOnTheBuiltStructure) {
   EXPECT_NEAR(double(e.pressure.t_us.size()) / span_s, 300.0, 15.0);
 }
 
+// Through eq. (8): a P4 disassembly that takes the second first-layer block
+// out sideways (ExpertConfig::side_approach_m) becomes a demonstration that
+// brings it down outside its slot and moves it in at the hover.
+TEST(Acquisition, ReversedP4DemonstrationBringsTheSecondBlockDownOutsideWhenToldTo) {
+  // In the training episode: block 1's distance from block 0 on the last
+  // frame its centre is more than 12 mm above where it ends (the hover
+  // leaves 8): the end of its way down into slot 1 (privileged_state: cup
+  // tip xyz, pad x y yaw, then per block x y z yaw).
+  auto apart_coming_down = [](double side_approach_m) {
+    RecordResult r;
+    for (std::uint64_t seed = 1; seed < 6 && !r.ok; ++seed) {
+      RecordOptions o = fast(Recording::kReverseFull, seed);
+      o.task = sim::Task::kP4;
+      o.expert.side_approach_m = side_approach_m;
+      r = record_demonstration(o);
+    }
+    EXPECT_TRUE(r.ok) << r.why;
+    const auto& rows = r.episode.privileged_state;
+    if (!r.ok || rows.empty()) return 0.0;
+    const double end_z = rows.back()[6 + 4 + 2];
+    double apart = 0.0;
+    for (const auto& row : rows)
+      if (row[6 + 4 + 2] - end_z > 0.012) apart = std::hypot(row[6 + 4] - row[6], row[6 + 4 + 1] - row[6 + 1]);
+    return apart;
+  };
+  EXPECT_NEAR(apart_coming_down(0.0), 0.080, 0.003);    // straight down beside block 0
+  EXPECT_NEAR(apart_coming_down(0.010), 0.090, 0.003);  // 10 mm outside, then in
+}
+
 TEST(Acquisition, ForwardDemonstrationsDwellLongerThanReversed) {
   const RecordResult f = first_ok(Recording::kForwardFull);
   const RecordResult r = first_ok(Recording::kReverseFull);
