@@ -152,10 +152,11 @@ Vec3 carried_with_tool(const Vec3& p, const kinematics::Transform& from, const k
 }
 
 // The chunk's planned let-go from the expert's carry, the arm moved by
-// `offset` (block held) and at rest; nullopt when the block was lost first.
+// `offset` (block held) and at rest; nullopt when the moved carry is out of
+// reach or the block was lost before the chunk.
 std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::SimRobot& robot,
                                                  const SetDownHover& hover, const Vec3& offset,
-                                                 const AimProbeSpec& spec, bool& unreachable) {
+                                                 const AimProbeSpec& spec) {
   robot.reset();
   for (const robot::Action& a : hover.lead_in) robot.step(a);
   const JointVector q0 = robot.q();
@@ -168,10 +169,7 @@ std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::Si
     kinematics::IkOptions ik;
     ik.tool = tool;
     const auto solved = kinematics::inverse_kinematics(beside, q0, ik);
-    if (!solved.success) {
-      unreachable = true;
-      return std::nullopt;
-    }
+    if (!solved.success) return std::nullopt;
     q1 = solved.q;
   }
   // Moved (or held where it is, for the unmoved hover: the same time at rest), sucking.
@@ -184,10 +182,7 @@ std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::Si
     for (int j = 0; j < kNumArmJoints; ++j) a.q_target[j] = q0[j] + (q1[j] - q0[j]) * u;
     robot.step(a);
   }
-  if (robot.held_block() != hover.block) {
-    unreachable = true;
-    return std::nullopt;
-  }
+  if (robot.held_block() != hover.block) return std::nullopt;
   const robot::Observation observation = robot.observe();
   policy.reset();
   const policy::ActionChunk chunk = policy.infer(observation);
@@ -277,10 +272,11 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
       sim::SimRobot robot(scene, spec.sim);
       policy::Policy& policy = provider(robot);
       for (const Vec3& offset : probe_offsets(spec.offset_m)) {
-        bool unreachable = false;
-        auto s = plan_set_down_from(policy, robot, *hover, offset, spec, unreachable);
-        result.unreachable += unreachable;
-        if (!s) continue;
+        auto s = plan_set_down_from(policy, robot, *hover, offset, spec);
+        if (!s) {
+          ++result.unreachable;
+          continue;
+        }
         s->scene = i;
         s->offset = offset;
         result.samples.push_back(*s);
