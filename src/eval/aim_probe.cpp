@@ -292,8 +292,7 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
     policy::Policy& policy = provider(robot);
     const auto tool = robot.config().tool;
     const kinematics::Transform at = kinematics::forward_kinematics(hover->q, kinematics::Frame::kTool, tool);
-    const double o = spec.offset_m;
-    for (const Vec3& offset : probe_offsets(o)) {
+    for (const Vec3& offset : probe_offsets(spec.offset_m)) {
       JointVector q = hover->q;
       const bool moved = offset.x != 0 || offset.y != 0;
       Vec3 block_move{0, 0, 0};
