@@ -255,18 +255,18 @@ struct AimProbeArgs {
 void run_aim_probe(const AimProbeArgs& a) {
   if (a.expert == !a.checkpoint.empty()) throw CommandError("give exactly one of --checkpoint CKPT or --expert");
   if (!(a.offset_mm > 0)) throw CommandError("--offset must be > 0 mm");
-  const bool set_down = eval::aim_phase_from_string(a.phase) == eval::AimPhase::kSetDown;
+  eval::AimProbeSpec spec;
+  spec.phase = eval::aim_phase_from_string(a.phase);
+  const bool set_down = spec.phase == eval::AimPhase::kSetDown;
   if (set_down && a.move != "cup") throw CommandError("--phase set-down moves the cup only (--move cup)");
   // The expert re-plans at its hover gate, so its first chunk from a carry plans no let-go.
   if (set_down && a.expert) throw CommandError("--phase set-down probes a checkpoint: the expert plans its let-go only at its next chunk");
-  eval::AimProbeSpec spec;
   std::tie(spec.task, spec.colours) = parse_setting(a.task, a.colours);
   spec.scenes = a.scenes;
   spec.seed = a.seed;
   spec.lead = a.lead;
   spec.offset_m = a.offset_mm * 1e-3;
   spec.move = eval::aim_move_from_string(a.move);
-  spec.phase = eval::aim_phase_from_string(a.phase);
   const bool block = spec.move == eval::AimMove::kBlock;
   eval::PolicySource source;
   source.expert = a.expert;
@@ -335,11 +335,12 @@ void run_aim_probe(const AimProbeArgs& a) {
     const fs::path out(a.out);
     fs::create_directories(out);
     clap::write_text_atomically(out / "samples.jsonl", jsonl.str());
-    const nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert}, {"task", a.task},
+    nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert}, {"task", a.task},
                                    {"colours", a.colours},       {"scenes", a.scenes}, {"seed", a.seed},
                                    {"lead", a.lead},             {"offset_mm", a.offset_mm},
                                    {"move", a.move},             {"phase", a.phase},
                                    {"settle_s", spec.settle_s}};
+    if (set_down) config["move_s"] = spec.move_s;
     clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
     const nlohmann::json summary = {{"press_lateral_mm_median", unmoved.median},
                                     {"moved_press_lateral_mm_median", moved.median},

@@ -153,19 +153,27 @@ TEST(Trial, AbortReactsWithinNPlusOneSteps) {
 
 // trials.jsonl carries where the presses landed and the blocks were let go,
 // and a line written before those fields existed still reads back, without them.
-// Presses where the cup already is: holds the measured joints and sucks from step 3.
-class PressBelowItself final : public policy::Policy {
+// Acts where the cup already is: holds the measured joints and switches
+// suction from `before` to `from_step_3` at step 3.
+class SwitchesBelowItself final : public policy::Policy {
  public:
-  policy::PolicyInfo info() const override { return {"press-below", "full", policy::StateSemantics::kPressure, policy::kChunkSize}; }
+  SwitchesBelowItself(SuctionCode before, SuctionCode from_step_3) : before_(before), after_(from_step_3) {}
+  policy::PolicyInfo info() const override { return {"below-itself", "full", policy::StateSemantics::kPressure, policy::kChunkSize}; }
   policy::ActionChunk infer(const robot::Observation& obs) override {
     policy::ActionChunk c;
-    for (int k = 0; k < policy::kChunkSize; ++k)
-      c.actions.push_back({obs.q, k >= 3 ? SuctionCode::kSuck : SuctionCode::kRelease});
+    for (int k = 0; k < policy::kChunkSize; ++k) c.actions.push_back({obs.q, k >= 3 ? after_ : before_});
     return c;
   }
-};
 
-// One scene probed with the scripted expert and with PressBelowItself.
+ private:
+  SuctionCode before_, after_;
+};
+// Presses where the cup already is (sucks from step 3).
+SwitchesBelowItself press_below_itself() { return {SuctionCode::kRelease, SuctionCode::kSuck}; }
+// Lets the held block go where it hangs (releases from step 3).
+SwitchesBelowItself let_go_below_itself() { return {SuctionCode::kSuck, SuctionCode::kRelease}; }
+
+// One scene probed with the scripted expert and with press_below_itself().
 AimProbeSpec one_scene_probe(AimMove move) {
   AimProbeSpec spec;
   spec.scenes = 1;
@@ -190,7 +198,7 @@ AimProbeResult probe_expert(const AimProbeSpec& spec) {
 TEST(AimProbe, FollowIsZeroForAimAndOneForPressingBelowTheCup) {
   AimProbeSpec spec = one_scene_probe(AimMove::kCup);
   const auto expert_result = probe_expert(spec);
-  PressBelowItself below;
+  SwitchesBelowItself below = press_below_itself();
   const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
   for (const auto* r : {&expert_result, &below_result}) {
     EXPECT_EQ(r->scenes_without_press, 0);
@@ -219,7 +227,7 @@ TEST(AimProbe, FollowIsZeroForAimAndOneForPressingBelowTheCup) {
 TEST(AimProbe, MovingTheBlockTellsAimFromPressingBelowTheCupTheOtherWayRound) {
   const AimProbeSpec spec = one_scene_probe(AimMove::kBlock);
   const auto expert_result = probe_expert(spec);
-  PressBelowItself below;
+  SwitchesBelowItself below = press_below_itself();
   const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
   for (const auto* r : {&expert_result, &below_result}) {
     EXPECT_EQ(r->unreachable, 0);
@@ -239,19 +247,6 @@ TEST(AimProbe, MovingTheBlockTellsAimFromPressingBelowTheCupTheOtherWayRound) {
   EXPECT_EQ(aim_move_from_string("block"), AimMove::kBlock);
   EXPECT_THROW(aim_move_from_string("pad"), std::invalid_argument);
 }
-
-// Lets the held block go where it is: holds the measured joints, sucking,
-// and releases from step 3.
-class LetGoBelowItself final : public policy::Policy {
- public:
-  policy::PolicyInfo info() const override { return {"let-go-below", "full", policy::StateSemantics::kPressure, policy::kChunkSize}; }
-  policy::ActionChunk infer(const robot::Observation& obs) override {
-    policy::ActionChunk c;
-    for (int k = 0; k < policy::kChunkSize; ++k)
-      c.actions.push_back({obs.q, k >= 3 ? SuctionCode::kRelease : SuctionCode::kSuck});
-    return c;
-  }
-};
 
 // Aims the set-down: moves the cup so that the held block comes over the
 // nearest goal slot (read from the simulator), and releases from step 10.
@@ -287,7 +282,7 @@ class LetGoOnTheSlot final : public policy::Policy {
 TEST(AimProbe, TellsASetDownAimedAtTheSlotFromOneBelowTheCup) {
   AimProbeSpec spec = one_scene_probe(AimMove::kCup);
   spec.phase = AimPhase::kSetDown;
-  LetGoBelowItself below;
+  SwitchesBelowItself below = let_go_below_itself();
   std::unique_ptr<LetGoOnTheSlot> aims;
   const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
   const auto aims_result = probe_aim(
