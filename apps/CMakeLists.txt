@@ -25,6 +25,11 @@ if(CLAP_BUILD_TESTS)
                    ${CMAKE_BINARY_DIR}/test-demo-smoke
            WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(demo_smoke PROPERTIES TIMEOUT 600)
+  # One takeover round (DAgger) on the smoke preset, and its resume.
+  add_test(NAME dagger_smoke
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tests/dagger_smoke.sh $<TARGET_FILE:clap>
+                   ${CMAKE_BINARY_DIR}/test-dagger-smoke)
+  set_tests_properties(dagger_smoke PROPERTIES TIMEOUT 300)
   # How precisely a policy must see: the expert's sweep, two points on P1.
   add_test(NAME perception_sweep_smoke
            COMMAND bash ${CMAKE_SOURCE_DIR}/tests/perception_sweep_smoke.sh $<TARGET_FILE:clap>

@@ -17,6 +17,7 @@
 #include "clap/data/analysis.h"
 #include "clap/eval/aim_probe.h"
 #include "clap/eval/compare.h"
+#include "clap/eval/dagger.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/study.h"
 #include "clap/eval/tables.h"
@@ -463,6 +464,51 @@ void run_reproduce(const ReproduceArgs& a) {
   if (!r.report_md.empty()) std::printf("%s\n", clap::read_text(r.report_md).c_str());
 }
 
+struct DaggerArgs {
+  std::string preset = "round", lead, base_data, validation, out, tasks;
+  int rounds = 1, threads = 2;
+  int pick_takeovers = -1, place_takeovers = -1, trials = -1;
+  std::int64_t steps = 0;
+  std::uint64_t seed = 0;
+  bool force = false;
+};
+
+void run_dagger_rounds(const DaggerArgs& a) {
+  eval::DaggerOptions o;
+  try {
+    o.preset = eval::dagger_preset(a.preset);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  }
+  if (!a.tasks.empty()) o.preset.tasks = split_commas(a.tasks);
+  if (o.preset.tasks.empty()) throw CommandError("--tasks: give at least one of P1, P2, P4");
+  for (const auto& t : o.preset.tasks) parse_setting(t, "mono");
+  if (a.pick_takeovers >= 0) o.preset.pick_takeovers = a.pick_takeovers;
+  if (a.place_takeovers >= 0) o.preset.place_takeovers = a.place_takeovers;
+  if (o.preset.pick_takeovers + o.preset.place_takeovers == 0)
+    throw CommandError("a round needs takeovers: --pick-takeovers or --place-takeovers > 0");
+  if (a.trials >= 0) o.preset.trials = a.trials;
+  if (a.steps > 0) o.preset.steps = a.steps;
+  o.lead = a.lead;
+  o.base_data = a.base_data;
+  o.validation = a.validation;
+  o.out_dir = a.out;
+  o.rounds = a.rounds;
+  o.seed = a.seed;
+  o.threads = a.threads;
+  o.force = a.force;
+  eval::DaggerReport r;
+  try {
+    r = eval::run_dagger(o);
+  } catch (const std::invalid_argument& e) {
+    throw CommandError(e.what());
+  } catch (const clap::policy::CheckpointError& e) {
+    throw CommandError(e.what());
+  }
+  std::printf("%d stage(s) run, %d already done\n", r.stages_run, r.stages_skipped);
+  std::printf("%s\n", clap::read_text(r.report_md).c_str());
+}
+
 // Each run is NAME=DIR[,DIR...] (or a bare DIR, named by itself): the trials
 // of every trials.jsonl under its folders, pooled.
 void run_compare(const std::vector<std::string>& runs) {
@@ -610,6 +656,29 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                                 "its folders")
         ->required();
     c->callback([] { run_compare(runs); });
+  }
+  {
+    static DaggerArgs a;
+    auto* c = app.add_subcommand(
+        "dagger",
+        "Rounds of takeover patches (DAgger): the lead checkpoint drives, the scripted expert takes over at its "
+        "presses and set-downs, the lead is fine-tuned on them, probed at the set-down and evaluated; the result "
+        "leads the next round");
+    c->add_option("--lead", a.lead, "round 1's lead: checkpoint file or training folder")->required();
+    c->add_option("--base-data", a.base_data, "the corpus every round trains on besides the takeovers")->required();
+    c->add_option("--out", a.out, "write round-N/, report.md, report.json and config.json here")->required();
+    c->add_option("--preset", a.preset, "smoke (a minute) or round (the measured recipe: hours)")->capture_default_str();
+    c->add_option("--rounds", a.rounds, "rounds, each led by the one before")->capture_default_str()->check(CLI::PositiveNumber);
+    c->add_option("--validation", a.validation, "held-out episodes the trainings report their loss on");
+    c->add_option("--tasks", a.tasks, "comma-separated tasks (default: the preset's)");
+    c->add_option("--pick-takeovers", a.pick_takeovers, "pick takeovers a task and round (default: the preset's)");
+    c->add_option("--place-takeovers", a.place_takeovers, "placement takeovers a task and round (default: the preset's)");
+    c->add_option("--steps", a.steps, "training steps a round (default: the preset's)");
+    c->add_option("--trials", a.trials, "closed-loop trials a task and seed (default: the preset's)");
+    c->add_option("--seed", a.seed, "root seed of every collection, training and flow-noise draw")->capture_default_str();
+    c->add_option("--threads", a.threads, "torch threads of the trainings")->capture_default_str()->check(CLI::PositiveNumber);
+    c->add_flag("--force", a.force, "re-run stages that are already done");
+    c->callback([] { run_dagger_rounds(a); });
   }
   {
     static ReproduceArgs a;
