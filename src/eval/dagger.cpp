@@ -412,33 +412,25 @@ DaggerReport run_dagger(const DaggerOptions& o) {
     const fs::path dir = round_dir(o, round);
     const std::string tag = "r" + std::to_string(round);
     const nlohmann::json lead_json = lead.string();
-    for (const std::string& task : p.tasks) {
-      const std::uint64_t pick_seed = derive_seed(o.seed, "dagger-" + tag + "-pick-" + task);
-      const std::uint64_t place_seed = derive_seed(o.seed, "dagger-" + tag + "-place-" + task);
-      const nlohmann::json common = {{"lead", lead_json},
-                                     {"lead_seconds", p.lead_seconds},
-                                     {"lead_executed_steps", p.lead_executed_steps},
-                                     {"lead_release_steps", p.lead_release_steps}};
-      if (p.pick_takeovers > 0) {
-        nlohmann::json c = common;
-        c["takeovers"] = p.pick_takeovers;
-        c["seed"] = pick_seed;
-        const fs::path out = takeover_dir(dir, task, "pick");
-        run(tag + "-takeovers-" + task + "-pick", c, [&] { collect_takeovers(o, lead, task, false, pick_seed, out); });
+    for (const std::string& task : p.tasks)
+      for (const bool place : {false, true}) {
+        const int count = place ? p.place_takeovers : p.pick_takeovers;
+        if (count == 0) continue;
+        const char* kind = place ? "place" : "pick";
+        const std::uint64_t seed = derive_seed(o.seed, "dagger-" + tag + "-" + kind + "-" + task);
+        const nlohmann::json c = {{"lead", lead_json},
+                                  {"kind", kind},
+                                  {"takeovers", count},
+                                  {"seed", seed},
+                                  {"lead_seconds", p.lead_seconds},
+                                  {"lead_executed_steps", p.lead_executed_steps},
+                                  {"lead_release_steps", p.lead_release_steps},
+                                  {"expert_builds_before", place && p.expert_builds_before}};
+        const fs::path out = takeover_dir(dir, task, kind);
+        run(tag + "-takeovers-" + task + "-" + kind, c, [&] { collect_takeovers(o, lead, task, place, seed, out); });
         takeover_sets.push_back(out);
         takeover_configs.push_back(c);
       }
-      if (p.place_takeovers > 0) {
-        nlohmann::json c = common;
-        c["place_takeovers"] = p.place_takeovers;
-        c["expert_builds_before"] = p.expert_builds_before;
-        c["seed"] = place_seed;
-        const fs::path out = takeover_dir(dir, task, "place");
-        run(tag + "-takeovers-" + task + "-place", c, [&] { collect_takeovers(o, lead, task, true, place_seed, out); });
-        takeover_sets.push_back(out);
-        takeover_configs.push_back(c);
-      }
-    }
 
     const fs::path model = dir / "model";
     const std::uint64_t train_seed = derive_seed(o.seed, "dagger-" + tag + "-train");
