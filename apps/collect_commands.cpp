@@ -130,35 +130,7 @@ sim::Colours parse_colours(const std::string& s) {
   }
 }
 
-void report(const char* what, const CollectSummary& s) {
-  const double minutes = s.wall_seconds / 60.0;
-  std::printf("%-22s %4d episodes (%d failed tries, %d given up), %.1f min recorded, %zu frames; "
-              "%.1f episodes/min, %.1fx real time\n",
-              what, s.written, s.failed_attempts, s.gave_up, s.sim_seconds / 60.0, s.frames,
-              minutes > 0 ? s.written / minutes : 0.0, s.wall_seconds > 0 ? s.sim_seconds / s.wall_seconds : 0.0);
-  for (const auto& [why, n] : s.failure_reasons) std::printf("%-22s %4d x %s\n", "failed tries", n, why.c_str());
-  for (const Recording kind : {Recording::kTakeoverPatch, Recording::kPlaceTakeoverPatch}) {
-    std::vector<double> times, offsets;
-    for (const CollectSummary::Handover& h : s.handovers)
-      if (h.kind == kind) times.push_back(h.time_s), offsets.push_back(1e3 * h.offset_m);
-    if (times.empty()) continue;
-    const data::Quartiles time = data::quartiles(times), off = data::quartiles(offsets);
-    std::printf("%-22s handed over after %.1f s (quartiles %.1f-%.1f s), %s %.1f mm (quartiles %.1f-%.1f mm); "
-                "medians\n",
-                to_string(kind), time.median, time.q25, time.q75,
-                kind == Recording::kTakeoverPatch ? "the cup from its block's centre" : "the held block from its slot",
-                off.median, off.q25, off.q75);
-    std::map<int, int> at_block;
-    for (const CollectSummary::Handover& h : s.handovers)
-      if (h.kind == kind) ++at_block[h.block];
-    if (at_block.size() > 1 || at_block.begin()->first > 1) {
-      std::string counts;
-      for (const auto& [block, n] : at_block)
-        counts += (counts.empty() ? "" : ", ") + std::to_string(n) + " at block " + std::to_string(block);
-      std::printf("%-22s handed over %s\n", to_string(kind), counts.c_str());
-    }
-  }
-}
+void report(const char* what, const CollectSummary& s) { std::fputs(describe(what, s).c_str(), stdout); }
 
 void finish_dir(const fs::path& dir) {
   data::write_manifest(dir, data::build_manifest(dir));

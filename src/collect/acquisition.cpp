@@ -9,11 +9,13 @@
 #include <cstdio>
 #include <deque>
 #include <limits>
+#include <map>
 #include <memory>
 #include <stdexcept>
 
 #include "clap/common/progress.h"
 #include "clap/common/stop_request.h"
+#include "clap/data/analysis.h"
 #include "clap/data/conversion.h"
 #include "clap/data/episode_io.h"
 #include "clap/kinematics/z1_kinematics.h"
@@ -615,6 +617,47 @@ CollectSummary collect_patches(sim::Task task, sim::Colours colours, const Patch
     }
   }
   return total;
+}
+
+std::string describe(const std::string& what, const CollectSummary& s) {
+  std::string out;
+  char line[512];
+  const auto add = [&](int n) { out.append(line, static_cast<std::size_t>(std::min<int>(n, sizeof line - 1))); };
+  const double minutes = s.wall_seconds / 60.0;
+  add(std::snprintf(line, sizeof line,
+                    "%-22s %4d episodes (%d failed tries, %d given up), %.1f min recorded, %zu frames; "
+                    "%.1f episodes/min, %.1fx real time\n",
+                    what.c_str(), s.written, s.failed_attempts, s.gave_up, s.sim_seconds / 60.0, s.frames,
+                    minutes > 0 ? s.written / minutes : 0.0,
+                    s.wall_seconds > 0 ? s.sim_seconds / s.wall_seconds : 0.0));
+  for (const auto& [why, n] : s.failure_reasons)
+    add(std::snprintf(line, sizeof line, "%-22s %4d x %s\n", "failed tries", n, why.c_str()));
+  for (const Recording kind : {Recording::kTakeoverPatch, Recording::kPlaceTakeoverPatch}) {
+    std::vector<double> times, offsets;
+    std::map<int, int> at_block;
+    for (const CollectSummary::Handover& h : s.handovers)
+      if (h.kind == kind) {
+        times.push_back(h.time_s);
+        offsets.push_back(1e3 * h.offset_m);
+        ++at_block[h.block];
+      }
+    if (times.empty()) continue;
+    const data::Quartiles time = data::quartiles(times), off = data::quartiles(offsets);
+    add(std::snprintf(line, sizeof line,
+                      "%-22s handed over after %.1f s (quartiles %.1f-%.1f s), %s %.1f mm (quartiles %.1f-%.1f mm); "
+                      "medians\n",
+                      to_string(kind), time.median, time.q25, time.q75,
+                      kind == Recording::kTakeoverPatch ? "the cup from its block's centre"
+                                                        : "the held block from its slot",
+                      off.median, off.q25, off.q75));
+    if (at_block.size() > 1 || at_block.begin()->first > 1) {
+      std::string counts;
+      for (const auto& [block, n] : at_block)
+        counts += (counts.empty() ? "" : ", ") + std::to_string(n) + " at block " + std::to_string(block);
+      add(std::snprintf(line, sizeof line, "%-22s handed over %s\n", to_string(kind), counts.c_str()));
+    }
+  }
+  return out;
 }
 
 CorpusPreset corpus_preset(const std::string& name) {

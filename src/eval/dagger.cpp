@@ -157,9 +157,10 @@ void collect_takeovers(const DaggerOptions& o, const fs::path& lead_ckpt, const 
   const collect::CollectSummary s =
       collect::collect_patches(task, sim::Colours::kMono, counts, seed, base, collect::directory_sink(out));
   data::write_manifest(out, data::build_manifest(out));
+  const std::string described = describe(place ? "place-takeovers" : "takeovers", s);
+  write_text_atomically(out / "collect_report.txt", described);
+  say(out.string() + ":\n" + described);
   if (s.stopped) throw std::runtime_error("stopped on request while collecting " + out.string());
-  say(out.string() + ": " + std::to_string(s.written) + " takeover(s), " + std::to_string(s.gave_up) +
-      " given up");
 }
 
 // The set-down probe: OUT/samples.jsonl and OUT/summary.json.

@@ -203,6 +203,11 @@ struct CollectSummary {
   bool stopped = false;
 };
 
+// The report of a collection, as `clap collect` prints it: counts and rates,
+// each failure reason counted, and for takeovers when and how far from their
+// target they were handed over (and at which block). Every line ends in '\n'.
+std::string describe(const std::string& what, const CollectSummary& summary);
+
 // `episodes` demonstrations with seeds derived from record.seed. For patch
 // kinds, placement alternates centred / off-centre and the approach varies
 // with the seed. A stop request ends it after the episode in hand (or its
