@@ -298,13 +298,15 @@ std::string report_markdown(const DaggerOptions& o, const std::vector<DaggerRoun
   std::ostringstream md;
   md << "# Takeover rounds (DAgger)\n\n"
      << "Preset `" << o.preset.name << "`, root seed " << o.seed << ", round 1 led by `" << o.lead.string()
-     << "`, base corpus `" << o.base_data.string() << "`. Each round: takeovers led by the round's lead, the lead "
-     << "fine-tuned on the base corpus plus every round's takeovers so far (each counted "
+     << "`, base corpus `" << o.base_data.string() << "`. Each round: " << o.preset.pick_takeovers << " pick and "
+     << o.preset.place_takeovers << " placement takeovers a task led by the round's lead, the lead fine-tuned ("
+     << o.preset.steps << " steps) on the base corpus plus every round's takeovers so far (each counted "
      << o.preset.takeover_links << " times), the set-down probe (follow 1: the let-go copies the cup; 0: it aims "
      << "at the slot), " << o.preset.trials << " closed-loop trials a task and seed (seeds";
   for (auto s : o.preset.eval_seeds) md << " " << s;
   md << "). The configuration is in `config.json`.\n\n"
-     << "| round | task | takeovers | success | C / W / E / N / F | slots filled | set-down miss, median (mm) | "
+     << "| round | task | takeovers written | success | C / W / E / N / F | slots filled | set-down miss, median of "
+        "all (mm) | "
         "set-down follow (median) |\n"
      << "|---|---|---|---|---|---|---|---|\n";
   for (const DaggerRound& r : rounds)
