@@ -100,8 +100,10 @@ std::vector<fs::path> episodes_under(const fs::path& dir) {
 }
 
 // "a/b/c.hdf5" -> "a_b_c.hdf5": one flat, unique name per file under a root.
+// Lexical: a corpus of links (two names for one take, to weigh it) keeps its
+// names, where fs::relative would resolve them to one target.
 std::string flat_name(const fs::path& file, const fs::path& root) {
-  std::string s = fs::relative(file, root).generic_string();
+  std::string s = file.lexically_relative(root).generic_string();
   for (char& c : s)
     if (c == '/') c = '_';
   return s;

@@ -48,6 +48,16 @@ TEST_F(LinkTrainingData, CountsEachTakeoverAsOftenAsAskedAndEachBaseEpisodeOnce)
   EXPECT_EQ(files_linking_to(root_ / "data", root_ / "r2/P1-place/take.hdf5"), 3);
 }
 
+TEST_F(LinkTrainingData, KeepsABaseCorpusOfLinksWeighedAsItWas) {
+  // An earlier round's training folder as the base: one take linked under two names.
+  touch(root_ / "takes/t.hdf5");
+  fs::create_directories(root_ / "base");
+  fs::create_symlink(root_ / "takes/t.hdf5", root_ / "base/a-t.hdf5");
+  fs::create_symlink(root_ / "takes/t.hdf5", root_ / "base/b-t.hdf5");
+  EXPECT_EQ(link_training_data(root_ / "base", {}, 2, root_ / "data"), 2);
+  EXPECT_EQ(std::distance(fs::directory_iterator(root_ / "data"), fs::directory_iterator()), 2);
+}
+
 TEST_F(LinkTrainingData, StartsAfreshEachTime) {
   touch(root_ / "base/a.hdf5");
   touch(root_ / "takes/t.hdf5");
