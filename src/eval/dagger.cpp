@@ -1,7 +1,6 @@
 #include "clap/eval/dagger.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -393,19 +392,8 @@ DaggerReport run_dagger(const DaggerOptions& o) {
   write_text_atomically(o.out_dir / "config.json", config.dump(2) + "\n");
   StageLedger ledger(o.out_dir);
   DaggerReport report;
-  auto run = [&](const std::string& stage, const nlohmann::json& stage_config, auto&& body) {
-    if (!o.force && ledger.done(stage, stage_config)) {
-      ++report.stages_skipped;
-      return;
-    }
-    ledger.invalidate(stage);
-    say(stage + " ...");
-    const auto t0 = std::chrono::steady_clock::now();
-    body();
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    ledger.mark_done(stage, stage_config, {{"seconds", s}});
-    ++report.stages_run;
-    say(stage + ": finished in " + std::to_string(static_cast<int>(s)) + " s");
+  auto run = [&](const std::string& stage, const nlohmann::json& stage_config, const std::function<void()>& body) {
+    ++(ledger.run(stage, stage_config, o.force, body, say) ? report.stages_run : report.stages_skipped);
   };
 
   fs::path lead = first_lead;

@@ -1,5 +1,6 @@
 #include "clap/eval/study.h"
 
+#include <chrono>
 #include <stdexcept>
 
 #include "clap/common/files.h"
@@ -93,6 +94,22 @@ void StageLedger::mark_done(const std::string& stage, const nlohmann::json& conf
 void StageLedger::invalidate(const std::string& stage) {
   std::error_code ec;
   fs::remove(dir_ / (stage + ".json"), ec);
+}
+
+bool StageLedger::run(const std::string& stage, const nlohmann::json& config, bool force,
+                      const std::function<void()>& body, const std::function<void(const std::string&)>& say) {
+  if (!force && done(stage, config)) {
+    say(stage + ": done already (skipping)");
+    return false;
+  }
+  invalidate(stage);
+  say(stage + " ...");
+  const auto t0 = std::chrono::steady_clock::now();
+  body();
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  mark_done(stage, config, {{"seconds", s}});
+  say(stage + ": finished in " + std::to_string(static_cast<int>(s)) + " s");
+  return true;
 }
 
 }  // namespace clap::eval

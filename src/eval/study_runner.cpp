@@ -1,4 +1,3 @@
-#include <chrono>
 #include <cstdio>
 #include <sstream>
 
@@ -118,21 +117,9 @@ StudyReport run_study(const StudyOptions& o) {
   StageLedger ledger(o.out_dir);
   const fs::path data_dir = o.out_dir / "data";
 
-  auto run = [&](const std::string& stage, const nlohmann::json& config, auto&& body) {
+  auto run = [&](const std::string& stage, const nlohmann::json& config, const std::function<void()>& body) {
     if (!o.only_stage.empty() && o.only_stage != stage) return;
-    if (!o.force && ledger.done(stage, config)) {
-      ++report.stages_skipped;
-      say(stage + ": done already (skipping)");
-      return;
-    }
-    ledger.invalidate(stage);
-    const auto t0 = std::chrono::steady_clock::now();
-    body();
-    const double s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    ledger.mark_done(stage, config, {{"seconds", s}});
-    ++report.stages_run;
-    say(stage + ": finished in " + std::to_string(static_cast<int>(s)) + " s");
+    ++(ledger.run(stage, config, o.force, body, say) ? report.stages_run : report.stages_skipped);
   };
 
   run("collect",

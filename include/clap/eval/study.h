@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,12 @@ class StageLedger {
   void mark_done(const std::string& stage, const nlohmann::json& config,
                  const nlohmann::json& summary = {});
   void invalidate(const std::string& stage);
+  // Runs `body` as `stage` unless it finished with exactly `config` (and not
+  // `force`): the stage is invalidated first and marked done, with its wall
+  // time, only when `body` returns, so a stage killed or failed half-way runs
+  // again. `say` hears what happens. Returns whether `body` ran.
+  bool run(const std::string& stage, const nlohmann::json& config, bool force, const std::function<void()>& body,
+           const std::function<void(const std::string&)>& say);
 
  private:
   std::filesystem::path dir_;
