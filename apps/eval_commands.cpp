@@ -676,7 +676,7 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--steps", a.steps, "training steps a round (default: the preset's)");
     c->add_option("--trials", a.trials, "closed-loop trials a task and seed (default: the preset's)");
     c->add_option("--seed", a.seed, "root seed of every collection, training and flow-noise draw")->capture_default_str();
-    c->add_option("--threads", a.threads, "torch threads of the trainings")->capture_default_str()->check(CLI::PositiveNumber);
+    c->add_option("--threads", a.threads, "torch threads of the trainings, and collections, probes and trial settings run side by side")->capture_default_str()->check(CLI::PositiveNumber);
     c->add_flag("--force", a.force, "re-run stages that are already done");
     c->callback([] { run_dagger_rounds(a); });
   }

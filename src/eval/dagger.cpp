@@ -4,12 +4,14 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
 #include "clap/common/names.h"
+#include "clap/common/parallel.h"
 #include "clap/common/rng.h"
 #include "clap/data/analysis.h"
 #include "clap/data/manifest.h"
@@ -392,8 +394,18 @@ DaggerReport run_dagger(const DaggerOptions& o) {
   write_text_atomically(o.out_dir / "config.json", config.dump(2) + "\n");
   StageLedger ledger(o.out_dir);
   DaggerReport report;
+  std::mutex report_mutex;
   auto run = [&](const std::string& stage, const nlohmann::json& stage_config, const std::function<void()>& body) {
-    ++(ledger.run(stage, stage_config, o.force, body, say) ? report.stages_run : report.stages_skipped);
+    const bool ran = ledger.run(stage, stage_config, o.force, body, say);
+    std::lock_guard lock(report_mutex);
+    ++(ran ? report.stages_run : report.stages_skipped);
+  };
+  // Collections, probes and trials are single-threaded and independent of
+  // each other: `threads` of them run side by side.
+  std::vector<std::function<void()>> side_by_side;
+  const auto run_side_by_side = [&] {
+    run_in_parallel(side_by_side, o.threads);
+    side_by_side.clear();
   };
 
   fs::path lead = first_lead;
@@ -420,10 +432,15 @@ DaggerReport run_dagger(const DaggerOptions& o) {
                                   {"lead_release_steps", p.lead_release_steps},
                                   {"expert_builds_before", place && p.expert_builds_before}};
         const fs::path out = takeover_dir(dir, task, kind);
-        run(tag + "-takeovers-" + task + "-" + kind, c, [&] { collect_takeovers(o, lead, task, place, seed, out); });
+        side_by_side.push_back([&run, &o, &lead, tag, task, kind, place, seed, c, out] {
+          run(tag + "-takeovers-" + task + "-" + kind, c, [&] { collect_takeovers(o, lead, task, place, seed, out); });
+        });
         takeover_sets.push_back(out);
         takeover_configs.push_back(c);
       }
+    // The last task's collections (P4's, the slowest) first, so that the last to finish is short.
+    std::reverse(side_by_side.begin(), side_by_side.end());
+    run_side_by_side();
 
     const fs::path model = dir / "model";
     const std::uint64_t train_seed = derive_seed(o.seed, "dagger-" + tag + "-train");
@@ -465,17 +482,23 @@ DaggerReport run_dagger(const DaggerOptions& o) {
     const fs::path model_ckpt = policy::checkpoint_file(model);
 
     for (const std::string& task : p.tasks)
-      run(tag + "-probe-" + task,
-          {{"model", train_config}, {"scenes", p.probe_scenes}, {"lead", p.probe_lead},
-           {"offset_mm", p.probe_offset_mm}, {"seed", o.seed}},
-          [&] { probe_set_down(o, model_ckpt, task, dir / "probe" / task); });
-    for (const std::string& task : p.tasks)
+      side_by_side.push_back([&, task] {
+        run(tag + "-probe-" + task,
+            {{"model", train_config}, {"scenes", p.probe_scenes}, {"lead", p.probe_lead},
+             {"offset_mm", p.probe_offset_mm}, {"seed", o.seed}},
+            [&] { probe_set_down(o, model_ckpt, task, dir / "probe" / task); });
+      });
+    // The longest settings (P4's) first, so that the last to finish is short.
+    for (auto task = p.tasks.rbegin(); task != p.tasks.rend(); ++task)
       for (std::uint64_t seed : p.eval_seeds)
-        run(tag + "-eval-" + task + "-seed" + std::to_string(seed),
-            {{"model", train_config}, {"trials", p.trials}, {"budget_scale", p.budget_scale}},
-            [&] {
-              evaluate_round(o, model_ckpt, task, seed, dir / "eval" / ("seed" + std::to_string(seed)) / task);
-            });
+        side_by_side.push_back([&, task = *task, seed] {
+          run(tag + "-eval-" + task + "-seed" + std::to_string(seed),
+              {{"model", train_config}, {"trials", p.trials}, {"budget_scale", p.budget_scale}},
+              [&] {
+                evaluate_round(o, model_ckpt, task, seed, dir / "eval" / ("seed" + std::to_string(seed)) / task);
+              });
+        });
+    run_side_by_side();
 
     report.rounds.push_back(read_round(o, round, lead));
     // Written after every round: a long run shows its progress.

@@ -33,6 +33,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 
@@ -119,7 +120,14 @@ SimRobot::SimRobot(const SceneSpec& spec, const SimConfig& config) : spec_(spec)
   const int idx = mj_findFileVFS(vfs.get(), name);
   std::memcpy(vfs->filedata[idx], xml.data(), xml.size());
   char error[1024] = "";
-  mjModel* m = mj_loadXML(name, vfs.get(), error, sizeof(error));
+  mjModel* m = nullptr;
+  {
+    // MuJoCo's XML loader keeps the last parsed model in a global (for
+    // mj_saveLastXML): scenes built on several threads compile one at a time.
+    static std::mutex compile_mutex;
+    std::lock_guard lock(compile_mutex);
+    m = mj_loadXML(name, vfs.get(), error, sizeof(error));
+  }
   mj_deleteVFS(vfs.get());
   if (!m) throw std::runtime_error(std::string("sim: MJCF did not compile: ") + error);
   model_.reset(m);

@@ -80,7 +80,8 @@ struct DaggerOptions {
   std::filesystem::path out_dir;
   int rounds = 1;
   std::uint64_t seed = 0;            // root of every collection, training and flow-noise seed
-  int threads = 2;                   // training; collection, probe and trials run at 1
+  int threads = 2;                   // training threads; also how many collections, probes and trial
+                                     // settings (one thread each) run side by side
   bool force = false;                // re-run finished stages
 };
 

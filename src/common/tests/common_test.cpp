@@ -5,9 +5,16 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <atomic>
+#include <chrono>
+#include <mutex>
+#include <set>
+#include <stdexcept>
+#include <thread>
 
 #include "clap/common/cpu.h"
 #include "clap/common/files.h"
+#include "clap/common/parallel.h"
 #include "clap/common/rng.h"
 #include "clap/common/stop_request.h"
 #include "clap/common/types.h"
@@ -88,6 +95,77 @@ TEST(Files, AtomicWriteLeavesNoTemporaryOnFailure) {
   for (auto& e : std::filesystem::directory_iterator(dir)) (void)e, ++files;
   EXPECT_EQ(files, 1);
   std::filesystem::remove_all(dir);
+}
+
+// Two workers run two jobs at once: each job waits until both have started,
+// which one worker alone could never satisfy.
+TEST(RunInParallel, TwoWorkersRunTwoJobsAtOnceAndEveryJobRunsOnce) {
+  std::atomic<int> started{0};
+  std::atomic<int> met{0};
+  std::mutex m;
+  std::multiset<int> ran;
+  std::vector<std::function<void()>> jobs;
+  for (int i = 0; i < 6; ++i)
+    jobs.push_back([&, i] {
+      if (i < 2) {
+        ++started;
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+        while (started.load() < 2 && std::chrono::steady_clock::now() < deadline) std::this_thread::yield();
+        if (started.load() >= 2) ++met;
+      }
+      std::lock_guard lock(m);
+      ran.insert(i);
+    });
+  run_in_parallel(jobs, 2);
+  EXPECT_EQ(met.load(), 2);
+  EXPECT_EQ(ran, (std::multiset<int>{0, 1, 2, 3, 4, 5}));
+}
+
+// One worker runs the jobs in order on the calling thread.
+TEST(RunInParallel, OneWorkerRunsInOrderOnTheCallingThread) {
+  std::vector<int> order;
+  const auto caller = std::this_thread::get_id();
+  bool same_thread = true;
+  std::vector<std::function<void()>> jobs;
+  for (int i = 0; i < 4; ++i)
+    jobs.push_back([&, i] {
+      order.push_back(i);
+      same_thread = same_thread && std::this_thread::get_id() == caller;
+    });
+  run_in_parallel(jobs, 1);
+  EXPECT_EQ(order, (std::vector<int>{0, 1, 2, 3}));
+  EXPECT_TRUE(same_thread);
+}
+
+// A job that throws: its error reaches the caller, the job running beside it
+// ends, and no job starts after it.
+TEST(RunInParallel, TheFirstErrorIsRethrownAndNoJobStartsAfterIt) {
+  std::atomic<bool> neighbour_started{false}, neighbour_ended{false}, throwing{false};
+  std::atomic<int> later{0};
+  std::vector<std::function<void()>> jobs;
+  jobs.push_back([&] {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (!neighbour_started.load() && std::chrono::steady_clock::now() < deadline) std::this_thread::yield();
+    throwing = true;
+    throw std::runtime_error("job 0 failed");
+  });
+  jobs.push_back([&] {
+    neighbour_started = true;
+    // Ends well after job 0 has thrown, so its worker sees the failure.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (!throwing.load() && std::chrono::steady_clock::now() < deadline) std::this_thread::yield();
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    neighbour_ended = true;
+  });
+  for (int i = 0; i < 8; ++i) jobs.push_back([&] { ++later; });
+  try {
+    run_in_parallel(jobs, 2);
+    ADD_FAILURE() << "no exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "job 0 failed");
+  }
+  EXPECT_TRUE(neighbour_ended.load());
+  EXPECT_EQ(later.load(), 0);
 }
 
 }  // namespace
