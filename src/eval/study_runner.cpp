@@ -1,8 +1,12 @@
 #include <cstdio>
+#include <functional>
+#include <mutex>
 #include <sstream>
+#include <vector>
 
 #include "clap/collect/acquisition.h"
 #include "clap/common/files.h"
+#include "clap/common/parallel.h"
 #include "clap/eval/compare.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/study.h"
@@ -117,9 +121,12 @@ StudyReport run_study(const StudyOptions& o) {
   StageLedger ledger(o.out_dir);
   const fs::path data_dir = o.out_dir / "data";
 
+  std::mutex report_mutex;
   auto run = [&](const std::string& stage, const nlohmann::json& config, const std::function<void()>& body) {
     if (!o.only_stage.empty() && o.only_stage != stage) return;
-    ++(ledger.run(stage, config, o.force, body, say) ? report.stages_run : report.stages_skipped);
+    const bool ran = ledger.run(stage, config, o.force, body, say);
+    std::lock_guard lock(report_mutex);
+    ++(ran ? report.stages_run : report.stages_skipped);
   };
 
   run("collect",
@@ -141,39 +148,45 @@ StudyReport run_study(const StudyOptions& o) {
       run("train-" + v + "-" + task, train_config_json(p, v, task),
           [&] { train_stage(o, data_dir, v, task, model_dir(o.out_dir, v, task)); });
 
-  // Evaluation: every (variant, regime, task, colours).
+  // Evaluation: every (variant, regime, task, colours). Each setting runs
+  // on one thread and shares nothing with the others: `threads` of them run
+  // side by side.
+  std::vector<std::function<void()>> settings;
+  std::vector<fs::path> setting_dirs;
   auto eval_stage = [&](const std::string& variant, const std::string& regime,
                         const std::string& task, const std::string& colours) {
     const std::string stage = "eval-" + variant + "-" + regime + "-" + task + "-" + colours;
     const fs::path dir = o.out_dir / "eval" / stage;
     const fs::path ckpt = model_dir(o.out_dir, model_variant_for(variant),
                                     regime == "multi" ? "multi" : task);
-    run(stage,
-        {{"checkpoint", ckpt.string()}, {"trials", p.trials}, {"seed", p.seed},
-         {"budget_scale", p.budget_scale}, {"image_size", p.image_size},
-         {"target_smoothing_s", kDefaultTargetSmoothingS}},
-        [&] {
-          fs::remove_all(dir);
-          PolicySource source;
-          source.checkpoint = policy::checkpoint_file(ckpt);
-          source.variant_override = variant;
-          source.threads = 1;  // see PolicySource::threads
-          source.seed = p.seed;
-          SettingSpec setting;
-          setting.task = sim::task_from_string(task);
-          setting.colours = sim::colours_from_string(colours);
-          setting.trials = p.trials;
-          setting.seed = derive_seed(p.seed, "eval-" + task + "-" + colours);
-          setting.regime = regime;
-          setting.budget_scale = p.budget_scale;
-          setting.image_size = p.image_size;
-          ArtefactOptions art;
-          art.out_dir = dir;
-          art.trace_trials = 1;
-          art.video_trials = 0;
-          evaluate_setting(source, setting, art);
-        });
-    for (const auto& t : read_trials_under(dir / "trials.jsonl")) report.trials.push_back(t);
+    setting_dirs.push_back(dir);
+    settings.push_back([&run, &p, stage, dir, ckpt, variant, regime, task, colours] {
+      run(stage,
+          {{"checkpoint", ckpt.string()}, {"trials", p.trials}, {"seed", p.seed},
+           {"budget_scale", p.budget_scale}, {"image_size", p.image_size},
+           {"target_smoothing_s", kDefaultTargetSmoothingS}},
+          [&] {
+            fs::remove_all(dir);
+            PolicySource source;
+            source.checkpoint = policy::checkpoint_file(ckpt);
+            source.variant_override = variant;
+            source.threads = 1;  // see PolicySource::threads
+            source.seed = p.seed;
+            SettingSpec setting;
+            setting.task = sim::task_from_string(task);
+            setting.colours = sim::colours_from_string(colours);
+            setting.trials = p.trials;
+            setting.seed = derive_seed(p.seed, "eval-" + task + "-" + colours);
+            setting.regime = regime;
+            setting.budget_scale = p.budget_scale;
+            setting.image_size = p.image_size;
+            ArtefactOptions art;
+            art.out_dir = dir;
+            art.trace_trials = 1;
+            art.video_trials = 0;
+            evaluate_setting(source, setting, art);
+          });
+    });
   };
   for (const auto& v : p.variants)
     for (const auto& task : p.tasks)
@@ -181,6 +194,9 @@ StudyReport run_study(const StudyOptions& o) {
   for (const auto& v : p.single_task_variants)
     for (const auto& task : p.tasks)
       for (const auto& colours : p.colours) eval_stage(v, "single", task, colours);
+  run_in_parallel(settings, o.threads);
+  for (const fs::path& dir : setting_dirs)
+    for (const auto& t : read_trials_under(dir / "trials.jsonl")) report.trials.push_back(t);
 
   // Report: always rebuilt from the trials on disk.
   if (o.only_stage.empty() || o.only_stage == "report") {

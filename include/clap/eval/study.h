@@ -68,7 +68,7 @@ struct StudyOptions {
   std::filesystem::path out_dir;     // everything goes under here
   std::string only_stage;            // run just this stage (others must be done), "" = all
   bool force = false;                // re-run stages even if their marker matches
-  int threads = 2;
+  int threads = 2;                   // training threads; also how many evaluation settings run side by side
 };
 
 struct StudyReport {
