@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
@@ -394,11 +393,8 @@ DaggerReport run_dagger(const DaggerOptions& o) {
   write_text_atomically(o.out_dir / "config.json", config.dump(2) + "\n");
   StageLedger ledger(o.out_dir);
   DaggerReport report;
-  std::mutex report_mutex;
   auto run = [&](const std::string& stage, const nlohmann::json& stage_config, const std::function<void()>& body) {
-    const bool ran = ledger.run(stage, stage_config, o.force, body, say);
-    std::lock_guard lock(report_mutex);
-    ++(ran ? report.stages_run : report.stages_skipped);
+    ledger.run(stage, stage_config, o.force, body, say);
   };
   // Collections, probes and trials are single-threaded and independent of
   // each other: `threads` of them run side by side.
@@ -507,6 +503,8 @@ DaggerReport run_dagger(const DaggerOptions& o) {
     write_text_atomically(o.out_dir / "report.json", report_json(report.rounds).dump(2) + "\n");
     lead = model_ckpt;
   }
+  report.stages_run = ledger.stages_run();
+  report.stages_skipped = ledger.stages_skipped();
   return report;
 }
 

@@ -100,6 +100,7 @@ bool StageLedger::run(const std::string& stage, const nlohmann::json& config, bo
                       const std::function<void()>& body, const std::function<void(const std::string&)>& say) {
   if (!force && done(stage, config)) {
     say(stage + ": done already (skipping)");
+    ++stages_skipped_;
     return false;
   }
   invalidate(stage);
@@ -109,6 +110,7 @@ bool StageLedger::run(const std::string& stage, const nlohmann::json& config, bo
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   mark_done(stage, config, {{"seconds", s}});
   say(stage + ": finished in " + std::to_string(static_cast<int>(s)) + " s");
+  ++stages_run_;
   return true;
 }
 

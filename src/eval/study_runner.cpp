@@ -1,6 +1,5 @@
 #include <cstdio>
 #include <functional>
-#include <mutex>
 #include <sstream>
 #include <vector>
 
@@ -121,12 +120,8 @@ StudyReport run_study(const StudyOptions& o) {
   StageLedger ledger(o.out_dir);
   const fs::path data_dir = o.out_dir / "data";
 
-  std::mutex report_mutex;
   auto run = [&](const std::string& stage, const nlohmann::json& config, const std::function<void()>& body) {
-    if (!o.only_stage.empty() && o.only_stage != stage) return;
-    const bool ran = ledger.run(stage, config, o.force, body, say);
-    std::lock_guard lock(report_mutex);
-    ++(ran ? report.stages_run : report.stages_skipped);
+    if (o.only_stage.empty() || o.only_stage == stage) ledger.run(stage, config, o.force, body, say);
   };
 
   run("collect",
@@ -212,6 +207,8 @@ StudyReport run_study(const StudyOptions& o) {
     write_text_atomically(report.report_md, study_report_markdown(p, report.trials));
     say("report: " + report.report_md.string());
   }
+  report.stages_run = ledger.stages_run();
+  report.stages_skipped = ledger.stages_skipped();
   return report;
 }
 

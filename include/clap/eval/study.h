@@ -7,6 +7,7 @@
 // alone (`--only STAGE`, `--force`).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -51,12 +52,17 @@ class StageLedger {
   // Runs `body` as `stage` unless it finished with exactly `config` (and not
   // `force`): the stage is invalidated first and marked done, with its wall
   // time, only when `body` returns, so a stage killed or failed half-way runs
-  // again. `say` hears what happens. Returns whether `body` ran.
+  // again. `say` hears what happens. Returns whether `body` ran. Stages may
+  // run on several threads at once.
   bool run(const std::string& stage, const nlohmann::json& config, bool force, const std::function<void()>& body,
            const std::function<void(const std::string&)>& say);
+  // What run() has done so far: stages whose body ran, and stages found done.
+  int stages_run() const { return stages_run_.load(); }
+  int stages_skipped() const { return stages_skipped_.load(); }
 
  private:
   std::filesystem::path dir_;
+  std::atomic<int> stages_run_{0}, stages_skipped_{0};
 };
 
 }  // namespace clap::eval
