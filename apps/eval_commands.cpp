@@ -22,6 +22,8 @@
 #include "clap/eval/study.h"
 #include "clap/eval/tables.h"
 #include "clap/policy/native_policy.h"
+#include "clap/viz/canvas.h"
+#include "clap/viz/overlay.h"
 #include "clap/viz/plot.h"
 #include "command_registry.h"
 
@@ -246,10 +248,53 @@ void run_demo(const DemoArgs& a) {
 struct AimProbeArgs {
   std::string checkpoint, task = "P1", colours = "mono", out, move = "cup", phase = "press";
   bool expert = false;
-  int scenes = 10, lead = 10, threads = 1;
+  int scenes = 10, lead = 10, threads = 1, set_down = 1;
   double offset_mm = 15.0;
   std::uint64_t seed = 0;
 };
+
+// What the policy saw at each probed hover of the first `scenes` scenes: a
+// row per scene and camera, a column per move, at twice the policy's pixels.
+void write_probe_views(const fs::path& path, const std::vector<eval::AimProbeSample>& samples, int scenes) {
+  constexpr int kScale = 2, kGap = 4, kLabelWidth = 96;
+  std::vector<std::vector<const eval::AimProbeSample*>> by_scene;
+  for (const auto& s : samples) {
+    if (s.scene >= scenes) continue;
+    if (by_scene.empty() || by_scene.back().front()->scene != s.scene) by_scene.push_back({});
+    by_scene.back().push_back(&s);
+  }
+  if (by_scene.empty() || by_scene.front().front()->head.empty()) return;
+  const int cell = kScale * by_scene.front().front()->head.width;
+  std::size_t columns = 0;
+  for (const auto& row : by_scene) columns = std::max(columns, row.size());
+  using View = clap::robot::Image eval::AimProbeSample::*;
+  const std::vector<std::pair<const char*, View>> cameras = {
+      {"head", &eval::AimProbeSample::head}, {"fovea", &eval::AimProbeSample::fovea}, {"wrist", &eval::AimProbeSample::wrist}};
+  int rows = 0;
+  for (const auto& row : by_scene)
+    for (const auto& [name, view] : cameras) rows += !((*row.front()).*view).empty();
+  clap::viz::Canvas sheet(kLabelWidth + static_cast<int>(columns) * (cell + kGap), rows * (cell + kGap) + 14,
+                          clap::viz::colours::kWhite);
+  int y = 14;
+  for (const auto& row : by_scene) {
+    for (const auto& [name, view] : cameras) {
+      if (((*row.front()).*view).empty()) continue;
+      sheet.text(4, y + cell / 2 - 8, "scene " + std::to_string(row.front()->scene) + "\n" + name, clap::viz::colours::kBlack);
+      for (std::size_t c = 0; c < row.size(); ++c) {
+        const clap::robot::Image& image = (*row[c]).*view;
+        if (image.empty()) continue;
+        clap::robot::Image up = clap::viz::upscale(image, std::max(1, cell / image.width));
+        char label[48];
+        std::snprintf(label, sizeof label, "%+.0f %+.0f mm", 1e3 * row[c]->offset.x, 1e3 * row[c]->offset.y);
+        clap::viz::draw_label(up, 2, 2, row[c]->moved() ? label : "as the expert", clap::viz::colours::kWhite);
+        sheet.blit(up, kLabelWidth + static_cast<int>(c) * (cell + kGap), y);
+      }
+      y += cell + kGap;
+    }
+  }
+  sheet.text(4, 2, "what the policy saw: a column per move (x, y), a row per scene and camera", clap::viz::colours::kBlack);
+  sheet.save_png(path);
+}
 
 // eval::probe_aim: where the policy plans the press (or the set-down) from
 // the expert's hover and from it moved sideways; prints each hover and the medians.
@@ -259,16 +304,19 @@ void run_aim_probe(const AimProbeArgs& a) {
   eval::AimProbeSpec spec;
   spec.phase = eval::aim_phase_from_string(a.phase);
   const bool set_down = spec.phase == eval::AimPhase::kSetDown;
-  if (set_down && a.move != "cup") throw CommandError("--phase set-down moves the cup only (--move cup)");
+  if (set_down && a.move == "block") throw CommandError("--phase set-down moves the cup or the slot (--move cup|slot)");
+  if (!set_down && a.move == "slot") throw CommandError("--move slot probes the set-down (--phase set-down)");
   // The expert re-plans at its hover gate, so its first chunk from a carry plans no let-go.
   if (set_down && a.expert) throw CommandError("--phase set-down probes a checkpoint: the expert plans its let-go only at its next chunk");
   std::tie(spec.task, spec.colours) = parse_setting(a.task, a.colours);
   spec.scenes = a.scenes;
   spec.seed = a.seed;
   spec.lead = a.lead;
+  spec.set_down = a.set_down;
   spec.offset_m = a.offset_mm * 1e-3;
   spec.move = eval::aim_move_from_string(a.move);
   const bool block = spec.move == eval::AimMove::kBlock;
+  const bool slot = spec.move == eval::AimMove::kSlot;
   eval::PolicySource source;
   source.expert = a.expert;
   source.checkpoint = a.checkpoint.empty() ? fs::path() : clap::policy::checkpoint_file(a.checkpoint);
@@ -286,12 +334,14 @@ void run_aim_probe(const AimProbeArgs& a) {
   const eval::PolicyProvider provider = [&](const clap::sim::SimRobot& robot) -> clap::policy::Policy& {
     return factory->for_robot(robot);
   };
+  spec.keep_views = !a.out.empty();
   const eval::AimProbeResult r = eval::probe_aim(provider, spec);
   if (set_down) {
     std::printf("# %s, %s %s: the planned let-go (where the chunk's first releasing step puts the held block's "
-                "centre) from the expert's carry %d frames before it lets go, and with the cup, block held, moved "
-                "%.0f mm along +-x and +-y; mm from the slot's centre (cup_x, cup_y: the held block's)\n",
-                name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead, a.offset_mm);
+                "centre) from the expert's carry %d frames before its let-go %d, and with %s moved %.0f mm along "
+                "+-x and +-y; mm from the slot's centre as it lies (cup_x, cup_y: the held block's)\n",
+                name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead, a.set_down,
+                slot ? "the slot (the pad, or the block it rests on)" : "the cup, block held,", a.offset_mm);
     std::printf("# scene  move_x  move_y   cup_x   cup_y  let_go_step  let_go_x  let_go_y  let_go_lateral\n");
   } else {
     std::printf("# %s, %s %s: the planned press (the chunk's first sucking target) from the expert's hover %d "
@@ -327,21 +377,26 @@ void run_aim_probe(const AimProbeArgs& a) {
               planned, set_down ? "slot's" : "face", unmoved.median, unmoved.q25, unmoved.q75, unmoved.count, planned,
               moved.median, moved.q25, moved.q75, moved.count);
   std::printf("# follow (%s): median %.2f (%.2f-%.2f, %zu moves); %d scenes without a %s to probe, %d moves %s\n",
-              set_down ? "1: the let-go moves with the arm, it sets down below itself; 0: it stays on the slot"
-              : block  ? "1: the press moves with the block, it aims; 0: it stays below the cup"
+              set_down && slot ? "1: the let-go moves with the slot, it aims; 0: it stays below the cup"
+              : set_down       ? "1: the let-go moves with the arm, it sets down below itself; 0: it stays on the slot"
+              : block          ? "1: the press moves with the block, it aims; 0: it stays below the cup"
                        : "1: the press moves with the arm, 0: it stays on the block",
               follow.median, follow.q25, follow.q75, follow.count, r.scenes_without_press, planned, r.unreachable,
-              set_down ? "out of reach or the block lost" : block ? "into another block" : "out of reach");
+              set_down && slot ? "that pushed another block, did not take, or lost the block"
+              : set_down       ? "out of reach or the block lost"
+              : block          ? "into another block"
+                               : "out of reach");
   if (!a.out.empty()) {
     const fs::path out(a.out);
     fs::create_directories(out);
     clap::write_text_atomically(out / "samples.jsonl", jsonl.str());
+    write_probe_views(out / "views.png", r.samples, 3);
     nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert}, {"task", a.task},
                                    {"colours", a.colours},       {"scenes", a.scenes}, {"seed", a.seed},
                                    {"lead", a.lead},             {"offset_mm", a.offset_mm},
                                    {"move", a.move},             {"phase", a.phase},
                                    {"settle_s", spec.settle_s}};
-    if (set_down) config["move_s"] = spec.move_s;
+    if (set_down) config["move_s"] = spec.move_s, config["set_down"] = a.set_down;
     clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
     const nlohmann::json summary = {{"press_lateral_mm_median", unmoved.median},
                                     {"moved_press_lateral_mm_median", moved.median},
@@ -620,23 +675,28 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     static AimProbeArgs a;
     auto* c = app.add_subcommand(
         "aim-probe",
-        "Does the policy aim the press at the block or below the cup: its planned press from the expert's hover, "
-        "and with the cup (or the block) moved sideways");
+        "Does the policy aim the press at the block (the set-down at the slot) or below the cup: its planned press "
+        "(let-go) from the expert's hover, and with the cup, the block or the slot moved sideways");
     c->add_option("--checkpoint", a.checkpoint, "checkpoint file or training output folder");
     c->add_flag("--expert", a.expert, "probe the scripted expert instead (it aims: follow 0 moving the cup, 1 moving the block)");
     c->add_option("--task", a.task, "P1, P2 or P4")->capture_default_str();
     c->add_option("--colours", a.colours, "mono or poly")->capture_default_str();
     c->add_option("--scenes", a.scenes, "evaluation scenes from --seed")->capture_default_str()->check(CLI::PositiveNumber);
     c->add_option("--seed", a.seed, "scene and flow-noise seed")->capture_default_str();
-    c->add_option("--lead", a.lead, "frames before the expert's first press (set-down: its first let-go) to take its hover at")
+    c->add_option("--lead", a.lead, "frames before the expert's first press (set-down: its let-go) to take its hover at")
         ->capture_default_str()->check(CLI::Range(1, 90));
+    c->add_option("--set-down", a.set_down,
+                  "with --phase set-down: which of the expert's let-gos of a carried block to probe (1 = its first, "
+                  "onto the pad; 2 on P2 = the top block onto the bottom one)")
+        ->capture_default_str()->check(CLI::Range(1, 4));
     c->add_option("--offset", a.offset_mm, "how far the hover (or the block) is moved sideways, mm")
         ->capture_default_str();
     c->add_option("--move", a.move,
-                  "what is moved: cup (the arm beside its hover; follow 1 = presses below itself) or block (the "
-                  "pressed block beside the cup, arm unmoved; follow 1 = sees it and aims)")
+                  "what is moved: cup (the arm beside its hover; follow 1 = presses below itself), block (the "
+                  "pressed block beside the cup, arm unmoved; follow 1 = sees it and aims) or, for the set-down, "
+                  "slot (the pad, or the block the slot rests on, carry unmoved; follow 1 = sees it and aims)")
         ->capture_default_str()
-        ->check(CLI::IsMember({"cup", "block"}));
+        ->check(CLI::IsMember({"cup", "block", "slot"}));
     c->add_option("--phase", a.phase,
                   "what is probed: press (the empty cup onto a block) or set-down (the carried block onto its "
                   "slot, from the expert's carry --lead frames before it lets go; follow 1 = sets down below itself)")

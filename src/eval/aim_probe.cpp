@@ -10,6 +10,7 @@
 #include "clap/sim/sim_robot.h"
 #include "clap/tasks/judge.h"
 #include "clap/tasks/scene_random.h"
+#include "clap/tasks/task_layout.h"
 #include "clap/tasks/trial.h"
 
 namespace clap::eval {
@@ -17,6 +18,13 @@ namespace clap::eval {
 namespace {
 
 Vec3 minus(const Vec3& a, const Vec3& b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+
+void keep_views(const robot::Observation& o, const AimProbeSpec& spec, AimProbeSample& s) {
+  if (!spec.keep_views) return;
+  s.head = o.third_person;
+  s.fovea = o.fovea;
+  s.wrist = o.wrist;
+}
 
 // The expert's hover `lead` frames before its first onset, and the face it pressed.
 struct Hover {
@@ -86,6 +94,7 @@ AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const Joi
   policy.reset();
   const policy::ActionChunk chunk = policy.infer(observation);
   AimProbeSample s;
+  keep_views(observation, spec, s);
   const Vec3 centre = tasks::top_face_centre(robot.block_pose(hover.block));
   s.face_shift = minus(centre, hover.face_centre);
   s.cup = minus(robot.tool_pose().position, centre);
@@ -101,13 +110,16 @@ AimProbeSample plan_from(policy::Policy& policy, sim::SimRobot& robot, const Joi
   return s;
 }
 
-// The expert's carry `lead` frames before its first release of a held
-// block: the actions it applied up to there (replayed, they bring the scene
-// back to that tick), the block, and the centre of the slot it let it go on.
+// The expert's carry `lead` frames before its n-th release of a held block
+// (AimProbeSpec::set_down): the actions it applied up to there (replayed,
+// they bring the scene back to that tick), the block, the slot it let it go
+// on and that slot's centre, and the pad's centre as the scene lays it.
 struct SetDownHover {
   std::vector<robot::Action> lead_in;
   int block = -1;
+  int slot_index = -1;
   Vec3 slot;
+  Vec3 pad;
 };
 
 std::optional<SetDownHover> expert_set_down(const sim::SceneSpec& scene, const AimProbeSpec& spec) {
@@ -117,25 +129,38 @@ std::optional<SetDownHover> expert_set_down(const sim::SceneSpec& scene, const A
   options.sim.fovea_zoom = 0;
   std::vector<robot::Action> applied;
   std::optional<SetDownHover> hover;
-  int held = -1;  // the block held under suction on the tick before
+  int held = -1;      // the block held under suction on the tick before
+  int releases = 0;   // of a held block, so far
+  const std::vector<Pose> goals = tasks::goal_poses(scene);
   tasks::run_expert_trial(scene, options, [&](const sim::SimRobot& robot, const tasks::ExpertTick& tick) {
     const int t = static_cast<int>(applied.size());
     applied.push_back(robot.last_applied());
-    if (!hover && held >= 0 && tick.command == SuctionCode::kRelease && t - spec.lead >= 1) {
+    if (held >= 0 && tick.command == SuctionCode::kRelease && ++releases == spec.set_down && t - spec.lead >= 1) {
       SetDownHover h;
       h.lead_in.assign(applied.begin(), applied.begin() + (t - spec.lead));
       h.block = held;
+      h.pad = {scene.pad.position[0], scene.pad.position[1], 0.0};
       const Vec3 at = robot.block_pose(held).position;
       double nearest = std::numeric_limits<double>::infinity();
-      for (const Pose& goal : tasks::goal_poses(scene)) {
-        const double d = std::hypot(goal.position.x - at.x, goal.position.y - at.y);
-        if (d < nearest) nearest = d, h.slot = goal.position;
+      for (std::size_t g = 0; g < goals.size(); ++g) {
+        const double d = std::hypot(goals[g].position.x - at.x, goals[g].position.y - at.y) +
+                         std::abs(goals[g].position.z - at.z);  // a stack's slots share x, y
+        if (d < nearest) nearest = d, h.slot = goals[g].position, h.slot_index = static_cast<int>(g);
       }
       hover = std::move(h);
     }
     held = tick.command == SuctionCode::kSuck ? tick.held_block : -1;
   });
   return hover;
+}
+
+// Replays the expert's actions up to its carry; the blocks' centres there.
+std::vector<Vec3> replay_to_carry(sim::SimRobot& robot, const SetDownHover& hover) {
+  robot.reset();
+  for (const robot::Action& a : hover.lead_in) robot.step(a);
+  std::vector<Vec3> centres;
+  for (const Pose& p : robot.block_poses()) centres.push_back(p.position);
+  return centres;
 }
 
 // `p` (world) carried from the tool frame `from` into the tool frame `to`.
@@ -151,14 +176,27 @@ Vec3 carried_with_tool(const Vec3& p, const kinematics::Transform& from, const k
           to.position.z + q[2][0] * lx + q[2][1] * ly + q[2][2] * lz};
 }
 
+// The slot's move of an AimMove::kSlot probe. The pad's move is already in
+// the robot's scene; a block's is made after the replay.
+struct SlotMove {
+  Vec3 by;
+  int support_slot = -1;          // the slot the set-down rests on; -1: the pad
+  std::vector<Vec3> reference;    // every block's centre at the carry in the expert's own scene
+};
+
+// A slot move took when the slot moved by it to within this, and left every
+// other block (neither held nor the support) within kUndisturbedM of its place.
+constexpr double kSlotMoveToleranceM = 0.003;
+constexpr double kUndisturbedM = 0.002;
+
 // The chunk's planned let-go from the expert's carry, the arm moved by
-// `offset` (block held) and at rest; nullopt when the moved carry is out of
-// reach or the block was lost before the chunk.
+// `offset` (block held) or the slot by `slot`, at rest; nullopt when the
+// moved carry is out of reach, the block was lost before the chunk, or the
+// slot's move did not take or pushed another block.
 std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::SimRobot& robot,
                                                  const SetDownHover& hover, const Vec3& offset,
-                                                 const AimProbeSpec& spec) {
-  robot.reset();
-  for (const robot::Action& a : hover.lead_in) robot.step(a);
+                                                 const SlotMove* slot, const AimProbeSpec& spec) {
+  const std::vector<Vec3> at_carry = replay_to_carry(robot, hover);
   const JointVector q0 = robot.q();
   const auto tool = robot.config().tool;
   JointVector q1 = q0;
@@ -172,7 +210,23 @@ std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::Si
     if (!solved.success) return std::nullopt;
     q1 = solved.q;
   }
-  // Moved (or held where it is, for the unmoved hover: the same time at rest), sucking.
+  // The block the slot rests on: the one nearest that slot's centre at the carry.
+  int support = -1;
+  if (slot && slot->support_slot >= 0) {
+    const Vec3 under = tasks::goal_poses(robot.scene())[static_cast<std::size_t>(slot->support_slot)].position;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (int b = 0; b < static_cast<int>(at_carry.size()); ++b) {
+      const double d = std::hypot(at_carry[b].x - under.x, at_carry[b].y - under.y);
+      if (b != hover.block && d < nearest) nearest = d, support = b;
+    }
+    if (slot->by.x != 0 || slot->by.y != 0) {
+      Pose moved = robot.block_pose(support);
+      moved.position.x += slot->by.x;
+      moved.position.y += slot->by.y;
+      robot.set_block_pose(support, moved);
+    }
+  }
+  // Moved (or held where it is: the same time at rest), sucking.
   const int move_ticks = std::max(1, static_cast<int>(std::lround(spec.move_s / kControlPeriodS)));
   const int rest_ticks = std::max(1, static_cast<int>(std::lround(spec.settle_s / kControlPeriodS)));
   robot::Action a;
@@ -183,12 +237,26 @@ std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::Si
     robot.step(a);
   }
   if (robot.held_block() != hover.block) return std::nullopt;
+  AimProbeSample s;
+  if (slot) {
+    const Vec3 pad = robot.pad_pose().position;
+    s.face_shift = support >= 0 ? minus(robot.block_pose(support).position, at_carry[static_cast<std::size_t>(support)])
+                                : Vec3{pad.x - hover.pad.x, pad.y - hover.pad.y, 0.0};
+    if (std::hypot(s.face_shift.x - slot->by.x, s.face_shift.y - slot->by.y) > kSlotMoveToleranceM) return std::nullopt;
+    const auto blocks = robot.block_poses();
+    for (int b = 0; b < static_cast<int>(blocks.size()); ++b) {
+      const Vec3 d = minus(blocks[b].position, slot->reference[static_cast<std::size_t>(b)]);
+      if (b != hover.block && b != support && std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z) > kUndisturbedM)
+        return std::nullopt;
+    }
+  }
+  const Vec3 slot_centre{hover.slot.x + s.face_shift.x, hover.slot.y + s.face_shift.y, hover.slot.z + s.face_shift.z};
   const robot::Observation observation = robot.observe();
   policy.reset();
   const policy::ActionChunk chunk = policy.infer(observation);
-  AimProbeSample s;
+  keep_views(observation, spec, s);
   const Vec3 block = robot.block_pose(hover.block).position;
-  s.cup = minus(block, hover.slot);
+  s.cup = minus(block, slot_centre);
   bool sucking = false;
   for (std::size_t k = 0; k < chunk.actions.size(); ++k) {
     const SuctionCode code = chunk.actions[k].suction;
@@ -197,7 +265,7 @@ std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::Si
       s.press_step = static_cast<int>(k);
       const auto now = kinematics::forward_kinematics(observation.q, kinematics::Frame::kTool, tool);
       const auto then = kinematics::forward_kinematics(chunk.actions[k].q_target, kinematics::Frame::kTool, tool);
-      s.press = minus(carried_with_tool(block, now, then), hover.slot);
+      s.press = minus(carried_with_tool(block, now, then), slot_centre);
       break;
     }
     sucking = sucking || code == SuctionCode::kSuck;
@@ -207,6 +275,46 @@ std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::Si
 
 std::vector<Vec3> probe_offsets(double o) {
   return {Vec3{0, 0, 0}, Vec3{o, 0, 0}, Vec3{-o, 0, 0}, Vec3{0, o, 0}, Vec3{0, -o, 0}};
+}
+
+
+// Scene `index`'s samples of a set-down probe: the carry as the expert had it
+// and moved (the cup, or the slot) by each probe offset.
+void probe_set_down(const PolicyProvider& provider, const sim::SceneSpec& scene, const SetDownHover& hover,
+                    const AimProbeSpec& spec, int index, AimProbeResult& result) {
+  const auto keep = [&](std::optional<AimProbeSample> s, const Vec3& offset) {
+    if (!s) {
+      ++result.unreachable;
+      return;
+    }
+    s->scene = index;
+    s->offset = offset;
+    result.samples.push_back(*s);
+  };
+  if (spec.move == AimMove::kCup) {
+    sim::SimRobot robot(scene, spec.sim);
+    policy::Policy& policy = provider(robot);
+    for (const Vec3& offset : probe_offsets(spec.offset_m))
+      keep(plan_set_down_from(policy, robot, hover, offset, nullptr, spec), offset);
+    return;
+  }
+  SlotMove slot;
+  slot.support_slot = tasks::goal_slots(scene.task)[static_cast<std::size_t>(hover.slot_index)].support;
+  sim::SimConfig physics_only = spec.sim;
+  physics_only.image_width = physics_only.image_height = 0;
+  physics_only.fovea_zoom = 0;
+  {
+    sim::SimRobot reference(scene, physics_only);
+    slot.reference = replay_to_carry(reference, hover);
+  }
+  for (const Vec3& offset : probe_offsets(spec.offset_m)) {
+    slot.by = offset;
+    // A slot on the pad moves with the pad: the scene is rebuilt with it moved.
+    sim::SceneSpec here = scene;
+    if (slot.support_slot < 0) here.pad.position = {scene.pad.position[0] + offset.x, scene.pad.position[1] + offset.y};
+    sim::SimRobot robot(here, spec.sim);
+    keep(plan_set_down_from(provider(robot), robot, hover, Vec3{0, 0, 0}, &slot, spec), offset);
+  }
 }
 
 }  // namespace
@@ -219,12 +327,20 @@ AimPhase aim_phase_from_string(const std::string& name) {
   throw std::invalid_argument("aim probe: phase '" + name + "' is neither press nor set-down");
 }
 
-const char* to_string(AimMove move) { return move == AimMove::kBlock ? "block" : "cup"; }
+const char* to_string(AimMove move) {
+  switch (move) {
+    case AimMove::kBlock: return "block";
+    case AimMove::kSlot: return "slot";
+    case AimMove::kCup: break;
+  }
+  return "cup";
+}
 
 AimMove aim_move_from_string(const std::string& name) {
   if (name == "cup") return AimMove::kCup;
   if (name == "block") return AimMove::kBlock;
-  throw std::invalid_argument("aim probe: move '" + name + "' is neither cup nor block");
+  if (name == "slot") return AimMove::kSlot;
+  throw std::invalid_argument("aim probe: move '" + name + "' is none of cup, block and slot");
 }
 
 std::vector<double> AimProbeResult::press_lateral(bool moved) const {
@@ -257,8 +373,11 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
   if (spec.scenes < 1) throw std::invalid_argument("aim probe: scenes must be >= 1");
   if (spec.lead < 1) throw std::invalid_argument("aim probe: lead must be >= 1 frame");
   if (!(spec.offset_m > 0)) throw std::invalid_argument("aim probe: the offset must be > 0");
-  if (spec.phase == AimPhase::kSetDown && spec.move != AimMove::kCup)
-    throw std::invalid_argument("aim probe: the set-down is probed by moving the cup only");
+  if (spec.set_down < 1) throw std::invalid_argument("aim probe: set_down counts the expert's let-gos from 1");
+  if (spec.phase == AimPhase::kSetDown && spec.move == AimMove::kBlock)
+    throw std::invalid_argument("aim probe: the set-down is probed by moving the cup or the slot, not the block");
+  if (spec.phase == AimPhase::kPress && spec.move == AimMove::kSlot)
+    throw std::invalid_argument("aim probe: the press is probed by moving the cup or the block, not the slot");
   AimProbeResult result;
   const auto scenes = tasks::evaluation_scenes(spec.task, spec.colours, spec.scenes, spec.seed);
   for (int i = 0; i < spec.scenes; ++i) {
@@ -269,18 +388,7 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
         ++result.scenes_without_press;
         continue;
       }
-      sim::SimRobot robot(scene, spec.sim);
-      policy::Policy& policy = provider(robot);
-      for (const Vec3& offset : probe_offsets(spec.offset_m)) {
-        auto s = plan_set_down_from(policy, robot, *hover, offset, spec);
-        if (!s) {
-          ++result.unreachable;
-          continue;
-        }
-        s->scene = i;
-        s->offset = offset;
-        result.samples.push_back(*s);
-      }
+      probe_set_down(provider, scene, *hover, spec, i, result);
       continue;
     }
     const auto hover = expert_hover(scene, spec);

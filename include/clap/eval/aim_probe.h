@@ -28,14 +28,22 @@
 // and what the cameras see; moving the block, only the latter.
 //
 // AimPhase::kSetDown asks the same of the set-down: the expert runs to `lead`
-// frames before its first release of a carried block (its hover over the
-// slot), the arm is moved sideways there with the block still held and let
-// come to rest, and the chunk's first releasing step is its planned let-go:
-// where that step's joint targets put the held block's centre (held as it
-// hangs at rest), measured from the centre of the slot the expert set it on.
-// follow is then 1 when the let-go moves with the arm (it sets the block
-// down below itself) and 0 when it stays on the slot (it aims). Only the cup
-// is moved for the set-down.
+// frames before its n-th release of a carried block (`set_down`; its hover
+// over the slot), the arm is moved sideways there with the block still held
+// and let come to rest, and the chunk's first releasing step is its planned
+// let-go: where that step's joint targets put the held block's centre (held
+// as it hangs at rest), measured from the centre of the slot the expert set it
+// on. follow is then 1 when the let-go moves with the arm (it sets the block
+// down below itself) and 0 when it stays on the slot (it aims).
+//
+// With AimMove::kSlot the arm and the held block stay at the expert's carry
+// and the slot is moved instead: the pad (the scene is rebuilt with the pad
+// shifted and the expert's actions replayed) for a slot of the first layer,
+// or the block it rests on (teleported, then let settle) for one on a block.
+// follow is then 1 when the let-go follows the slot (the policy sees where it
+// is) and 0 when it stays where it was (it does not see the slot, or trusts
+// the joints over it). Moving the cup moves both what the joints read and
+// what the cameras see; moving the slot, only the latter.
 #pragma once
 
 #include <cstdint>
@@ -44,6 +52,7 @@
 
 #include "clap/common/types.h"
 #include "clap/eval/trial.h"
+#include "clap/robot/robot.h"
 #include "clap/sim/scene_spec.h"
 #include "clap/sim/sim_config.h"
 
@@ -52,9 +61,10 @@ namespace clap::eval {
 enum class AimMove {
   kCup,    // the arm is moved beside its hover (follow 1: presses below itself)
   kBlock,  // the pressed block is moved beside it (follow 1: aims at the block)
+  kSlot,   // set-down only: the slot is moved, the carry is not (follow 1: aims at the slot)
 };
 const char* to_string(AimMove move);
-AimMove aim_move_from_string(const std::string& name);  // "cup" or "block"; throws std::invalid_argument
+AimMove aim_move_from_string(const std::string& name);  // "cup", "block" or "slot"; throws std::invalid_argument
 
 enum class AimPhase {
   kPress,    // the empty cup's press onto a block (the first suction onset)
@@ -69,17 +79,20 @@ struct AimProbeSpec {
   int scenes = 10;           // evaluation scenes (tasks::evaluation_scenes) from `seed`
   std::uint64_t seed = 0;
   AimPhase phase = AimPhase::kPress;
-  int lead = 10;             // frames before the expert's first suction onset (set-down: first release)
-  double offset_m = 0.015;   // the sideways move of the cup (or the block)
-  AimMove move = AimMove::kCup;  // kSetDown: kCup only
+  int lead = 10;             // frames before the expert's first suction onset (set-down: its release)
+  int set_down = 1;          // set-down: which of the expert's releases of a carried block (1 = the first)
+  double offset_m = 0.015;   // the sideways move of the cup (or the block, or the slot)
+  AimMove move = AimMove::kCup;  // kPress: kCup or kBlock; kSetDown: kCup or kSlot
   double settle_s = 0.2;     // at rest there (press: suction released; set-down: still held) before observing
   double move_s = 0.4;       // set-down: the move sideways, block held (the press's arm is put there at rest)
   sim::SimConfig sim;        // cameras as the policy reads them (image size, fovea)
+  bool keep_views = false;   // keep each sample's camera images (AimProbeSample::views)
 };
 
 // One hover the policy planned from: the expert's own (offset zero) or moved.
 // Set-down: "face" reads "slot", "cup" the held block's centre, and the
-// planned press the planned let-go of the block's centre.
+// planned press the planned let-go of the block's centre; face_shift is where
+// the slot's centre ended up from where the expert set the block on it.
 struct AimProbeSample {
   int scene = 0;
   Vec3 offset;                 // the move of the cup (or the block) from the expert's scene (m, world)
@@ -90,15 +103,20 @@ struct AimProbeSample {
   bool planned_press = false;  // some step of the chunk sucks (set-down: releases)
   int press_step = -1;         // the first that does
   Vec3 press;                  // that step's lip target, from the face centre as it lies (m)
+  // What the policy saw, when AimProbeSpec::keep_views: the head camera,
+  // its fovea and the wrist camera (each empty where not rendered).
+  robot::Image head, fovea, wrist;
   bool moved() const { return offset.x != 0 || offset.y != 0; }
 };
 
 struct AimProbeResult {
   std::vector<AimProbeSample> samples;
-  int scenes_without_press = 0;  // the expert never sucked (set-down: let a carried block go), or too early for `lead`
+  int scenes_without_press = 0;  // the expert never sucked (set-down: let a carried block go `set_down`
+                                 // times), or too early for `lead`
   int unreachable = 0;           // moved hovers the inverse kinematics could not reach,
                                  // or (kBlock) moves that would put the block into another,
-                                 // or (set-down) hovers the block was lost from before the chunk
+                                 // or (set-down) hovers the block was lost from before the chunk,
+                                 // or (kSlot) slot moves that pushed another block or did not take
 
   // Lateral distances (x, y) of the planned presses from the face centre, of
   // the unmoved (moved = false) or the moved hovers; metres.
@@ -112,7 +130,8 @@ struct AimProbeResult {
 // The policy comes from `provider` once per scene's robot (the scripted
 // expert reads that robot; a learned policy ignores it) and is reset before
 // each chunk. Throws std::invalid_argument for scenes < 1, lead < 1,
-// offset <= 0, or a set-down probe that moves the block.
+// set_down < 1, offset <= 0, a press probe that moves the slot or a set-down
+// probe that moves the block.
 AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spec);
 
 }  // namespace clap::eval

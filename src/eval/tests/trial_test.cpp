@@ -249,7 +249,8 @@ TEST(AimProbe, MovingTheBlockTellsAimFromPressingBelowTheCupTheOtherWayRound) {
 }
 
 // Aims the set-down: moves the cup so that the held block comes over the
-// nearest goal slot (read from the simulator), and releases from step 10.
+// nearest goal slot (read from the simulator: over the block beneath for a
+// slot on a block), and releases from step 10.
 class LetGoOnTheSlot final : public policy::Policy {
  public:
   explicit LetGoOnTheSlot(const sim::SimRobot& robot) : robot_(robot) {}
@@ -258,9 +259,18 @@ class LetGoOnTheSlot final : public policy::Policy {
     const Vec3 block = robot_.block_pose(robot_.held_block()).position;
     Vec3 slot;
     double nearest = 1e9;
-    for (const Pose& g : tasks::goal_poses(robot_.scene()))
-      if (std::hypot(g.position.x - block.x, g.position.y - block.y) < nearest)
-        nearest = std::hypot(g.position.x - block.x, g.position.y - block.y), slot = g.position;
+    for (const Pose& g : tasks::goal_poses(robot_.scene())) {
+      const double d = std::hypot(g.position.x - block.x, g.position.y - block.y) + std::abs(g.position.z - block.z);
+      if (d < nearest) nearest = d, slot = g.position;
+    }
+    if (slot.z > sim::kBlockEdgeM) {  // on a block: over the one nearest beneath
+      nearest = 1e9;
+      const auto poses = robot_.block_poses();
+      for (int b = 0; b < static_cast<int>(poses.size()); ++b) {
+        const double d = std::hypot(poses[b].position.x - slot.x, poses[b].position.y - slot.y);
+        if (b != robot_.held_block() && d < nearest) nearest = d, slot.x = poses[b].position.x, slot.y = poses[b].position.y;
+      }
+    }
     kinematics::IkOptions ik;
     ik.tool = robot_.config().tool;
     kinematics::Transform over = kinematics::forward_kinematics(obs.q, kinematics::Frame::kTool, ik.tool);
@@ -312,8 +322,55 @@ TEST(AimProbe, TellsASetDownAimedAtTheSlotFromOneBelowTheCup) {
   for (double d : aims_result.press_lateral(true)) EXPECT_LT(d, 0.003);
   EXPECT_EQ(aim_phase_from_string("set-down"), AimPhase::kSetDown);
   EXPECT_THROW(aim_phase_from_string("carry"), std::invalid_argument);
-  spec.move = AimMove::kBlock;  // the set-down moves the cup only
+  spec.move = AimMove::kBlock;  // the set-down moves the cup or the slot
   EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec), std::invalid_argument);
+}
+
+// Moving the slot turns the set-down's ratio round: a let-go aimed at the
+// slot follows it (1), one below the cup stays (0). P1's slot moves with the
+// pad; P2's second set-down's with the block it rests on.
+TEST(AimProbe, MovingTheSlotTellsAnAimedSetDownFromOneBelowTheCup) {
+  for (const auto& [task, set_down] : {std::pair{sim::Task::kP1, 1}, std::pair{sim::Task::kP2, 2}}) {
+    SCOPED_TRACE(sim::to_string(task));
+    AimProbeSpec spec = one_scene_probe(AimMove::kSlot);
+    spec.phase = AimPhase::kSetDown;
+    spec.task = task;
+    spec.set_down = set_down;
+    SwitchesBelowItself below = let_go_below_itself();
+    std::unique_ptr<LetGoOnTheSlot> aims;
+    const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
+    const auto aims_result = probe_aim(
+        [&](const sim::SimRobot& robot) -> policy::Policy& {
+          aims = std::make_unique<LetGoOnTheSlot>(robot);
+          return *aims;
+        },
+        spec);
+    for (const auto* r : {&below_result, &aims_result}) {
+      EXPECT_EQ(r->scenes_without_press, 0);
+      EXPECT_EQ(r->unreachable, 0);
+      ASSERT_EQ(r->samples.size(), 5u);
+      ASSERT_EQ(r->follow().size(), 4u);
+      EXPECT_LT(std::hypot(r->samples[0].cup.x, r->samples[0].cup.y), 0.003);  // over its slot
+      for (const auto& s : r->samples) {
+        ASSERT_TRUE(s.planned_press);
+        EXPECT_NEAR(s.face_shift.x, s.offset.x, 0.003);  // the slot lies moved
+        EXPECT_NEAR(s.face_shift.y, s.offset.y, 0.003);
+        EXPECT_NEAR(s.cup.x + s.face_shift.x, r->samples[0].cup.x, 0.002);  // the carry did not move
+        EXPECT_NEAR(s.cup.y + s.face_shift.y, r->samples[0].cup.y, 0.002);
+      }
+    }
+    for (double f : below_result.follow()) EXPECT_NEAR(f, 0.0, 0.1);
+    for (double f : aims_result.follow()) EXPECT_NEAR(f, 1.0, 0.1);
+    for (double d : below_result.press_lateral(true)) EXPECT_GT(d, 0.012);
+    for (double d : aims_result.press_lateral(true)) EXPECT_LT(d, 0.003);
+  }
+  EXPECT_EQ(aim_move_from_string("slot"), AimMove::kSlot);
+  AimProbeSpec press = one_scene_probe(AimMove::kSlot);  // the press has no slot to move
+  SwitchesBelowItself below = press_below_itself();
+  EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, press), std::invalid_argument);
+  press.move = AimMove::kCup;
+  press.set_down = 0;
+  EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, press), std::invalid_argument);
 }
 
 TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
