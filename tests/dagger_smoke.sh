@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Acceptance: `clap dagger --preset smoke` runs a whole takeover round end to
 # end (takeovers led by a checkpoint -> fine-tuning on the base corpus plus
-# them -> set-down probe -> closed-loop trials -> report), the training data
+# them -> set-down probes, cup and slot moved -> closed-loop trials -> report), the training data
 # counts each takeover twice, and a second run resumes: every stage is found
 # done and skipped.
 set -euo pipefail
@@ -15,6 +15,7 @@ d="$out/dagger"
 "$clap" dagger --preset smoke --lead "$out/lead" --base-data "$out/base" --out "$d" > "$out/dagger.log" 2>&1 \
   || { cat "$out/dagger.log"; exit 1; }
 for f in report.md report.json config.json round-1/model/checkpoint.pt round-1/probe/P1/summary.json \
+         round-1/probe-slot/P1/summary.json \
          round-1/eval/seed0/P1/summary.json round-1/eval/seed0/P1/trials.jsonl; do
   [ -s "$d/$f" ] || { echo "missing $d/$f"; cat "$out/dagger.log"; exit 1; }
 done

@@ -165,8 +165,8 @@ void collect_takeovers(const DaggerOptions& o, const fs::path& lead_ckpt, const 
   if (s.stopped) throw std::runtime_error("stopped on request while collecting " + out.string());
 }
 
-// The set-down probe: OUT/samples.jsonl and OUT/summary.json.
-void probe_set_down(const DaggerOptions& o, const fs::path& ckpt, const std::string& task_name,
+// The set-down probe, moving `move` (the cup or the slot): OUT/samples.jsonl and OUT/summary.json.
+void probe_set_down(const DaggerOptions& o, const fs::path& ckpt, const std::string& task_name, AimMove move,
                     const fs::path& out) {
   const DaggerPreset& p = o.preset;
   PolicySource source;
@@ -176,6 +176,7 @@ void probe_set_down(const DaggerOptions& o, const fs::path& ckpt, const std::str
   PolicyFactory factory(source);
   AimProbeSpec spec;
   spec.phase = AimPhase::kSetDown;
+  spec.move = move;
   spec.task = sim::task_from_string(task_name);
   spec.scenes = p.probe_scenes;
   spec.seed = o.seed;
@@ -211,6 +212,7 @@ void probe_set_down(const DaggerOptions& o, const fs::path& ckpt, const std::str
   const nlohmann::json summary = {
       {"checkpoint", ckpt.string()},
       {"task", task_name},
+      {"move", to_string(move)},
       {"scenes", p.probe_scenes},
       {"lead", p.probe_lead},
       {"offset_mm", p.probe_offset_mm},
@@ -281,9 +283,12 @@ DaggerRound read_round(const DaggerOptions& o, int round, const fs::path& lead) 
       if (!std::isnan(sd)) set_down_medians.push_back(sd);
     }
     t.set_down_lateral_mm_median = set_down_medians.empty() ? kNaN : data::quartiles(set_down_medians).median;
-    const fs::path probe = dir / "probe" / task / "summary.json";
-    t.follow_median = fs::exists(probe) ? json_number_or_nan(nlohmann::json::parse(read_text(probe)), "follow_median")
-                                        : kNaN;
+    const auto follow = [&](const char* folder) {
+      const fs::path probe = dir / folder / task / "summary.json";
+      return fs::exists(probe) ? json_number_or_nan(nlohmann::json::parse(read_text(probe)), "follow_median") : kNaN;
+    };
+    t.follow_median = follow("probe");
+    t.slot_follow_median = follow("probe-slot");
     r.tasks[task] = t;
   }
   return r;
@@ -303,13 +308,13 @@ std::string report_markdown(const DaggerOptions& o, const std::vector<DaggerRoun
      << "`, base corpus `" << o.base_data.string() << "`. Each round: " << o.preset.pick_takeovers << " pick and "
      << o.preset.place_takeovers << " placement takeovers a task led by the round's lead, the lead fine-tuned ("
      << o.preset.steps << " steps) on the base corpus plus every round's takeovers so far (each counted "
-     << o.preset.takeover_links << " times), the set-down probe (follow 1: the let-go copies the cup; 0: it aims "
-     << "at the slot), " << o.preset.trials << " closed-loop trials a task and seed (seeds";
+     << o.preset.takeover_links << " times), the set-down probe with the cup moved (follow 1: the let-go copies the "
+     << "cup; 0: it aims at the slot) and with the slot moved (1: it aims at the slot; 0: it does not look), " << o.preset.trials << " closed-loop trials a task and seed (seeds";
   for (auto s : o.preset.eval_seeds) md << " " << s;
   md << "). The configuration is in `config.json`.\n\n"
      << "| round | task | takeovers written | success | C / W / E / N / F | slots filled | set-down miss, median of "
         "all (mm) | "
-        "set-down follow (median) |\n"
+        "set-down follow, cup / slot moved (median) |\n"
      << "|---|---|---|---|---|---|---|---|\n";
   for (const DaggerRound& r : rounds)
     for (const auto& [task, t] : r.tasks) {
@@ -320,7 +325,7 @@ std::string report_markdown(const DaggerOptions& o, const std::vector<DaggerRoun
       md << "| " << r.round << " | " << task << " | " << t.takeovers << " | " << t.successes << "/" << t.trials
          << " | " << n('C') << " / " << n('W') << " / " << n('E') << " / " << n('N') << " / " << n('F') << " | "
          << t.slots_filled << "/" << t.slots << " | " << fixed(t.set_down_lateral_mm_median, 1) << " | "
-         << fixed(t.follow_median, 2) << " |\n";
+         << fixed(t.follow_median, 2) << " / " << fixed(t.slot_follow_median, 2) << " |\n";
     }
   return md.str();
 }
@@ -343,7 +348,8 @@ nlohmann::json report_json(const std::vector<DaggerRound>& rounds) {
                      {"slots_filled", t.slots_filled},
                      {"slots", t.slots},
                      {"set_down_lateral_mm_median", num(t.set_down_lateral_mm_median)},
-                     {"set_down_follow_median", num(t.follow_median)}};
+                     {"set_down_follow_median", num(t.follow_median)},
+                     {"set_down_slot_follow_median", num(t.slot_follow_median)}};
     }
     j.push_back({{"round", r.round}, {"lead", r.lead.string()}, {"model", r.model.string()}, {"tasks", tasks}});
   }
@@ -478,12 +484,14 @@ DaggerReport run_dagger(const DaggerOptions& o) {
     const fs::path model_ckpt = policy::checkpoint_file(model);
 
     for (const std::string& task : p.tasks)
-      side_by_side.push_back([&, task] {
-        run(tag + "-probe-" + task,
-            {{"model", train_config}, {"scenes", p.probe_scenes}, {"lead", p.probe_lead},
-             {"offset_mm", p.probe_offset_mm}, {"seed", o.seed}},
-            [&] { probe_set_down(o, model_ckpt, task, dir / "probe" / task); });
-      });
+      for (const AimMove move : {AimMove::kCup, AimMove::kSlot})
+        side_by_side.push_back([&, task, move] {
+          const bool slot = move == AimMove::kSlot;
+          run(tag + (slot ? "-probe-slot-" : "-probe-") + task,
+              {{"model", train_config}, {"scenes", p.probe_scenes}, {"lead", p.probe_lead},
+               {"offset_mm", p.probe_offset_mm}, {"seed", o.seed}},
+              [&] { probe_set_down(o, model_ckpt, task, move, dir / (slot ? "probe-slot" : "probe") / task); });
+        });
     // The longest settings (P4's) first, so that the last to finish is short.
     for (auto task = p.tasks.rbegin(); task != p.tasks.rend(); ++task)
       for (std::uint64_t seed : p.eval_seeds)

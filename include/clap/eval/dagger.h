@@ -19,6 +19,8 @@
 //   model/    the lead fine-tuned on data/ (policy::TrainOptions::init_from)
 //   probe/T/  the set-down aim probe on the model (eval::probe_aim, kSetDown):
 //             a follow ratio near 1 says the let-go still copies the cup
+//   probe-slot/T/  the same with the slot moved (AimMove::kSlot): a follow
+//             ratio near 0 says the let-go does not look at the slot
 //   eval/seedS/T/  closed-loop trials of the model on the protocol's scenes
 // and the model leads round r + 1. Every stage is recorded in OUT/stages/
 // with the configuration it ran with: a second run skips finished stages, and
@@ -91,7 +93,8 @@ struct DaggerTaskResult {
   std::map<char, int> failures;      // C, W, E, N, F
   int slots_filled = 0, slots = 0;
   double set_down_lateral_mm_median = 0.0;  // over the seeds' medians; NaN when none
-  double follow_median = 0.0;        // the set-down probe; NaN when it measured none
+  double follow_median = 0.0;        // the set-down probe, the cup moved; NaN when it measured none
+  double slot_follow_median = 0.0;   // the set-down probe, the slot moved; NaN when it measured none
   int takeovers = 0;                 // written this round (pick + place)
 };
 

@@ -287,20 +287,27 @@ class LetGoOnTheSlot final : public policy::Policy {
   const sim::SimRobot& robot_;
 };
 
-// The set-down probed the same way: a let-go where the block already hangs
-// moves with the arm (follow 1), one aimed at the slot stays on it (0).
-TEST(AimProbe, TellsASetDownAimedAtTheSlotFromOneBelowTheCup) {
-  AimProbeSpec spec = one_scene_probe(AimMove::kCup);
-  spec.phase = AimPhase::kSetDown;
+// The set-down probed with the two stand-ins: let_go_below_itself() and LetGoOnTheSlot.
+std::pair<AimProbeResult, AimProbeResult> probe_set_down_stand_ins(const AimProbeSpec& spec) {
   SwitchesBelowItself below = let_go_below_itself();
   std::unique_ptr<LetGoOnTheSlot> aims;
-  const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
-  const auto aims_result = probe_aim(
+  AimProbeResult below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
+  AimProbeResult aims_result = probe_aim(
       [&](const sim::SimRobot& robot) -> policy::Policy& {
         aims = std::make_unique<LetGoOnTheSlot>(robot);
         return *aims;
       },
       spec);
+  return {std::move(below_result), std::move(aims_result)};
+}
+
+// The set-down probed the same way: a let-go where the block already hangs
+// moves with the arm (follow 1), one aimed at the slot stays on it (0).
+TEST(AimProbe, TellsASetDownAimedAtTheSlotFromOneBelowTheCup) {
+  AimProbeSpec spec = one_scene_probe(AimMove::kCup);
+  spec.phase = AimPhase::kSetDown;
+  const auto [below_result, aims_result] = probe_set_down_stand_ins(spec);
+  SwitchesBelowItself below = let_go_below_itself();
   for (const auto* r : {&below_result, &aims_result}) {
     EXPECT_EQ(r->scenes_without_press, 0);
     EXPECT_EQ(r->unreachable, 0);
@@ -336,15 +343,7 @@ TEST(AimProbe, MovingTheSlotTellsAnAimedSetDownFromOneBelowTheCup) {
     spec.phase = AimPhase::kSetDown;
     spec.task = task;
     spec.set_down = set_down;
-    SwitchesBelowItself below = let_go_below_itself();
-    std::unique_ptr<LetGoOnTheSlot> aims;
-    const auto below_result = probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec);
-    const auto aims_result = probe_aim(
-        [&](const sim::SimRobot& robot) -> policy::Policy& {
-          aims = std::make_unique<LetGoOnTheSlot>(robot);
-          return *aims;
-        },
-        spec);
+    const auto [below_result, aims_result] = probe_set_down_stand_ins(spec);
     for (const auto* r : {&below_result, &aims_result}) {
       EXPECT_EQ(r->scenes_without_press, 0);
       EXPECT_EQ(r->unreachable, 0);
