@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 
@@ -307,12 +308,20 @@ void probe_set_down(const PolicyProvider& provider, const sim::SceneSpec& scene,
     sim::SimRobot reference(scene, physics_only);
     slot.reference = replay_to_carry(reference, hover);
   }
+  // A slot on a block is moved after each replay, in one robot; a slot on the
+  // pad moves with the pad, so its scene is rebuilt with the pad moved.
+  std::unique_ptr<sim::SimRobot> on_blocks;
   for (const Vec3& offset : probe_offsets(spec.offset_m)) {
     slot.by = offset;
-    // A slot on the pad moves with the pad: the scene is rebuilt with it moved.
-    sim::SceneSpec here = scene;
-    if (slot.support_slot < 0) here.pad.position = {scene.pad.position[0] + offset.x, scene.pad.position[1] + offset.y};
-    sim::SimRobot robot(here, spec.sim);
+    std::unique_ptr<sim::SimRobot> on_pad;
+    if (slot.support_slot < 0) {
+      sim::SceneSpec here = scene;
+      here.pad.position = {scene.pad.position[0] + offset.x, scene.pad.position[1] + offset.y};
+      on_pad = std::make_unique<sim::SimRobot>(here, spec.sim);
+    } else if (!on_blocks) {
+      on_blocks = std::make_unique<sim::SimRobot>(scene, spec.sim);
+    }
+    sim::SimRobot& robot = on_pad ? *on_pad : *on_blocks;
     keep(plan_set_down_from(provider(robot), robot, hover, Vec3{0, 0, 0}, &slot, spec), offset);
   }
 }
