@@ -15,6 +15,7 @@
 #include "clap/data/episode_io.h"
 #include "clap/data/figures.h"
 #include "clap/data/manifest.h"
+#include "clap/data/mixture.h"
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/scene_spec.h"
 #include "clap/tasks/task_layout.h"
@@ -148,6 +149,57 @@ void add_manifest(CLI::App& data) {
     const Manifest m = build_manifest(dir);
     write_manifest(dir, m);
     std::printf("%zu episodes listed in %s\n", m.episodes.size(), (dir / "manifest.json").c_str());
+  });
+}
+
+// SOURCE is a folder, or FOLDER:N to link each of its episodes N times.
+MixSource parse_mix_source(const std::string& spec, std::size_t index) {
+  MixSource s;
+  s.prefix = "s" + std::to_string(index) + "_";
+  const auto colon = spec.rfind(':');
+  const std::string count = colon == std::string::npos ? "" : spec.substr(colon + 1);
+  if (!count.empty() && std::all_of(count.begin(), count.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    s.dir = spec.substr(0, colon);
+    s.links = std::stoi(count);
+    if (s.links < 1) throw CommandError("'" + spec + "': the links after ':' must be >= 1");
+  } else {
+    s.dir = spec;
+  }
+  s.numbered = s.links > 1;
+  return s;
+}
+
+void add_mix(CLI::App& data) {
+  auto* cmd = data.add_subcommand(
+      "mix", "Make a training folder of links to several corpora, each weighed by its number of links");
+  static fs::path out;
+  static std::vector<std::string> specs, exclude;
+  cmd->add_option("SOURCE", specs,
+                  "corpus folders (searched recursively, raw/ left out); FOLDER:N links each episode N times")
+      ->required();
+  cmd->add_option("--out", out, "the training folder; emptied first, and only if it holds nothing but links")
+      ->required();
+  cmd->add_option("--exclude", exclude, "leave out episodes whose path in their source matches this glob (repeatable)")
+      ->allow_extra_args(false);
+  cmd->callback([] {
+    std::vector<MixSource> sources;
+    for (const std::string& spec : specs) sources.push_back(parse_mix_source(spec, sources.size()));
+    std::vector<MixCount> counts;
+    try {
+      counts = link_mixture(sources, exclude, out);
+    } catch (const std::exception& e) {
+      throw CommandError(e.what());
+    }
+    int links = 0;
+    for (std::size_t i = 0; i < counts.size(); ++i) {
+      const MixCount& c = counts[i];
+      std::printf("%-48s %5d episodes x %d = %5d links%s\n", c.dir.c_str(), c.episodes, sources[i].links, c.links,
+                  c.excluded > 0 ? (" (" + std::to_string(c.excluded) + " excluded)").c_str() : "");
+      links += c.links;
+    }
+    std::printf("%d links in %s (what went in: %s)\n", links, out.c_str(), (out / "mixture.json").c_str());
+    for (const MixCount& c : counts)
+      if (c.episodes == 0) throw CommandError(c.dir.string() + " gave no episodes; is the folder right?");
   });
 }
 
@@ -371,12 +423,13 @@ void add_frames(CLI::App& data) {
 }  // namespace clap::cli
 
 CLAP_REGISTER_COMMANDS(data, [](CLI::App& app) {
-  auto* data = app.add_subcommand("data", "Episodes and datasets: reverse, subsample, manifest, verify, dwell, stats");
+  auto* data = app.add_subcommand("data", "Episodes and datasets: reverse, subsample, manifest, verify, mix, dwell, stats");
   data->require_subcommand(1);
   clap::cli::add_reverse(*data);
   clap::cli::add_subsample(*data);
   clap::cli::add_manifest(*data);
   clap::cli::add_verify(*data);
+  clap::cli::add_mix(*data);
   clap::cli::add_dwell(*data);
   clap::cli::add_stats(*data);
   clap::cli::add_frames(*data);

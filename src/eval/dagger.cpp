@@ -14,6 +14,7 @@
 #include "clap/common/rng.h"
 #include "clap/data/analysis.h"
 #include "clap/data/manifest.h"
+#include "clap/data/mixture.h"
 #include "clap/eval/aim_probe.h"
 #include "clap/eval/evaluate.h"
 #include "clap/eval/study.h"
@@ -80,35 +81,6 @@ void say(const std::string& line) {
   std::fflush(stderr);
 }
 
-bool is_episode_file(const fs::path& p) {
-  const auto ext = p.extension();
-  return ext == ".h5" || ext == ".hdf5";
-}
-
-// Episode files under `dir`, raw/ folders left out, in a fixed order.
-std::vector<fs::path> episodes_under(const fs::path& dir) {
-  std::vector<fs::path> files;
-  for (auto it = fs::recursive_directory_iterator(dir); it != fs::recursive_directory_iterator(); ++it) {
-    if (it->is_directory() && it->path().filename() == "raw") {
-      it.disable_recursion_pending();
-      continue;
-    }
-    if (it->is_regular_file() && is_episode_file(it->path())) files.push_back(it->path());
-  }
-  std::sort(files.begin(), files.end());
-  return files;
-}
-
-// "a/b/c.hdf5" -> "a_b_c.hdf5": one flat, unique name per file under a root.
-// Lexical: a corpus of links (two names for one take, to weigh it) keeps its
-// names, where fs::relative would resolve them to one target.
-std::string flat_name(const fs::path& file, const fs::path& root) {
-  std::string s = file.lexically_relative(root).generic_string();
-  for (char& c : s)
-    if (c == '/') c = '_';
-  return s;
-}
-
 fs::path round_dir(const DaggerOptions& o, int round) {
   return o.out_dir / ("round-" + std::to_string(round));
 }
@@ -124,7 +96,7 @@ double json_number_or_nan(const nlohmann::json& j, const char* key) {
 }
 
 int episode_count(const fs::path& dir) {
-  return fs::is_directory(dir) ? static_cast<int>(episodes_under(dir).size()) : 0;
+  return fs::is_directory(dir) ? static_cast<int>(data::episodes_under(dir).size()) : 0;
 }
 
 // The lead's takeovers of one kind on one task.
@@ -364,22 +336,12 @@ int link_training_data(const fs::path& base, const std::vector<fs::path>& takeov
   if (!fs::is_directory(base)) throw std::invalid_argument("base corpus '" + base.string() + "' is not a folder");
   for (const fs::path& d : takeovers)
     if (!fs::is_directory(d)) throw std::invalid_argument("takeover folder '" + d.string() + "' is missing");
-  fs::remove_all(out);
-  fs::create_directories(out);
-  int made = 0;
-  for (const fs::path& f : episodes_under(base)) {
-    fs::create_symlink(fs::absolute(f), out / ("base_" + flat_name(f, base)));
-    ++made;
-  }
+  std::vector<data::MixSource> sources = {{base, 1, "base_", false}};
+  // The set's index keeps two rounds' same-named takes apart.
   for (std::size_t i = 0; i < takeovers.size(); ++i)
-    for (const fs::path& f : episodes_under(takeovers[i]))
-      for (int k = 0; k < links; ++k) {
-        // The set's index keeps two rounds' same-named takes apart.
-        const std::string name = "takeover" + std::to_string(i) + "_" + std::to_string(k) + "_" +
-                                 flat_name(f, takeovers[i]);
-        fs::create_symlink(fs::absolute(f), out / name);
-        ++made;
-      }
+    sources.push_back({takeovers[i], links, "takeover" + std::to_string(i) + "_", true});
+  int made = 0;
+  for (const data::MixCount& c : data::link_mixture(sources, {}, out)) made += c.links;
   return made;
 }
 

@@ -118,8 +118,8 @@ DaggerReport run_dagger(const DaggerOptions& options);
 // The training folder of a round: `out` is emptied, then holds a link to
 // every *.h5 / *.hdf5 under `base` (raw/ folders left out: their disassemblies
 // train nothing) and `links` links to every one under each of `takeovers`.
-// Returns the number of links made. Throws std::invalid_argument for a
-// missing folder or links < 1.
+// Returns the number of links made (data::link_mixture). Throws
+// std::invalid_argument for a missing folder or links < 1.
 int link_training_data(const std::filesystem::path& base,
                        const std::vector<std::filesystem::path>& takeovers, int links,
                        const std::filesystem::path& out);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 
 namespace clap::eval {
@@ -19,6 +20,12 @@ int files_linking_to(const fs::path& dir, const fs::path& target) {
   for (const auto& e : fs::directory_iterator(dir))
     if (fs::is_symlink(e.path()) && fs::read_symlink(e.path()) == fs::absolute(target)) ++n;
   return n;
+}
+
+// The links of a training folder (beside them, mixture.json says what went in).
+long links_in(const fs::path& dir) {
+  return std::count_if(fs::directory_iterator(dir), fs::directory_iterator(),
+                       [](const fs::directory_entry& e) { return e.is_symlink(); });
 }
 
 class LinkTrainingData : public ::testing::Test {
@@ -55,7 +62,7 @@ TEST_F(LinkTrainingData, KeepsABaseCorpusOfLinksWeighedAsItWas) {
   fs::create_symlink(root_ / "takes/t.hdf5", root_ / "base/a-t.hdf5");
   fs::create_symlink(root_ / "takes/t.hdf5", root_ / "base/b-t.hdf5");
   EXPECT_EQ(link_training_data(root_ / "base", {}, 2, root_ / "data"), 2);
-  EXPECT_EQ(std::distance(fs::directory_iterator(root_ / "data"), fs::directory_iterator()), 2);
+  EXPECT_EQ(links_in(root_ / "data"), 2);
 }
 
 TEST_F(LinkTrainingData, StartsAfreshEachTime) {
@@ -64,7 +71,7 @@ TEST_F(LinkTrainingData, StartsAfreshEachTime) {
   link_training_data(root_ / "base", {root_ / "takes"}, 2, root_ / "data");
   fs::remove(root_ / "takes/t.hdf5");
   EXPECT_EQ(link_training_data(root_ / "base", {root_ / "takes"}, 2, root_ / "data"), 1);
-  EXPECT_EQ(std::distance(fs::directory_iterator(root_ / "data"), fs::directory_iterator()), 1);
+  EXPECT_EQ(links_in(root_ / "data"), 1);
 }
 
 TEST_F(LinkTrainingData, RefusesAMissingFolderOrNoLinks) {
