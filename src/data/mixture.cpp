@@ -73,11 +73,11 @@ std::vector<MixCount> link_mixture(const std::vector<MixSource>& sources, const 
   for (const MixSource& s : sources) {
     MixCount c{s.dir};
     for (const fs::path& f : episodes_under(s.dir)) {
-      const std::string name = flat_name(f, s.dir);
       if (excluded(f.lexically_relative(s.dir).generic_string(), exclude)) {
         ++c.excluded;
         continue;
       }
+      const std::string name = flat_name(f, s.dir);
       ++c.episodes;
       for (int k = 0; k < s.links; ++k) {
         const std::string link = s.prefix + (s.numbered ? std::to_string(k) + "_" : "") + name;

@@ -332,10 +332,8 @@ nlohmann::json report_json(const std::vector<DaggerRound>& rounds) {
 
 int link_training_data(const fs::path& base, const std::vector<fs::path>& takeovers, int links,
                        const fs::path& out) {
+  // Checked here as well: with no takeover folder, link_mixture sees no source with `links`.
   if (links < 1) throw std::invalid_argument("takeover links must be >= 1");
-  if (!fs::is_directory(base)) throw std::invalid_argument("base corpus '" + base.string() + "' is not a folder");
-  for (const fs::path& d : takeovers)
-    if (!fs::is_directory(d)) throw std::invalid_argument("takeover folder '" + d.string() + "' is missing");
   std::vector<data::MixSource> sources = {{base, 1, "base_", false}};
   // The set's index keeps two rounds' same-named takes apart.
   for (std::size_t i = 0; i < takeovers.size(); ++i)
