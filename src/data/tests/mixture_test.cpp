@@ -26,7 +26,7 @@ class Mixture : public ::testing::Test {
  protected:
   void SetUp() override {
     root_ = fs::temp_directory_path() /
-            ("clap-mixture-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+            ("clap-mixture-" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(root_);
     touch(root_ / "demos/P1_a.hdf5");
     touch(root_ / "demos/P4_recovery_0000.hdf5");

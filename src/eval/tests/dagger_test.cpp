@@ -31,7 +31,7 @@ long links_in(const fs::path& dir) {
 class LinkTrainingData : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() / ("clap-dagger-links-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+    root_ = fs::temp_directory_path() / ("clap-dagger-links-" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(root_);
   }
   void TearDown() override { fs::remove_all(root_); }
