@@ -166,7 +166,7 @@ GeneratedScene generate(sim::Task task, sim::Colours colours, std::uint64_t seed
     sim::SceneSpec& s = out.spec;
     const Placement pad = sample_placement(g, goal_region(task), kind, rng);
     s.pad.position = {pad.x, pad.y};
-    s.pad.yaw = pad.yaw;
+    s.pad.yaw = left_first_pad_yaw(task, pad.x, pad.y, pad.yaw);
     for (auto& b : s.blocks) {
       const Placement p = sample_placement(g, g.region, kind, rng);
       b.position = {p.x, p.y, kHalfEdgeM};

@@ -40,6 +40,14 @@ std::string instruction(sim::Task task) {
   return "";
 }
 
+double left_first_pad_yaw(sim::Task task, double x, double y, double yaw) {
+  if (task != sim::Task::kP4) return yaw;
+  // sin(yaw - azimuth) is the pad's +x axis along the base's left-hand
+  // tangent; the first stack sits at -x, so it is on the left when that is <= 0.
+  if (std::sin(yaw - std::atan2(y, x)) <= 0.0) return yaw;
+  return geom::wrap_pi(yaw + geom::kPi);
+}
+
 std::vector<Pose> goal_poses(const sim::SceneSpec& scene) {
   std::vector<Pose> out;
   const double c = std::cos(scene.pad.yaw), s = std::sin(scene.pad.yaw);

@@ -47,6 +47,21 @@ std::array<double, 2> pad_size(sim::Task task);
 // The instruction text: identical for both colour settings, never names a colour.
 std::string instruction(sim::Task task);
 
+// The yaw to give a drawn pad of `task` at (x, y), drawn with `yaw`.
+//
+// P4's pad is a plain 180 x 100 mm box: it looks the same turned half a turn,
+// but its slots are not, since block0 fills the pad's -x end first. A yaw
+// drawn over the full circle would make the first stack's side a coin flip
+// no camera and no state can see (the demonstrations carry the first block
+// to either end of pads that look alike). So a P4 pad is given the one of
+// its two equal yaws that puts its -x end, the first stack, on the robot's
+// left: the larger azimuth about the base, i.e. sin(yaw - azimuth) <= 0.
+// The physical pad is unchanged. The rule flips where the long side points
+// at the base (near and far ends); everywhere else the first stack is the
+// left one, as a person describing the task would say. P1 and P2's square
+// pad has its one slot at the centre: their yaw is returned as drawn.
+double left_first_pad_yaw(sim::Task task, double x, double y, double yaw);
+
 // World pose of every block's goal, given the pad's pose (yaw about z).
 // Block goal yaw = pad yaw (blocks are four-fold symmetric: any multiple of
 // 90 degrees is equally correct).

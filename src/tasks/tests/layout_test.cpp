@@ -101,6 +101,36 @@ TEST(Randomise, YawCoversTheFullCircle) {
   EXPECT_GT(hi, 2.5);
 }
 
+// Azimuth about the base of a world point, radians.
+double azimuth(const Pose& p) { return std::atan2(p.position.y, p.position.x); }
+
+TEST(TaskLayout, LeftFirstPadYawTurnsOnlyP4sPadAndOnlyByHalfATurn) {
+  for (double yaw = -3.1; yaw < 3.15; yaw += 0.1) {
+    const double x = 0.33, y = -0.12;
+    EXPECT_EQ(left_first_pad_yaw(Task::kP1, x, y, yaw), yaw);
+    EXPECT_EQ(left_first_pad_yaw(Task::kP2, x, y, yaw), yaw);
+    const double turned = left_first_pad_yaw(Task::kP4, x, y, yaw);
+    // The same box: equal yaws modulo a half turn.
+    EXPECT_NEAR(symmetric_yaw_residual(turned, yaw, 2), 0.0, 1e-12) << yaw;
+    EXPECT_LE(std::sin(turned - std::atan2(y, x)), 1e-12) << yaw;
+    EXPECT_EQ(left_first_pad_yaw(Task::kP4, x, y, turned), turned) << "the rule is idempotent";
+  }
+}
+
+TEST(Randomise, P4sFirstStackIsOnTheRobotsLeftOfEveryDrawnPad) {
+  // Training, evaluation and touching scenes alike: block0's slot at a larger
+  // azimuth than block1's, so the side the demonstrations fill first is the
+  // one a camera can tell (the pad itself looks the same either way round).
+  std::vector<sim::SceneSpec> scenes;
+  for (std::uint64_t seed = 0; seed < 40; ++seed) scenes.push_back(random_scene(Task::kP4, Colours::kMono, seed).spec);
+  for (const auto& generated : evaluation_scenes(Task::kP4, Colours::kPoly, 40, 3)) scenes.push_back(generated.spec);
+  for (const auto& s : scenes) {
+    const auto goals = goal_poses(s);
+    EXPECT_GT(azimuth(goals[0]), azimuth(goals[1])) << "seed " << s.seed;
+    EXPECT_GT(azimuth(goals[2]), azimuth(goals[3])) << "seed " << s.seed;
+  }
+}
+
 TEST(Randomise, PolyColoursAreDistinctMonoColoursEqual) {
   const auto poly = random_scene(Task::kP4, Colours::kPoly, 5).spec;
   const auto mono = random_scene(Task::kP4, Colours::kMono, 5).spec;
