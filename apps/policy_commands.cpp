@@ -38,7 +38,7 @@ struct TrainArgs {
   std::optional<double> approach_weight, state_offset_rad, state_offset_share;
   std::optional<int> approach_window;
   bool resume = false, fp32 = false, wrist_keypoints = false, true_object_positions = false,
-       true_object_offsets = false;
+       true_object_offsets = false, true_goal_slots = false;
 };
 
 void run_train(const TrainArgs& a) {
@@ -50,7 +50,8 @@ void run_train(const TrainArgs& a) {
     const bool shapes_model = !a.model.empty() || !a.encoder.empty() || !a.action_norm.empty() ||
                               a.variant != "full" || a.keypoints >= 0 || a.object_tokens >= 0 ||
                               a.tool_state >= 0 || a.object_yaw >= 0 || a.object_turn >= 0 || a.fovea_zoom > 0 ||
-                              a.wrist_keypoints || a.true_object_positions || a.true_object_offsets;
+                              a.wrist_keypoints || a.true_object_positions || a.true_object_offsets ||
+                              a.true_goal_slots;
     if (shapes_model)
       throw CommandError(
           "--init-from: the model, variant, encoder, action normalisation and object-token options come with the "
@@ -89,6 +90,7 @@ void run_train(const TrainArgs& a) {
     o.config.fovea_zoom = a.fovea_zoom;
     o.config.true_object_positions = a.true_object_positions;
     o.config.true_object_offsets = a.true_object_offsets;
+    o.config.true_goal_slots = a.true_goal_slots;
     if (a.fp32) o.config.bf16 = false;
     o.config.seed = a.seed;
     o.config.task = a.task;
@@ -586,6 +588,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_flag("--true-object-offsets", args->true_object_offsets,
                   "Diagnostic, simulation only: the state token also gets where the pad and each block are from "
                   "the cup tip in the arm's base frame, from the simulator's ground truth");
+  train->add_flag("--true-goal-slots", args->true_goal_slots,
+                  "Diagnostic, simulation only: the state token also gets where each of the task's goal slots is "
+                  "from the cup tip and whether a block fills it, from the simulator's ground truth");
   train->add_option("--threads", args->threads, "Torch threads");
   train->add_option("--seed", args->seed, "Root seed");
   train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");

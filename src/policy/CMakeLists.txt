@@ -6,7 +6,7 @@ add_library(clap_policy config.cpp transforms.cpp synthetic.cpp model.cpp traine
             suction_timing.cpp chunk_tracking.cpp turn_reading.cpp)
 target_link_libraries(clap_policy
   PUBLIC clap_headers clap_common clap_data nlohmann_json::nlohmann_json
-  PRIVATE clap_viz clap_kinematics ${CLAP_TORCH_LIBS} clap_warnings)
+  PRIVATE clap_viz clap_kinematics clap_tasks ${CLAP_TORCH_LIBS} clap_warnings)
 target_include_directories(clap_policy PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
 # One torch test binary (each torch process pays ~0.65 s to start).

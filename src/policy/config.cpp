@@ -240,6 +240,7 @@ void to_json(nlohmann::json& j, const ModelConfig& c) {
   if (c.fovea_zoom > 0) j["fovea_zoom"] = c.fovea_zoom;  // absent: older readers see no change
   if (c.true_object_positions) j["true_object_positions"] = true;
   if (c.true_object_offsets) j["true_object_offsets"] = true;
+  if (c.true_goal_slots) j["true_goal_slots"] = true;
 }
 
 void from_json(const nlohmann::json& j, ModelConfig& c) {
@@ -264,6 +265,7 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
   c.fovea_zoom = j.value("fovea_zoom", 0.0);       // nor a fovea
   c.true_object_positions = j.value("true_object_positions", false);
   c.true_object_offsets = j.value("true_object_offsets", false);
+  c.true_goal_slots = j.value("true_goal_slots", false);
 }
 
 void to_json(nlohmann::json& j, const TrainConfig& c) {
@@ -301,6 +303,7 @@ void to_json(nlohmann::json& j, const TrainConfig& c) {
        {"fovea_zoom", c.fovea_zoom},
        {"true_object_positions", c.true_object_positions},
        {"true_object_offsets", c.true_object_offsets},
+       {"true_goal_slots", c.true_goal_slots},
        {"checkpoint_every", c.checkpoint_every}};
 }
 
@@ -343,6 +346,7 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
   c.fovea_zoom = j.value("fovea_zoom", 0.0);
   c.true_object_positions = j.value("true_object_positions", false);
   c.true_object_offsets = j.value("true_object_offsets", false);
+  c.true_goal_slots = j.value("true_goal_slots", false);
   c.checkpoint_every = j.at("checkpoint_every");
 }
 

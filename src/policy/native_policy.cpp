@@ -56,12 +56,16 @@ struct NativePolicy::Impl {
   // The scene's ground truth as privileged_labels, for the simulation-only
   // diagnostics (`what` names the one asking); a real arm has none, and that
   // is refused by name.
-  static std::vector<float> simulator_labels(const robot::Observation& obs, const std::string& who,
-                                             const char* what) {
+  static const std::vector<float>& simulator_truth(const robot::Observation& obs, const std::string& who,
+                                                   const char* what) {
     if (obs.ground_truth.empty())
       throw std::invalid_argument(who + ": this checkpoint " + what +
                                   " (a diagnostic) and the observation has no ground truth: it runs in simulation only");
-    return privileged_labels(obs.ground_truth);
+    return obs.ground_truth;
+  }
+  static std::vector<float> simulator_labels(const robot::Observation& obs, const std::string& who,
+                                             const char* what) {
+    return privileged_labels(simulator_truth(obs, who, what));
   }
 
   // Both cameras resized and through the encoder: V_t (1, L, D), and the head
@@ -202,7 +206,13 @@ ActionChunk NativePolicy::infer(const robot::Observation& obs, AttentionMap* att
           ? Impl::simulator_labels(obs, "NativePolicy::infer",
                                    "reads the simulator's true object offsets in its state (true_object_offsets)")
           : std::vector<float>{};
-  std::vector<float> state_row = state_token_input(state, obs.q, mc, labels);
+  std::vector<float> goal_slots;
+  if (mc.true_goal_slots) {
+    const auto slots = true_goal_slots(Impl::simulator_truth(
+        obs, "NativePolicy::infer", "reads the simulator's true goal slots in its state (true_goal_slots)"));
+    goal_slots.assign(slots.begin(), slots.end());
+  }
+  std::vector<float> state_row = state_token_input(state, obs.q, mc, labels, goal_slots);
   in.state = torch::from_blob(state_row.data(), {1, static_cast<std::int64_t>(state_row.size())},
                               torch::kFloat).clone();
   in.u = torch::full({1, 1}, u);

@@ -952,6 +952,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     cfg.fovea_zoom = built.fovea_zoom;
     cfg.true_object_positions = built.true_object_positions;
     cfg.true_object_offsets = built.true_object_offsets;
+    cfg.true_goal_slots = built.true_goal_slots;
     cfg.wrist_keypoints = built.wrist_keypoints;
     cfg.action_normalisation = built.action_normalisation;
   }
@@ -979,6 +980,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (!inherited) mc.fovea_zoom = cfg.fovea_zoom;
   if (!inherited) mc.true_object_positions = cfg.true_object_positions;
   if (!inherited) mc.true_object_offsets = cfg.true_object_offsets;
+  if (!inherited) mc.true_goal_slots = cfg.true_goal_slots;
   validate(mc);
   if (planned_samples > 0) {
     const std::uint64_t per_sample = static_cast<std::uint64_t>(mc.fovea_zoom > 0 ? 3 : 2) *

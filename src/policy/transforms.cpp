@@ -12,6 +12,7 @@
 
 #include "clap/data/episode_io.h"
 #include "clap/kinematics/z1_kinematics.h"
+#include "clap/tasks/task_layout.h"
 
 namespace clap::policy {
 
@@ -200,9 +201,54 @@ std::array<float, kObjectOffsetDim> true_object_offsets(const std::vector<float>
   return out;
 }
 
+std::array<float, kGoalSlotDim> true_goal_slots(const std::vector<float>& ground_truth) {
+  const auto& row = ground_truth;
+  const std::size_t blocks = row.size() >= 6 && (row.size() - 6) % 4 == 0 ? (row.size() - 6) / 4 : 0;
+  if (blocks != 1 && blocks != 2 && blocks != 4)
+    throw std::invalid_argument("true_goal_slots: a ground-truth row of " + std::to_string(row.size()) +
+                                " values is not P1's, P2's or P4's (cup 3, pad 3, then 4 a block)");
+  for (std::size_t i = 0; i < 6; ++i)
+    if (!std::isfinite(row[i]))
+      throw std::invalid_argument("true_goal_slots: the cup tip or the pad is not finite in the ground truth");
+  sim::SceneSpec scene;
+  scene.task = blocks == 1 ? sim::Task::kP1 : blocks == 2 ? sim::Task::kP2 : sim::Task::kP4;
+  scene.pad.position = {row[3], row[4]};
+  scene.pad.yaw = row[5];
+  const auto slots = tasks::goal_slots(scene.task);
+  const auto nominal = tasks::goal_poses(scene);
+  // The block whose centre fills a slot centred at p, or -1.
+  const auto filling = [&](const Vec3& p) {
+    for (std::size_t b = 0; b < blocks; ++b) {
+      const double x = row[6 + 4 * b], y = row[7 + 4 * b], z = row[8 + 4 * b];
+      if (std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
+          std::hypot(x - p.x, y - p.y) <= kGoalSlotFilledLateralM && std::fabs(z - p.z) <= kGoalSlotFilledVerticalM)
+        return static_cast<int>(b);
+    }
+    return -1;
+  };
+  std::vector<Vec3> centre(slots.size());
+  std::array<float, kGoalSlotDim> out{};
+  for (std::size_t s = 0; s < slots.size(); ++s) {
+    centre[s] = nominal[s].position;
+    if (slots[s].support >= 0) {  // slots come after their supports (task_layout.h)
+      const int under = filling(centre[static_cast<std::size_t>(slots[s].support)]);
+      if (under >= 0)
+        centre[s] = {row[6 + 4 * static_cast<std::size_t>(under)], row[7 + 4 * static_cast<std::size_t>(under)],
+                     row[8 + 4 * static_cast<std::size_t>(under)] + sim::kBlockEdgeM};
+    }
+    float* v = out.data() + 5 * s;
+    v[0] = 1.0f;
+    v[1] = filling(centre[s]) >= 0 ? 1.0f : 0.0f;
+    v[2] = static_cast<float>((centre[s].x - row[0]) / kToolStateScaleM);
+    v[3] = static_cast<float>((centre[s].y - row[1]) / kToolStateScaleM);
+    v[4] = static_cast<float>((centre[s].z - row[2]) / kToolStateScaleM);
+  }
+  return out;
+}
+
 std::vector<float> state_token_input(const std::array<float, kStateDim>& normalised_state,
                                      const JointVector& q, const ModelConfig& config,
-                                     const std::vector<float>& labels) {
+                                     const std::vector<float>& labels, const std::vector<float>& goal_slots) {
   std::vector<float> row(normalised_state.begin(), normalised_state.end());
   if (config.tool_state) {
     const auto tool = tool_state(q);
@@ -215,6 +261,13 @@ std::vector<float> state_token_input(const std::array<float, kStateDim>& normali
           "needs the simulator's labels: a real arm has none");
     const auto offsets = true_object_offsets(labels);
     row.insert(row.end(), offsets.begin(), offsets.end());
+  }
+  if (config.true_goal_slots) {
+    if (goal_slots.size() != static_cast<std::size_t>(kGoalSlotDim))
+      throw std::invalid_argument(
+          "this model's state token reads the true goal slots (true_goal_slots, a diagnostic) and needs them "
+          "from the simulator's ground truth: a real arm has none");
+    row.insert(row.end(), goal_slots.begin(), goal_slots.end());
   }
   return row;
 }
@@ -229,7 +282,7 @@ NormalisedSample normalised_sample(const ChunkDataset& dataset, std::size_t i, c
     q[j] = s[j];
   }
   state_norm.normalize(s.data());
-  NormalisedSample out{state_token_input(s, q, config, dataset.privileged(i)), {}};
+  NormalisedSample out{state_token_input(s, q, config, dataset.privileged(i), dataset.goal_slots(i)), {}};
   const int K = dataset.chunk();
   out.chunk.assign(dataset.actions(i), dataset.actions(i) + static_cast<std::size_t>(K) * kActionDim);
   for (int k = 0; k < K; ++k) {
@@ -316,7 +369,8 @@ std::vector<float> privileged_labels(const std::vector<float>& row) {
 ChunkDataset::ChunkDataset(const VariantSpec& variant, const ModelConfig& config, int stride,
                            const std::string& task)
     : variant_(&variant), stride_(stride), task_(task), image_size_(config.image_size),
-      chunk_(config.chunk), cameras_(config.fovea_zoom > 0 ? 3 : 2), fovea_zoom_(config.fovea_zoom) {
+      chunk_(config.chunk), cameras_(config.fovea_zoom > 0 ? 3 : 2), fovea_zoom_(config.fovea_zoom),
+      goal_slots_(config.true_goal_slots) {
   if (stride < 1) throw std::invalid_argument("ChunkDataset: stride must be >= 1");
 }
 
@@ -386,6 +440,10 @@ void ChunkDataset::add(const data::Episode& ep) {
     s.instruction = instruction;
     if (have_priv) {
       s.privileged = privileged_labels(ep.privileged_state[t]);
+      if (goal_slots_) {
+        const auto slots = true_goal_slots(ep.privileged_state[t]);
+        s.goal_slots.assign(slots.begin(), slots.end());
+      }
     }
     for (const auto* cam : cameras) {
       const auto px = resize_rgb(cam->frames.data() + t * cam->width * cam->height * 3,

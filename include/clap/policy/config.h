@@ -57,6 +57,9 @@ inline constexpr int kToolStateDim = 6;
 // The state token's true object offsets (ModelConfig::true_object_offsets):
 // the pad's 4 values, then 6 for each of four blocks.
 inline constexpr int kObjectOffsetDim = 4 + 4 * 6;
+// The state token's true goal slots (ModelConfig::true_goal_slots): 5 values
+// for each of a task's up to four slots.
+inline constexpr int kGoalSlotDim = 4 * 5;
 
 // Sizes of the model. Shapes: images image_size x image_size RGB, each camera
 // cut into (image_size / patch)^2 tokens of width `width`.
@@ -145,6 +148,13 @@ struct ModelConfig {
   // motion to a block is, to first order, these numbers. A real arm has no
   // ground truth and such a checkpoint refuses to run on it.
   bool true_object_offsets = false;
+  // A third, simulation only: the state token also gets where each of the
+  // task's goal slots is from the cup tip, and whether a block fills it
+  // (transforms.h: true_goal_slots, kGoalSlotDim values). It asks whether the
+  // set-down is limited by having to work a slot out from the pad's pose and
+  // what is built (P4's 40 mm beside the pad's centre, a slot on a block)
+  // rather than by aiming at a place it knows. Refused on a real arm, as above.
+  bool true_goal_slots = false;
   // Consecutive actions one action-expert token carries: the expert runs on
   // chunk / action_group tokens of action_group * 7 values. Grouping 5 steps
   // (1/6 s at 30 Hz, over which the demonstrations are smooth) cuts the
@@ -166,7 +176,8 @@ struct ModelConfig {
   int action_tokens() const { return chunk / action_group; }
   // Width of the state token's input: eq. (2)'s s_t, then the tool pose.
   int state_width() const {
-    return kStateDim + (tool_state ? kToolStateDim : 0) + (true_object_offsets ? kObjectOffsetDim : 0);
+    return kStateDim + (tool_state ? kToolStateDim : 0) + (true_object_offsets ? kObjectOffsetDim : 0) +
+           (true_goal_slots ? kGoalSlotDim : 0);
   }
   int tokens_per_camera() const { return (image_size / patch) * (image_size / patch); }
   // Images the encoder reads: head, wrist, and the fovea when on.
@@ -216,6 +227,7 @@ struct TrainConfig {
   double fovea_zoom = 0.0;       // > 0: the model reads the fovea at this zoom (ModelConfig::fovea_zoom)
   bool true_object_positions = false;  // ModelConfig::true_object_positions (a diagnostic)
   bool true_object_offsets = false;    // ModelConfig::true_object_offsets (a diagnostic)
+  bool true_goal_slots = false;        // ModelConfig::true_goal_slots (a diagnostic)
   std::string variant = "full";  // row of variant_table()
   std::string task;              // "" = every task in the data (multi-task), else "P1"/"P2"/"P4"
   std::int64_t steps = 3000;     // optimiser steps

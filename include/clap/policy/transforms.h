@@ -82,14 +82,32 @@ std::array<float, kToolStateDim> tool_state(const JointVector& q);
 // or the cup tip or pad is not finite.
 std::array<float, kObjectOffsetDim> true_object_offsets(const std::vector<float>& labels);
 
+// ModelConfig::true_goal_slots from one ground-truth row (data::Episode::
+// privileged_state's layout: cup tip xyz, pad x, y, yaw, then x, y, z, yaw a
+// block). The task is the row's block count (1 P1, 2 P2, 4 P4). For each of
+// the task's slots in stacking order (tasks::goal_slots), 5 values: 1, then 1
+// when a block fills it (its centre within kGoalSlotFilledLateralM across and
+// kGoalSlotFilledVerticalM up or down, so a block carried over it at the
+// expert's hover does not), then the slot's centre from the cup tip, dx, dy,
+// dz in kToolStateScaleM. A slot on a block sits on the block that fills its
+// support, as the expert aims (on the nominal slot while none does). Slots a
+// task lacks are zeros. The pad's yaw is the recorded one: the slots are the
+// ones the demonstrations filled. Throws std::invalid_argument for another
+// length, or a cup tip or pad that is not finite.
+inline constexpr double kGoalSlotFilledLateralM = 0.015;
+inline constexpr double kGoalSlotFilledVerticalM = 0.005;
+std::array<float, kGoalSlotDim> true_goal_slots(const std::vector<float>& ground_truth);
+
 // The state token's input (config.state_width() values): the normalised s_t,
 // then tool_state(q) when config.tool_state, then true_object_offsets(labels)
-// when config.true_object_offsets (labels: the frame's privileged_labels; a
-// clear error when that needs them and they are empty). Training and
-// inference both build it here.
+// when config.true_object_offsets (labels: the frame's privileged_labels),
+// then `goal_slots` (true_goal_slots of the frame) when config.true_goal_slots;
+// a clear error when one of them is needed and empty. Training and inference
+// both build it here.
 std::vector<float> state_token_input(const std::array<float, kStateDim>& normalised_state,
                                      const JointVector& q, const ModelConfig& config,
-                                     const std::vector<float>& labels);
+                                     const std::vector<float>& labels,
+                                     const std::vector<float>& goal_slots = {});
 
 // Camera keys looked up in Episode::images for the head (third-person) and
 // wrist cameras, first match wins.
@@ -143,6 +161,8 @@ class ChunkDataset {
   const float* mask(std::size_t i) const { return samples_[i].mask.data(); }
   const std::string& instruction(std::size_t i) const { return instructions_[samples_[i].instruction]; }
   const std::vector<float>& privileged(std::size_t i) const { return samples_[i].privileged; }
+  // true_goal_slots of the sample's frame when config.true_goal_slots, else empty.
+  const std::vector<float>& goal_slots(std::size_t i) const { return samples_[i].goal_slots; }
   // Which of the episodes kept (0 .. episodes_used() - 1) the sample came from.
   std::size_t episode(std::size_t i) const { return samples_[i].episode; }
   std::vector<std::string> instructions() const { return instructions_; }
@@ -163,6 +183,7 @@ class ChunkDataset {
     std::vector<float> mask;     // K
     std::size_t instruction;
     std::vector<float> privileged;
+    std::vector<float> goal_slots;
     std::size_t episode;
   };
   const VariantSpec* variant_ = nullptr;
@@ -173,6 +194,7 @@ class ChunkDataset {
   int chunk_ = 0;
   int cameras_ = 2;
   double fovea_zoom_ = 0.0;
+  bool goal_slots_ = false;
   std::vector<std::uint8_t> pixels_;  // frames x cameras x size x size x 3
   std::vector<Sample> samples_;
   std::vector<std::string> instructions_;

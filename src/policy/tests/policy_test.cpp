@@ -21,6 +21,7 @@
 #include "clap/kinematics/z1_kinematics.h"
 #include "clap/sim/camera_geometry.h"
 #include "clap/sim/fovea.h"
+#include "clap/sim/scene_spec.h"
 #include "model.h"
 #include "clap/policy/synthetic.h"
 
@@ -1762,6 +1763,86 @@ TEST(TrueObjectOffsets, TrainAndServeInSimulationOnly) {
   ASSERT_EQ(served.actions.size(), 50u);
   EXPECT_EQ(policy->infer(obs).actions[10].q_target, served.actions[10].q_target);
   // The offsets reach the model: moving the pad in the ground truth moves the chunk.
+  auto moved = obs;
+  moved.ground_truth[3] += 0.05f;
+  EXPECT_NE(policy->infer(moved).actions[10].q_target, served.actions[10].q_target);
+  expect_simulation_only(*policy, obs);
+  fs::remove_all(out);
+}
+
+TEST(TrueGoalSlots, SayWhereEachSlotIsFromTheCupTipAndWhichAreFilled) {
+  // P4 (four blocks): the pad at (0.3, 0.1), its long side along x.
+  const float z0 = static_cast<float>(sim::kPadThicknessM + sim::kBlockEdgeM / 2);
+  const float edge = static_cast<float>(sim::kBlockEdgeM);
+  std::vector<float> row = {0.34f, 0.1f, 0.2f, 0.3f, 0.1f, 0.0f};  // cup tip, pad x y yaw
+  const auto add_block = [&](float x, float y, float z) { row.insert(row.end(), {x, y, z, 0.0f}); };
+  add_block(0.263f, 0.1f, z0);                 // in the first slot, 3 mm off its centre
+  add_block(0.34f, 0.1f, z0 + 0.008f);         // carried over the second at the expert's 8 mm hover
+  add_block(0.2f, -0.2f, 0.04f);               // on the table
+  add_block(0.4f, -0.2f, 0.04f);
+  const auto g = true_goal_slots(row);
+  const auto slot = [&](int s, int k) { return g[static_cast<std::size_t>(5 * s + k)]; };
+  for (int s = 0; s < 4; ++s) EXPECT_EQ(slot(s, 0), 1.0f) << s;
+  EXPECT_EQ(slot(0, 1), 1.0f);  // filled
+  EXPECT_EQ(slot(1, 1), 0.0f);  // hovered over, not filled
+  EXPECT_EQ(slot(2, 1), 0.0f);
+  EXPECT_NEAR(slot(0, 2), -0.8, 1e-5);  // 80 mm is 0.8: the pad's -x end, 40 mm from its centre
+  EXPECT_NEAR(slot(0, 3), 0.0, 1e-5);
+  EXPECT_NEAR(slot(0, 4), (z0 - 0.2f) / 0.1f, 1e-5);
+  EXPECT_NEAR(slot(1, 2), 0.0, 1e-5);
+  // The slot on a block sits on the block actually there, not the nominal slot.
+  EXPECT_NEAR(slot(2, 2), -0.77, 1e-5);
+  EXPECT_NEAR(slot(2, 4), (z0 + edge - 0.2f) / 0.1f, 1e-5);
+  EXPECT_NEAR(slot(3, 2), 0.0, 1e-5);  // nothing fills its support yet: the nominal slot
+  // The set-down fills it: the block within 5 mm of the slot's height.
+  auto set_down = row;
+  set_down[6 + 4 + 2] = z0 + 0.004f;
+  EXPECT_EQ(true_goal_slots(set_down)[5 + 1], 1.0f);
+  // The recorded yaw, half a turn on: the same pad, the first slot at the other end.
+  auto turned = row;
+  turned[5] = static_cast<float>(std::numbers::pi);
+  EXPECT_NEAR(true_goal_slots(turned)[2], 0.0, 1e-5);
+  // P1 (one block): one slot at the pad's centre, the others absent.
+  const std::vector<float> p1 = {0.3f, 0.0f, 0.2f, 0.3f, 0.1f, 0.5f, 0.4f, -0.1f, 0.04f, 0.0f};
+  const auto one = true_goal_slots(p1);
+  EXPECT_NEAR(one[3], 1.0, 1e-5);
+  for (int k = 5; k < kGoalSlotDim; ++k) EXPECT_EQ(one[static_cast<std::size_t>(k)], 0.0f) << k;
+  EXPECT_THROW(true_goal_slots(std::vector<float>(6 + 4 * 3, 0.0f)), std::invalid_argument);  // three blocks
+  auto lost = p1;
+  lost[3] = std::nanf("");
+  EXPECT_THROW(true_goal_slots(lost), std::invalid_argument);
+}
+
+TEST(TrueGoalSlots, WidenTheStateTokenTrainAndServeInSimulationOnly) {
+  auto c = model_preset("tiny");
+  c.true_goal_slots = true;
+  ASSERT_EQ(c.state_width(), kStateDim + kGoalSlotDim);
+  const auto ep = synthetic_episode(64);
+  const auto slots = true_goal_slots(ep.privileged_state.at(0));
+  const std::vector<float> goal(slots.begin(), slots.end());
+  const std::array<float, kStateDim> normalised{};
+  const auto row = state_token_input(normalised, JointVector{}, c, {}, goal);
+  ASSERT_EQ(static_cast<int>(row.size()), c.state_width());
+  EXPECT_EQ(row[kStateDim + 3], goal[3]);
+  EXPECT_THROW(state_token_input(normalised, JointVector{}, c, {}), std::invalid_argument);
+  nlohmann::json j = c;
+  EXPECT_TRUE(j.get<ModelConfig>().true_goal_slots);
+  j.erase("true_goal_slots");  // checkpoints from before read back without
+  EXPECT_FALSE(j.get<ModelConfig>().true_goal_slots);
+
+  const auto out = temp_dir("true_goal_slots");
+  auto o = smoke_options(out);
+  o.config.steps = 20;
+  o.config.true_goal_slots = true;
+  const auto r = train_on_episodes(o, {synthetic_episode(64), synthetic_episode(65)});
+  EXPECT_LT(r.last_loss, r.first_loss);
+  NativePolicy::Options deterministic;
+  deterministic.noise_scale = 0.0;
+  auto policy = NativePolicy::load(out, deterministic);
+  EXPECT_TRUE(policy->summary().model.true_goal_slots);
+  auto obs = observation_at(ep, 3);
+  const auto served = policy->infer(obs);
+  // The slots reach the model: moving the pad in the ground truth moves the chunk.
   auto moved = obs;
   moved.ground_truth[3] += 0.05f;
   EXPECT_NE(policy->infer(moved).actions[10].q_target, served.actions[10].q_target);
