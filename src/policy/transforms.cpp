@@ -216,22 +216,28 @@ std::array<float, kGoalSlotDim> true_goal_slots(const std::vector<float>& ground
   scene.pad.yaw = row[5];
   const auto slots = tasks::goal_slots(scene.task);
   const auto nominal = tasks::goal_poses(scene);
-  // The block whose centre fills a slot centred at p, or -1.
-  const auto filling = [&](const Vec3& p) {
+  // The block at the height of a slot centred at p nearest it and within
+  // `across` of it, or -1.
+  const auto nearest_within = [&](const Vec3& p, double across) {
+    int best = -1;
     for (std::size_t b = 0; b < blocks; ++b) {
       const double x = row[6 + 4 * b], y = row[7 + 4 * b], z = row[8 + 4 * b];
-      if (std::isfinite(x) && std::isfinite(y) && std::isfinite(z) &&
-          std::hypot(x - p.x, y - p.y) <= kGoalSlotFilledLateralM && std::fabs(z - p.z) <= kGoalSlotFilledVerticalM)
-        return static_cast<int>(b);
+      const double d = std::hypot(x - p.x, y - p.y);
+      if (std::isfinite(d) && std::isfinite(z) && d <= across && std::fabs(z - p.z) <= kGoalSlotFilledVerticalM) {
+        best = static_cast<int>(b);
+        across = d;  // a later one must be nearer
+      }
     }
-    return -1;
+    return best;
   };
+  const auto filling = [&](const Vec3& p) { return nearest_within(p, kGoalSlotFilledLateralM); };
   std::vector<Vec3> centre(slots.size());
   std::array<float, kGoalSlotDim> out{};
   for (std::size_t s = 0; s < slots.size(); ++s) {
     centre[s] = nominal[s].position;
     if (slots[s].support >= 0) {  // slots come after their supports (task_layout.h)
-      const int under = filling(centre[static_cast<std::size_t>(slots[s].support)]);
+      // Any block standing on the support's place, however far off it was set down.
+      const int under = nearest_within(centre[static_cast<std::size_t>(slots[s].support)], tasks::kHalfEdgeM);
       if (under >= 0)
         centre[s] = {row[6 + 4 * static_cast<std::size_t>(under)], row[7 + 4 * static_cast<std::size_t>(under)],
                      row[8 + 4 * static_cast<std::size_t>(under)] + sim::kBlockEdgeM};

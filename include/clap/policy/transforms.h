@@ -89,8 +89,9 @@ std::array<float, kObjectOffsetDim> true_object_offsets(const std::vector<float>
 // when a block fills it (its centre within kGoalSlotFilledLateralM across and
 // kGoalSlotFilledVerticalM up or down, so a block carried over it at the
 // expert's hover does not), then the slot's centre from the cup tip, dx, dy,
-// dz in kToolStateScaleM. A slot on a block sits on the block that fills its
-// support, as the expert aims (on the nominal slot while none does). Slots a
+// dz in kToolStateScaleM. A slot on a block sits on the block nearest its
+// support's centre within half an edge, as the expert aims at the block that
+// is there (on the nominal slot while none is). Slots a
 // task lacks are zeros. The pad's yaw is the recorded one: the slots are the
 // ones the demonstrations filled. Throws std::invalid_argument for another
 // length, or a cup tip or pad that is not finite.

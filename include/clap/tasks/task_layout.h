@@ -10,7 +10,8 @@
 // Stacking order (the blocks of a SceneSpec are named and listed in it):
 //   P1: block0 on the pad centre.
 //   P2: block0 bottom, block1 on top of block0.
-//   P4: first layer before second layer, left before right (pad -x before +x):
+//   P4: first layer before second layer, left before right (pad -x before +x;
+//       drawn pads put -x on the robot's left, left_first_pad_yaw):
 //       block0 bottom-left, block1 bottom-right, block2 top-left (on block0),
 //       block3 top-right (on block1). Every block is placed after the blocks
 //       it rests on or stands beside in the same layer.

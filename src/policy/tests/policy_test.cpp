@@ -1794,6 +1794,13 @@ TEST(TrueGoalSlots, SayWhereEachSlotIsFromTheCupTipAndWhichAreFilled) {
   EXPECT_NEAR(slot(2, 2), -0.77, 1e-5);
   EXPECT_NEAR(slot(2, 4), (z0 + edge - 0.2f) / 0.1f, 1e-5);
   EXPECT_NEAR(slot(3, 2), 0.0, 1e-5);  // nothing fills its support yet: the nominal slot
+  // Set down 25 mm off, the first block no longer fills its slot, and the slot
+  // on it still sits on it.
+  auto off = row;
+  off[6] = 0.285f;
+  const auto o = true_goal_slots(off);
+  EXPECT_EQ(o[1], 0.0f);
+  EXPECT_NEAR(o[10 + 2], -0.55, 1e-5);
   // The set-down fills it: the block within 5 mm of the slot's height.
   auto set_down = row;
   set_down[6 + 4 + 2] = z0 + 0.004f;
