@@ -249,7 +249,7 @@ struct AimProbeArgs {
   std::string checkpoint, task = "P1", colours = "mono", out, move = "cup", phase = "press";
   bool expert = false;
   int scenes = 10, lead = 10, threads = 1, set_down = 1;
-  double offset_mm = 15.0;
+  double offset_mm = 15.0, closed_loop_s = 0.0;
   std::uint64_t seed = 0;
 };
 
@@ -308,6 +308,7 @@ void run_aim_probe(const AimProbeArgs& a) {
   if (!set_down && a.move == "slot") throw CommandError("--move slot probes the set-down (--phase set-down)");
   // The expert re-plans at its hover gate, so its first chunk from a carry plans no let-go.
   if (set_down && a.expert) throw CommandError("--phase set-down probes a checkpoint: the expert plans its let-go only at its next chunk");
+  if (a.closed_loop_s > 0 && !set_down) throw CommandError("--closed-loop runs the set-down (--phase set-down)");
   std::tie(spec.task, spec.colours) = parse_setting(a.task, a.colours);
   spec.scenes = a.scenes;
   spec.seed = a.seed;
@@ -331,16 +332,25 @@ void run_aim_probe(const AimProbeArgs& a) {
   const std::string name = factory->native() ? factory->native()->info().name : factory->method();
   if (factory->native()) spec.sim.image_width = spec.sim.image_height = factory->native()->summary().model.image_size;
   spec.sim.fovea_zoom = factory->fovea_zoom();
+  spec.closed_loop_s = a.closed_loop_s;
+  spec.executor = eval::executor_for_variant(factory->variant());  // as clap eval runs it
+  spec.executor.target_smoothing_s = eval::kDefaultTargetSmoothingS;
   const eval::PolicyProvider provider = [&](const clap::sim::SimRobot& robot) -> clap::policy::Policy& {
     return factory->for_robot(robot);
   };
   spec.keep_views = !a.out.empty();
   const eval::AimProbeResult r = eval::probe_aim(provider, spec);
   if (set_down) {
-    std::printf("# %s, %s %s: the planned let-go (where the chunk's first releasing step puts the held block's "
-                "centre) from the expert's carry %d frames before its let-go %d, and with %s moved %.0f mm along "
-                "+-x and +-y; mm from the slot's centre as it lies (cup_x, cup_y: the held block's)\n",
-                name.c_str(), a.task.c_str(), a.colours.c_str(), a.lead, a.set_down,
+    char what[160];
+    if (a.closed_loop_s > 0)
+      std::snprintf(what, sizeof what, "the let-go, run closed loop for up to %.1f s (the held block's centre on the "
+                    "tick before the executed command released it; let_go_step: that tick)", a.closed_loop_s);
+    else
+      std::snprintf(what, sizeof what, "the planned let-go (where the chunk's first releasing step puts the held "
+                    "block's centre)");
+    std::printf("# %s, %s %s: %s from the expert's carry %d frames before its let-go %d, and with %s moved %.0f mm "
+                "along +-x and +-y; mm from the slot's centre as it lies (cup_x, cup_y: the held block's)\n",
+                name.c_str(), a.task.c_str(), a.colours.c_str(), what, a.lead, a.set_down,
                 slot ? "the slot (the pad, or the block it rests on)" : "the cup, block held,", a.offset_mm);
     std::printf("# scene  move_x  move_y   cup_x   cup_y  let_go_step  let_go_x  let_go_y  let_go_lateral\n");
   } else {
@@ -397,6 +407,9 @@ void run_aim_probe(const AimProbeArgs& a) {
                                    {"move", a.move},             {"phase", a.phase},
                                    {"settle_s", spec.settle_s}};
     if (set_down) config["move_s"] = spec.move_s, config["set_down"] = a.set_down;
+    if (a.closed_loop_s > 0)
+      config["closed_loop_s"] = a.closed_loop_s, config["target_smoothing_s"] = spec.executor.target_smoothing_s,
+      config["executed_steps"] = spec.executor.executed_steps, config["abort"] = spec.executor.abort_enabled;
     clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
     const nlohmann::json summary = {{"press_lateral_mm_median", unmoved.median},
                                     {"moved_press_lateral_mm_median", moved.median},
@@ -702,6 +715,11 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                   "slot, from the expert's carry --lead frames before it lets go; follow 1 = sets down below itself)")
         ->capture_default_str()
         ->check(CLI::IsMember({"press", "set-down"}));
+    c->add_option("--closed-loop", a.closed_loop_s,
+                  "with --phase set-down: run the policy through the chunk executor for up to this many seconds "
+                  "and take where it lets go, instead of where its first chunk plans to (0, the default)")
+        ->capture_default_str()
+        ->check(CLI::NonNegativeNumber);
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_option("--out", a.out, "write samples.jsonl, summary.json and config.json here");
     c->callback([] { run_aim_probe(a); });

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "clap/kinematics/z1_kinematics.h"
+#include "clap/runtime/chunk_executor.h"
 #include "clap/sim/sim_robot.h"
 #include "clap/tasks/judge.h"
 #include "clap/tasks/scene_random.h"
@@ -190,6 +191,40 @@ struct SlotMove {
 constexpr double kSlotMoveToleranceM = 0.003;
 constexpr double kUndisturbedM = 0.002;
 
+// Closed loop from `observation` (the block `held` under suction): the
+// policy drives through the chunk executor until its executed command first
+// releases the block, for at most spec.closed_loop_s. On a let-go,
+// s.planned_press is set, s.press_step is the tick (from 0, as a first
+// chunk's step) and s.press the block's centre (world) on the tick before. Nothing is set when the block is lost
+// under suction, the policy never lets go in time, or a chunk ends in a fault.
+void run_set_down(policy::Policy& policy, sim::SimRobot& robot, robot::Observation observation, int held,
+                  const AimProbeSpec& spec, AimProbeSample& s) {
+  const int max_ticks = static_cast<int>(std::lround(spec.closed_loop_s / kControlPeriodS));
+  runtime::ChunkExecutor executor(policy, robot, spec.executor);
+  int tick = 0;
+  bool ended = false;  // let go, or the block lost
+  Vec3 before = robot.block_pose(held).position;
+  executor.set_step_callback([&](const robot::Action& applied, const robot::Observation&) {
+    if (ended) return;  // the rest of the chunk runs; the let-go is already taken
+    const int k = tick++;
+    if (applied.suction == SuctionCode::kRelease) {
+      s.planned_press = true;
+      s.press_step = k;
+      s.press = before;
+      ended = true;
+    } else if (robot.held_block() != held) {
+      ended = true;  // lost under suction: no let-go to measure
+    } else {
+      before = robot.block_pose(held).position;
+    }
+  });
+  while (!ended && tick < max_ticks) {
+    const runtime::ChunkReport r = executor.run_chunk(observation);
+    if (r.end == runtime::ChunkEnd::kRobotFault || r.end == runtime::ChunkEnd::kPolicyFault) break;
+  }
+  if (s.planned_press && s.press_step >= max_ticks) s.planned_press = false;  // past the time given
+}
+
 // The chunk's planned let-go from the expert's carry, the arm moved by
 // `offset` (block held) or the slot by `slot`, at rest; nullopt when the
 // moved carry is out of reach, the block was lost before the chunk, or the
@@ -254,10 +289,15 @@ std::optional<AimProbeSample> plan_set_down_from(policy::Policy& policy, sim::Si
   const Vec3 slot_centre{hover.slot.x + s.face_shift.x, hover.slot.y + s.face_shift.y, hover.slot.z + s.face_shift.z};
   const robot::Observation observation = robot.observe();
   policy.reset();
-  const policy::ActionChunk chunk = policy.infer(observation);
   keep_views(observation, spec, s);
   const Vec3 block = robot.block_pose(hover.block).position;
   s.cup = minus(block, slot_centre);
+  if (spec.closed_loop_s > 0) {
+    run_set_down(policy, robot, observation, hover.block, spec, s);
+    if (s.planned_press) s.press = minus(s.press, slot_centre);
+    return s;
+  }
+  const policy::ActionChunk chunk = policy.infer(observation);
   bool sucking = false;
   for (std::size_t k = 0; k < chunk.actions.size(); ++k) {
     const SuctionCode code = chunk.actions[k].suction;
@@ -387,6 +427,10 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
     throw std::invalid_argument("aim probe: the set-down is probed by moving the cup or the slot, not the block");
   if (spec.phase == AimPhase::kPress && spec.move == AimMove::kSlot)
     throw std::invalid_argument("aim probe: the press is probed by moving the cup or the block, not the slot");
+  if (!(spec.closed_loop_s >= 0))
+    throw std::invalid_argument("aim probe: closed_loop_s must be >= 0 s");
+  if (spec.closed_loop_s > 0 && spec.phase != AimPhase::kSetDown)
+    throw std::invalid_argument("aim probe: closed_loop_s runs the set-down; the press is probed by its plan");
   AimProbeResult result;
   const auto scenes = tasks::evaluation_scenes(spec.task, spec.colours, spec.scenes, spec.seed);
   for (int i = 0; i < spec.scenes; ++i) {

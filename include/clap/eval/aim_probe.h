@@ -44,6 +44,14 @@
 // is) and 0 when it stays where it was (it does not see the slot, or trusts
 // the joints over it). Moving the cup moves both what the joints read and
 // what the cameras see; moving the slot, only the latter.
+//
+// The first chunk is a plan, and a policy taught by correction patches may
+// answer a move by planning its let-go later (a second on) with the carry
+// only partly moved back, then re-plan. With closed_loop_s > 0 the set-down
+// is not planned but run: from the moved carry the policy drives the arm
+// through the runtime's chunk executor (`executor`, as clap eval runs it),
+// and the let-go is where the held block's centre was on the tick before the
+// executed command first released it, within closed_loop_s of the start.
 #pragma once
 
 #include <cstdint>
@@ -87,6 +95,8 @@ struct AimProbeSpec {
   double move_s = 0.4;       // set-down: the move sideways, block held (the press's arm is put there at rest)
   sim::SimConfig sim;        // cameras as the policy reads them (image size, fovea)
   bool keep_views = false;   // keep each sample's camera images (AimProbeSample::views)
+  double closed_loop_s = 0.0;  // set-down: > 0 runs the policy this long for its let-go (0: the first chunk's plan)
+  runtime::ExecutorConfig executor;  // with closed_loop_s
 };
 
 // One hover the policy planned from: the expert's own (offset zero) or moved.
@@ -100,8 +110,8 @@ struct AimProbeSample {
   // (m): zero when the cup was moved, about `offset` when the block was.
   Vec3 face_shift;
   Vec3 cup;                    // the lip centre it came to rest at, from the face centre (m)
-  bool planned_press = false;  // some step of the chunk sucks (set-down: releases)
-  int press_step = -1;         // the first that does
+  bool planned_press = false;  // some step of the chunk sucks (set-down: releases; closed loop: let go in time)
+  int press_step = -1;         // the first that does (closed loop: the control tick, from 0)
   Vec3 press;                  // that step's lip target, from the face centre as it lies (m)
   // What the policy saw, when AimProbeSpec::keep_views: the head camera,
   // its fovea and the wrist camera (each empty where not rendered).
@@ -130,8 +140,8 @@ struct AimProbeResult {
 // The policy comes from `provider` once per scene's robot (the scripted
 // expert reads that robot; a learned policy ignores it) and is reset before
 // each chunk. Throws std::invalid_argument for scenes < 1, lead < 1,
-// set_down < 1, offset <= 0, a press probe that moves the slot or a set-down
-// probe that moves the block.
+// set_down < 1, offset <= 0, a press probe that moves the slot, a set-down
+// probe that moves the block, or closed_loop_s < 0 or set on a press probe.
 AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spec);
 
 }  // namespace clap::eval

@@ -372,6 +372,41 @@ TEST(AimProbe, MovingTheSlotTellsAnAimedSetDownFromOneBelowTheCup) {
   EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, press), std::invalid_argument);
 }
 
+// Run closed loop, the set-down is taken where the block is let go: the
+// stand-in that moves over the slot and lets go at step 10 gets there
+// through the executor's smoothing (follow near 1), the one that lets go
+// where the block hangs stays below the cup (0), and lets go at step 3 as
+// planned.
+TEST(AimProbe, ClosedLoopTakesTheLetGoWhereTheBlockWasReleased) {
+  AimProbeSpec spec = one_scene_probe(AimMove::kSlot);
+  spec.phase = AimPhase::kSetDown;
+  spec.closed_loop_s = 2.0;
+  spec.executor.target_smoothing_s = runtime::kDefaultTargetSmoothingS;
+  const auto [below_result, aims_result] = probe_set_down_stand_ins(spec);
+  for (const auto* r : {&below_result, &aims_result}) {
+    EXPECT_EQ(r->unreachable, 0);
+    ASSERT_EQ(r->samples.size(), 5u);
+    for (const auto& s : r->samples) ASSERT_TRUE(s.planned_press);
+  }
+  EXPECT_EQ(below_result.samples[0].press_step, 3);
+  EXPECT_EQ(aims_result.samples[0].press_step, 10);
+  for (double f : below_result.follow()) EXPECT_NEAR(f, 0.0, 0.1);
+  for (double f : aims_result.follow()) EXPECT_GT(f, 0.8);
+  for (double d : aims_result.press_lateral(true)) EXPECT_LT(d, 0.004);
+  // Too short a run to let go in: nothing to measure.
+  spec.closed_loop_s = 2.0 / kControlHz;
+  const auto [short_below, short_aims] = probe_set_down_stand_ins(spec);
+  ASSERT_EQ(short_aims.samples.size(), 5u);
+  for (const auto& s : short_aims.samples) EXPECT_FALSE(s.planned_press);
+  spec.closed_loop_s = -1.0;
+  SwitchesBelowItself below = let_go_below_itself();
+  EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec), std::invalid_argument);
+  spec.closed_loop_s = 1.0;
+  spec.phase = AimPhase::kPress;  // the press is probed by its plan
+  spec.move = AimMove::kCup;
+  EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, spec), std::invalid_argument);
+}
+
 TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   TrialResult t;
   t.method = "full";
