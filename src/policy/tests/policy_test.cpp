@@ -1746,28 +1746,35 @@ TEST(TrueObjectOffsets, WidenTheStateTokenAndNeedTheLabels) {
   EXPECT_FALSE(j.get<ModelConfig>().true_object_offsets);
 }
 
-TEST(TrueObjectOffsets, TrainAndServeInSimulationOnly) {
-  const auto out = temp_dir("true_offsets");
+// A diagnostic that puts the simulator's ground truth in the state token,
+// trained for 20 steps with it on (`on` sets it), serves only with ground
+// truth, and reads it: moving the pad in the ground truth moves the chunk.
+void expect_ground_truth_in_the_state_reaches_the_model(const char* name, const std::function<void(TrainConfig&)>& on,
+                                                        bool ModelConfig::*flag) {
+  const auto out = temp_dir(name);
   auto o = smoke_options(out);
   o.config.steps = 20;
-  o.config.true_object_offsets = true;
+  on(o.config);
   const auto r = train_on_episodes(o, {synthetic_episode(64), synthetic_episode(65)});
   EXPECT_LT(r.last_loss, r.first_loss);
   NativePolicy::Options deterministic;
   deterministic.noise_scale = 0.0;  // the same chunk for the same observation
   auto policy = NativePolicy::load(out, deterministic);
-  EXPECT_TRUE(policy->summary().model.true_object_offsets);
-  const auto ep = synthetic_episode(64);
-  auto obs = observation_at(ep, 3);
+  EXPECT_TRUE(policy->summary().model.*flag);
+  auto obs = observation_at(synthetic_episode(64), 3);
   const auto served = policy->infer(obs);
   ASSERT_EQ(served.actions.size(), 50u);
   EXPECT_EQ(policy->infer(obs).actions[10].q_target, served.actions[10].q_target);
-  // The offsets reach the model: moving the pad in the ground truth moves the chunk.
   auto moved = obs;
   moved.ground_truth[3] += 0.05f;
   EXPECT_NE(policy->infer(moved).actions[10].q_target, served.actions[10].q_target);
   expect_simulation_only(*policy, obs);
   fs::remove_all(out);
+}
+
+TEST(TrueObjectOffsets, TrainAndServeInSimulationOnly) {
+  expect_ground_truth_in_the_state_reaches_the_model(
+      "true_offsets", [](TrainConfig& c) { c.true_object_offsets = true; }, &ModelConfig::true_object_offsets);
 }
 
 TEST(TrueGoalSlots, SayWhereEachSlotIsFromTheCupTipAndWhichAreFilled) {
@@ -1837,24 +1844,8 @@ TEST(TrueGoalSlots, WidenTheStateTokenTrainAndServeInSimulationOnly) {
   j.erase("true_goal_slots");  // checkpoints from before read back without
   EXPECT_FALSE(j.get<ModelConfig>().true_goal_slots);
 
-  const auto out = temp_dir("true_goal_slots");
-  auto o = smoke_options(out);
-  o.config.steps = 20;
-  o.config.true_goal_slots = true;
-  const auto r = train_on_episodes(o, {synthetic_episode(64), synthetic_episode(65)});
-  EXPECT_LT(r.last_loss, r.first_loss);
-  NativePolicy::Options deterministic;
-  deterministic.noise_scale = 0.0;
-  auto policy = NativePolicy::load(out, deterministic);
-  EXPECT_TRUE(policy->summary().model.true_goal_slots);
-  auto obs = observation_at(ep, 3);
-  const auto served = policy->infer(obs);
-  // The slots reach the model: moving the pad in the ground truth moves the chunk.
-  auto moved = obs;
-  moved.ground_truth[3] += 0.05f;
-  EXPECT_NE(policy->infer(moved).actions[10].q_target, served.actions[10].q_target);
-  expect_simulation_only(*policy, obs);
-  fs::remove_all(out);
+  expect_ground_truth_in_the_state_reaches_the_model(
+      "true_goal_slots", [](TrainConfig& t) { t.true_goal_slots = true; }, &ModelConfig::true_goal_slots);
 }
 
 TEST(Training, ReadsHdf5EpisodesFromAFolderAndFiltersByTask) {
