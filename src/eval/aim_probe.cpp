@@ -195,8 +195,9 @@ constexpr double kUndisturbedM = 0.002;
 // policy drives through the chunk executor until its executed command first
 // releases the block, for at most spec.closed_loop_s. On a let-go,
 // s.planned_press is set, s.press_step is the tick (from 0, as a first
-// chunk's step) and s.press the block's centre (world) on the tick before. Nothing is set when the block is lost
-// under suction, the policy never lets go in time, or a chunk ends in a fault.
+// chunk's step) and s.press the block's centre (world) on the tick before.
+// Nothing is set when the block is lost under suction, the policy never lets
+// go in time, or a chunk ends in a fault.
 void run_set_down(policy::Policy& policy, sim::SimRobot& robot, robot::Observation observation, int held,
                   const AimProbeSpec& spec, AimProbeSample& s) {
   const int max_ticks = static_cast<int>(std::lround(spec.closed_loop_s / kControlPeriodS));
