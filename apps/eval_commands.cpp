@@ -304,8 +304,9 @@ void run_aim_probe(const AimProbeArgs& a) {
   eval::AimProbeSpec spec;
   spec.phase = eval::aim_phase_from_string(a.phase);
   const bool set_down = spec.phase == eval::AimPhase::kSetDown;
-  if (set_down && a.move == "block") throw CommandError("--phase set-down moves the cup or the slot (--move cup|slot)");
-  if (!set_down && a.move == "slot") throw CommandError("--move slot probes the set-down (--phase set-down)");
+  if (set_down && a.move == "block") throw CommandError("--phase set-down moves the cup, the slot or the structure (--move cup|slot|structure)");
+  if (!set_down && (a.move == "slot" || a.move == "structure"))
+    throw CommandError("--move " + a.move + " probes the set-down (--phase set-down)");
   // The expert re-plans at its hover gate, so its first chunk from a carry plans no let-go.
   if (set_down && a.expert) throw CommandError("--phase set-down probes a checkpoint: the expert plans its let-go only at its next chunk");
   if (a.closed_loop_s > 0 && !set_down) throw CommandError("--closed-loop runs the set-down (--phase set-down)");
@@ -317,7 +318,8 @@ void run_aim_probe(const AimProbeArgs& a) {
   spec.offset_m = a.offset_mm * 1e-3;
   spec.move = eval::aim_move_from_string(a.move);
   const bool block = spec.move == eval::AimMove::kBlock;
-  const bool slot = spec.move == eval::AimMove::kSlot;
+  const bool slot = spec.move == eval::AimMove::kSlot || spec.move == eval::AimMove::kStructure;
+  const bool structure = spec.move == eval::AimMove::kStructure;
   eval::PolicySource source;
   source.expert = a.expert;
   source.checkpoint = a.checkpoint.empty() ? fs::path() : clap::policy::checkpoint_file(a.checkpoint);
@@ -351,7 +353,10 @@ void run_aim_probe(const AimProbeArgs& a) {
     std::printf("# %s, %s %s: %s from the expert's carry %d frames before its let-go %d, and with %s moved %.0f mm "
                 "along +-x and +-y; mm from the slot's centre as it lies (cup_x, cup_y: the held block's)\n",
                 name.c_str(), a.task.c_str(), a.colours.c_str(), what, a.lead, a.set_down,
-                slot ? "the slot (the pad, or the block it rests on)" : "the cup, block held,", a.offset_mm);
+                structure ? "the pad and the block the slot rests on"
+                : slot    ? "the slot (the pad, or the block it rests on)"
+                          : "the cup, block held,",
+                a.offset_mm);
     std::printf("# scene  move_x  move_y   cup_x   cup_y  let_go_step  let_go_x  let_go_y  let_go_lateral\n");
   } else {
     std::printf("# %s, %s %s: the planned press (the chunk's first sucking target) from the expert's hover %d "
@@ -707,9 +712,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--move", a.move,
                   "what is moved: cup (the arm beside its hover; follow 1 = presses below itself), block (the "
                   "pressed block beside the cup, arm unmoved; follow 1 = sees it and aims) or, for the set-down, "
-                  "slot (the pad, or the block the slot rests on, carry unmoved; follow 1 = sees it and aims)")
+                  "slot (the pad, or the block the slot rests on, carry unmoved; follow 1 = sees it and aims) or "
+                  "structure (the pad and the block the slot rests on, together)")
         ->capture_default_str()
-        ->check(CLI::IsMember({"cup", "block", "slot"}));
+        ->check(CLI::IsMember({"cup", "block", "slot", "structure"}));
     c->add_option("--phase", a.phase,
                   "what is probed: press (the empty cup onto a block) or set-down (the carried block onto its "
                   "slot, from the expert's carry --lead frames before it lets go; follow 1 = sets down below itself)")

@@ -350,12 +350,14 @@ void probe_set_down(const PolicyProvider& provider, const sim::SceneSpec& scene,
     slot.reference = replay_to_carry(reference, hover);
   }
   // A slot on a block is moved after each replay, in one robot; a slot on the
-  // pad moves with the pad, so its scene is rebuilt with the pad moved.
+  // pad moves with the pad, so its scene is rebuilt with the pad moved (and
+  // for kStructure so is a slot on a block's, whose block is moved after the
+  // replay, which set it where it was, onto its slot on the moved pad).
   std::unique_ptr<sim::SimRobot> on_blocks;
   for (const Vec3& offset : probe_offsets(spec.offset_m)) {
     slot.by = offset;
     std::unique_ptr<sim::SimRobot> on_pad;
-    if (slot.support_slot < 0) {
+    if (slot.support_slot < 0 || spec.move == AimMove::kStructure) {
       sim::SceneSpec here = scene;
       here.pad.position = {scene.pad.position[0] + offset.x, scene.pad.position[1] + offset.y};
       on_pad = std::make_unique<sim::SimRobot>(here, spec.sim);
@@ -381,6 +383,7 @@ const char* to_string(AimMove move) {
   switch (move) {
     case AimMove::kBlock: return "block";
     case AimMove::kSlot: return "slot";
+    case AimMove::kStructure: return "structure";
     case AimMove::kCup: break;
   }
   return "cup";
@@ -390,7 +393,8 @@ AimMove aim_move_from_string(const std::string& name) {
   if (name == "cup") return AimMove::kCup;
   if (name == "block") return AimMove::kBlock;
   if (name == "slot") return AimMove::kSlot;
-  throw std::invalid_argument("aim probe: move '" + name + "' is none of cup, block and slot");
+  if (name == "structure") return AimMove::kStructure;
+  throw std::invalid_argument("aim probe: move '" + name + "' is none of cup, block, slot and structure");
 }
 
 std::vector<double> AimProbeResult::press_lateral(bool moved) const {
@@ -426,7 +430,7 @@ AimProbeResult probe_aim(const PolicyProvider& provider, const AimProbeSpec& spe
   if (spec.set_down < 1) throw std::invalid_argument("aim probe: set_down counts the expert's let-gos from 1");
   if (spec.phase == AimPhase::kSetDown && spec.move == AimMove::kBlock)
     throw std::invalid_argument("aim probe: the set-down is probed by moving the cup or the slot, not the block");
-  if (spec.phase == AimPhase::kPress && spec.move == AimMove::kSlot)
+  if (spec.phase == AimPhase::kPress && (spec.move == AimMove::kSlot || spec.move == AimMove::kStructure))
     throw std::invalid_argument("aim probe: the press is probed by moving the cup or the block, not the slot");
   if (!(spec.closed_loop_s >= 0))
     throw std::invalid_argument("aim probe: closed_loop_s must be >= 0 s");

@@ -70,9 +70,15 @@ enum class AimMove {
   kCup,    // the arm is moved beside its hover (follow 1: presses below itself)
   kBlock,  // the pressed block is moved beside it (follow 1: aims at the block)
   kSlot,   // set-down only: the slot is moved, the carry is not (follow 1: aims at the slot)
+  // Set-down only: the pad and the block the slot rests on moved together
+  // (for a slot on the pad, as kSlot). In every demonstration a bottom block
+  // stands on its slot, so a let-go aimed at the pad and one aimed at the
+  // block below agree there; kSlot moves the block alone, this keeps them
+  // agreeing, and the two tell which the let-go follows.
+  kStructure,
 };
 const char* to_string(AimMove move);
-AimMove aim_move_from_string(const std::string& name);  // "cup", "block" or "slot"; throws std::invalid_argument
+AimMove aim_move_from_string(const std::string& name);  // "cup", "block", "slot" or "structure"; throws std::invalid_argument
 
 enum class AimPhase {
   kPress,    // the empty cup's press onto a block (the first suction onset)

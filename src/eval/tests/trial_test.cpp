@@ -250,10 +250,11 @@ TEST(AimProbe, MovingTheBlockTellsAimFromPressingBelowTheCupTheOtherWayRound) {
 
 // Aims the set-down: moves the cup so that the held block comes over the
 // nearest goal slot (read from the simulator: over the block beneath for a
-// slot on a block), and releases from step 10.
+// slot on a block, or with `on_the_pad` where the slot is on the pad's
+// layout whatever stands beneath), and releases from step 10.
 class LetGoOnTheSlot final : public policy::Policy {
  public:
-  explicit LetGoOnTheSlot(const sim::SimRobot& robot) : robot_(robot) {}
+  explicit LetGoOnTheSlot(const sim::SimRobot& robot, bool on_the_pad = false) : robot_(robot), on_the_pad_(on_the_pad) {}
   policy::PolicyInfo info() const override { return {"let-go-on-slot", "full", policy::StateSemantics::kPressure, policy::kChunkSize}; }
   policy::ActionChunk infer(const robot::Observation& obs) override {
     const Vec3 block = robot_.block_pose(robot_.held_block()).position;
@@ -263,7 +264,7 @@ class LetGoOnTheSlot final : public policy::Policy {
       const double d = std::hypot(g.position.x - block.x, g.position.y - block.y) + std::abs(g.position.z - block.z);
       if (d < nearest) nearest = d, slot = g.position;
     }
-    if (slot.z > sim::kBlockEdgeM) {  // on a block: over the one nearest beneath
+    if (slot.z > sim::kBlockEdgeM && !on_the_pad_) {  // on a block: over the one nearest beneath
       nearest = 1e9;
       const auto poses = robot_.block_poses();
       for (int b = 0; b < static_cast<int>(poses.size()); ++b) {
@@ -285,6 +286,7 @@ class LetGoOnTheSlot final : public policy::Policy {
 
  private:
   const sim::SimRobot& robot_;
+  bool on_the_pad_ = false;
 };
 
 // The set-down probed with the two stand-ins: let_go_below_itself() and LetGoOnTheSlot.
@@ -370,6 +372,43 @@ TEST(AimProbe, MovingTheSlotTellsAnAimedSetDownFromOneBelowTheCup) {
   press.move = AimMove::kCup;
   press.set_down = 0;
   EXPECT_THROW(probe_aim([&](const sim::SimRobot&) -> policy::Policy& { return below; }, press), std::invalid_argument);
+}
+
+// Moving the pad and the block beneath together: the stand-in aiming at the
+// block beneath follows (1), the one letting go below the cup stays (0), and
+// the slot lies moved on a moved pad.
+TEST(AimProbe, MovingTheStructureMovesThePadAndTheBlockBeneath) {
+  AimProbeSpec spec = one_scene_probe(AimMove::kStructure);
+  spec.phase = AimPhase::kSetDown;
+  spec.task = sim::Task::kP2;
+  spec.set_down = 2;
+  const auto [below_result, aims_result] = probe_set_down_stand_ins(spec);
+  for (const auto* r : {&below_result, &aims_result}) {
+    EXPECT_EQ(r->unreachable, 0);
+    ASSERT_EQ(r->samples.size(), 5u);
+    for (const auto& s : r->samples) {
+      ASSERT_TRUE(s.planned_press);
+      EXPECT_NEAR(s.face_shift.x, s.offset.x, 0.003);
+      EXPECT_NEAR(s.face_shift.y, s.offset.y, 0.003);
+    }
+  }
+  for (double f : below_result.follow()) EXPECT_NEAR(f, 0.0, 0.1);
+  for (double f : aims_result.follow()) EXPECT_NEAR(f, 1.0, 0.1);
+  // A let-go aimed at the pad's layout follows the structure and not the block alone.
+  std::unique_ptr<LetGoOnTheSlot> pad_aimer;
+  const PolicyProvider on_the_pad = [&](const sim::SimRobot& robot) -> policy::Policy& {
+    pad_aimer = std::make_unique<LetGoOnTheSlot>(robot, true);
+    return *pad_aimer;
+  };
+  const auto with_the_structure = probe_aim(on_the_pad, spec).follow();
+  ASSERT_EQ(with_the_structure.size(), 4u);
+  for (double f : with_the_structure) EXPECT_NEAR(f, 1.0, 0.1);
+  spec.move = AimMove::kSlot;
+  const auto with_the_block = probe_aim(on_the_pad, spec).follow();
+  ASSERT_EQ(with_the_block.size(), 4u);
+  for (double f : with_the_block) EXPECT_NEAR(f, 0.0, 0.1);
+  EXPECT_EQ(aim_move_from_string("structure"), AimMove::kStructure);
+  EXPECT_STREQ(to_string(AimMove::kStructure), "structure");
 }
 
 // Run closed loop, the set-down is taken where the block is let go: the
