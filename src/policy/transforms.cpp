@@ -201,8 +201,7 @@ std::array<float, kObjectOffsetDim> true_object_offsets(const std::vector<float>
   return out;
 }
 
-std::array<float, kGoalSlotDim> true_goal_slots(const std::vector<float>& ground_truth) {
-  const auto& row = ground_truth;
+std::array<float, kGoalSlotDim> true_goal_slots(const std::vector<float>& row) {
   const std::size_t blocks = row.size() >= 6 && (row.size() - 6) % 4 == 0 ? (row.size() - 6) / 4 : 0;
   if (blocks != 1 && blocks != 2 && blocks != 4)
     throw std::invalid_argument("true_goal_slots: a ground-truth row of " + std::to_string(row.size()) +
@@ -216,14 +215,15 @@ std::array<float, kGoalSlotDim> true_goal_slots(const std::vector<float>& ground
   scene.pad.yaw = row[5];
   const auto slots = tasks::goal_slots(scene.task);
   const auto nominal = tasks::goal_poses(scene);
+  const auto block_centre = [&](std::size_t b) -> Vec3 { return {row[6 + 4 * b], row[7 + 4 * b], row[8 + 4 * b]}; };
   // The block at the height of a slot centred at p nearest it and within
   // `across` of it, or -1.
   const auto nearest_within = [&](const Vec3& p, double across) {
     int best = -1;
     for (std::size_t b = 0; b < blocks; ++b) {
-      const double x = row[6 + 4 * b], y = row[7 + 4 * b], z = row[8 + 4 * b];
-      const double d = std::hypot(x - p.x, y - p.y);
-      if (std::isfinite(d) && std::isfinite(z) && d <= across && std::fabs(z - p.z) <= kGoalSlotFilledVerticalM) {
+      const Vec3 c = block_centre(b);
+      const double d = std::hypot(c.x - p.x, c.y - p.y);
+      if (std::isfinite(d) && std::isfinite(c.z) && d <= across && std::fabs(c.z - p.z) <= kGoalSlotFilledVerticalM) {
         best = static_cast<int>(b);
         across = d;  // a later one must be nearer
       }
@@ -238,9 +238,10 @@ std::array<float, kGoalSlotDim> true_goal_slots(const std::vector<float>& ground
     if (slots[s].support >= 0) {  // slots come after their supports (task_layout.h)
       // Any block standing on the support's place, however far off it was set down.
       const int under = nearest_within(centre[static_cast<std::size_t>(slots[s].support)], tasks::kHalfEdgeM);
-      if (under >= 0)
-        centre[s] = {row[6 + 4 * static_cast<std::size_t>(under)], row[7 + 4 * static_cast<std::size_t>(under)],
-                     row[8 + 4 * static_cast<std::size_t>(under)] + sim::kBlockEdgeM};
+      if (under >= 0) {
+        centre[s] = block_centre(static_cast<std::size_t>(under));
+        centre[s].z += sim::kBlockEdgeM;
+      }
     }
     float* v = out.data() + 5 * s;
     v[0] = 1.0f;
