@@ -35,6 +35,7 @@ struct CollectArgs {
   std::vector<double> correction_offsets_mm{1e3 * clap::collect::kCorrectionOffsetMinM,
                                             1e3 * clap::collect::kCorrectionOffsetMaxM};
   double correction_dwell_s = 0.0;
+  std::vector<double> support_offsets_mm{0.0, 0.0};
   fs::path lead_policy;
   double lead_max_s = clap::collect::kTakeoverLeadDefaultS;
   int handover_window = clap::collect::kHandoverWindowDefaultSteps;
@@ -80,6 +81,7 @@ nlohmann::json to_json(const CollectArgs& a) {
                     {"takeovers", n.takeovers}, {"place_takeovers", n.place_takeovers}};
     if (n.corrections > 0 || n.place_corrections > 0) j["correction_offsets_mm"] = a.correction_offsets_mm;
     if (n.corrections > 0) j["correction_dwell_s"] = a.correction_dwell_s;
+    if (n.place_corrections > 0) j["support_offsets_mm"] = a.support_offsets_mm;
     if (n.takeovers > 0 || n.place_takeovers > 0)
       j["takeover"] = {{"lead_policy", a.lead_policy.string()},
                        {"lead_max_s", a.lead_max_s},
@@ -280,6 +282,13 @@ void add_collect(CLI::App& app) {
                   "(--correction-offsets), "
                   "the block is moved back over the set-down point, set down, released")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--support-offsets", a.support_offsets_mm,
+                  "MIN,MAX: placement corrections onto a block (P2, P4) only, with each block set on the pad "
+                  "before it standing this far off its slot, in mm, drawn per block; the corrected set-down aims "
+                  "at the block beneath as it stands (0,0 = off: any placement, the blocks before on their slots)")
+      ->expected(2)
+      ->delimiter(',')
+      ->capture_default_str();
   cmd->add_option("--takeovers", a.patches_counts.takeovers,
                   "takeover patches (with --patches; DAgger): --lead-policy drives until it is about to suck, "
                   "the expert takes over from there and presses, seals, lifts; only the expert's part is kept")
@@ -339,6 +348,14 @@ void add_collect(CLI::App& app) {
     base.correction_offset_min_m = 1e-3 * a.correction_offsets_mm.at(0);
     base.correction_offset_max_m = 1e-3 * a.correction_offsets_mm.at(1);
     base.correction_dwell_s = a.correction_dwell_s;
+    base.support_offset_min_m = 1e-3 * a.support_offsets_mm.at(0);
+    base.support_offset_max_m = 1e-3 * a.support_offsets_mm.at(1);
+    if (!(base.support_offset_min_m >= 0 && base.support_offset_min_m <= base.support_offset_max_m))
+      throw CommandError("--support-offsets: need 0 <= MIN <= MAX (mm)");
+    if (base.support_offset_max_m > 0 && !(a.patches && a.patches_counts.place_corrections > 0))
+      throw CommandError("--support-offsets shapes placement corrections only: give --patches --place-corrections N");
+    if (base.support_offset_max_m > 0 && a.preset.empty() && parse_task(a.task) == sim::Task::kP1)
+      throw CommandError("--support-offsets: P1 sets no block on another; give --task P2 or P4");
     if (!(base.correction_offset_min_m > 0 && base.correction_offset_min_m <= base.correction_offset_max_m))
       throw CommandError("--correction-offsets: need 0 < MIN <= MAX (mm)");
     std::unique_ptr<clap::policy::NativePolicy> lead;

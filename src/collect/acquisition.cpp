@@ -218,6 +218,42 @@ int nearest_free_block(const sim::SimRobot& robot, const std::vector<tasks::Fill
   return best;
 }
 
+// The placements a placement correction onto a block can be drawn for: those,
+// in the order placed (placement i fills slot i), whose slot rests on another.
+std::vector<int> placements_onto_a_block(sim::Task task) {
+  std::vector<int> out;
+  const std::vector<tasks::GoalSlot> slots = tasks::goal_slots(task);
+  for (std::size_t i = 0; i < slots.size(); ++i)
+    if (slots[i].support >= 0) out.push_back(int(i));
+  return out;
+}
+
+// Where each placement on the pad before `corrected` is set down off its slot
+// (RecordOptions::support_offset_min_m): a drawn distance in a drawn
+// direction, turned away from the slot beside (P4), where the next block of
+// the layer goes, by flipping its component towards it.
+std::vector<Vec3> support_set_down_offsets(const sim::SceneSpec& scene, int corrected, double min_m, double max_m,
+                                           Rng& rng) {
+  const std::vector<tasks::GoalSlot> slots = tasks::goal_slots(scene.task);
+  const std::vector<Pose> goals = tasks::goal_poses(scene);
+  std::vector<Vec3> out(std::size_t(std::max(corrected, 0)));
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const double r = std::uniform_real_distribution<double>(min_m, max_m)(rng);
+    const double a = std::uniform_real_distribution<double>(-M_PI, M_PI)(rng);
+    if (slots[i].support >= 0) continue;  // a block set on a block stays on it
+    Vec3 d{r * std::cos(a), r * std::sin(a), 0.0};
+    if (slots[i].side_neighbour >= 0) {
+      const Vec3& here = goals[i].position;
+      const Vec3& beside = goals[std::size_t(slots[i].side_neighbour)].position;
+      const double ux = here.x - beside.x, uy = here.y - beside.y, n = std::hypot(ux, uy);
+      const double along = (d.x * ux + d.y * uy) / n;
+      if (along < 0) d = {d.x - 2 * along * ux / n, d.y - 2 * along * uy / n, 0.0};
+    }
+    out[i] = d;
+  }
+  return out;
+}
+
 }  // namespace
 
 RecordResult record_demonstration(const RecordOptions& o) {
@@ -227,6 +263,13 @@ RecordResult record_demonstration(const RecordOptions& o) {
   if (!(o.correction_dwell_s >= 0 && o.correction_dwell_s <= kMaxCorrectionDwellS))
     throw std::invalid_argument("record_demonstration: the correction dwell must be 0 to " +
                                 std::to_string(static_cast<int>(kMaxCorrectionDwellS)) + " s");
+  // Like the correction offsets, the support offsets shape one kind only.
+  if (!(o.support_offset_min_m >= 0 && o.support_offset_min_m <= o.support_offset_max_m))
+    throw std::invalid_argument("record_demonstration: the support offsets need 0 <= min <= max");
+  const bool support_off = o.kind == Recording::kPlaceCorrectionPatch && o.support_offset_max_m > 0;
+  if (support_off && placements_onto_a_block(o.task).empty())
+    throw std::invalid_argument(std::string("record_demonstration: support offsets need a task that stacks (P2, P4); ") +
+                                sim::to_string(o.task) + " sets no block on another");
   const bool place_takeover = o.kind == Recording::kPlaceTakeoverPatch;
   const bool takeover = is_takeover(o.kind);
   if (takeover && o.lead_policy == nullptr)
@@ -322,7 +365,14 @@ RecordResult record_demonstration(const RecordOptions& o) {
     Rng rng = make_rng(o.seed, "place-hover-offset");
     op.place_hover_offset_m =
         std::uniform_real_distribution<double>(o.correction_offset_min_m, o.correction_offset_max_m)(rng);
-    op.place_correction_block = std::uniform_int_distribution<int>(0, int(scene.blocks.size()) - 1)(rng);
+    if (support_off) {
+      const std::vector<int> onto = placements_onto_a_block(o.task);
+      op.place_correction_block = onto[std::uniform_int_distribution<std::size_t>(0, onto.size() - 1)(rng)];
+      op.set_down_offsets = support_set_down_offsets(scene, op.place_correction_block, o.support_offset_min_m,
+                                                     o.support_offset_max_m, rng);
+    } else {
+      op.place_correction_block = std::uniform_int_distribution<int>(0, int(scene.blocks.size()) - 1)(rng);
+    }
   }
   auto human = std::make_shared<HumanLikeOperator>(robot, op);
   tasks::ExpertConfig ecfg = o.expert;

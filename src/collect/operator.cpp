@@ -110,6 +110,9 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
           place_hover_ = {config_.place_hover_offset_m * std::cos(a), config_.place_hover_offset_m * std::sin(a), 0};
           place_corrected_block_ = s.block;
         }
+        set_down_ = {};
+        if (s.block >= 0 && block_index_ >= 0 && block_index_ < int(config_.set_down_offsets.size()))
+          set_down_ = config_.set_down_offsets[std::size_t(block_index_)];
       }
       start_ = current_;
       end_ = add(add(contact_, miss_), hover_);
@@ -150,14 +153,15 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
       retried_ = true;
       break;
     case ExpertPhase::kTransport:
-      // A placement correction: the carry ends off the set-down point.
-      if (off_xy(place_hover_)) {
+      // A placement correction: the carry ends off the set-down point; a
+      // block set down off its slot, the same without the move back.
+      if (off_xy(place_hover_) || off_xy(set_down_)) {
         start_ = current_;
-        end_ = place_hover_;
+        end_ = add(place_hover_, set_down_);
       }
       break;
     case ExpertPhase::kHover:
-      start_ = end_ = place_hover_;
+      start_ = end_ = add(place_hover_, set_down_);
       break;
     // kLift starts from the tool's measured pose (offset included): nothing to add.
     case ExpertPhase::kPlaceDescend: {
@@ -182,6 +186,11 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
           s.ticks = t;
           place_hover_ = {};
         }
+        break;
+      }
+      if (off_xy(set_down_)) {
+        // Set down where it was carried to, off the point, without hunting.
+        start_ = end_ = set_down_;
         break;
       }
       // Only the descent onto the support hunts (not the horizontal alignment leg).
@@ -218,10 +227,10 @@ void HumanLikeOperator::on_segment(tasks::ExpertSegment& s, Rng& /*expert_rng*/)
       break;
     }
     case ExpertPhase::kRelease:
-      start_ = end_ = residual_;
+      start_ = end_ = add(residual_, set_down_);
       break;
     case ExpertPhase::kRetreat:
-      start_ = residual_;
+      start_ = add(residual_, set_down_);
       break;
     default:
       break;

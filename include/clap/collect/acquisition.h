@@ -117,6 +117,15 @@ struct RecordOptions {
   // (kPlaceCorrectionPatch) ends, drawn uniformly per take; 0 < min <= max.
   double correction_offset_min_m = kCorrectionOffsetMinM;
   double correction_offset_max_m = kCorrectionOffsetMaxM;
+  // kPlaceCorrectionPatch onto a block (other kinds ignore it): max > 0
+  // draws the corrected placement from those onto a block (P2, P4; refused
+  // for P1), and each block set on the pad before it stands this far off its
+  // slot (m, drawn uniformly per block, in a drawn direction turned away
+  // from a slot beside it): where a learned first set-down leaves it (10-15
+  // mm; docs/results.md). The expert aims the corrected block at the block
+  // beneath as it stands. 0 = the blocks before on their slots; 0 <= min <= max.
+  double support_offset_min_m = 0.0;
+  double support_offset_max_m = 0.0;
   // kCorrectionPatch: seconds the cup rests at the off hover before moving
   // back (OperatorConfig::hover_dwell_s); 0 = it moves back at once.
   double correction_dwell_s = 0.0;

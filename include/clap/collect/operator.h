@@ -83,6 +83,11 @@ struct OperatorConfig {
   // (0 = on the point), and for which block, counted in the order placed.
   double place_hover_offset_m = 0.0;
   int place_correction_block = 0;
+  // The horizontal world offset each placement, counted in the order placed,
+  // is carried and set down with, from the expert's set-down point; past the
+  // list's end, none. The expert aims a block set on another at that block
+  // as it stands, so a later placement follows it.
+  std::vector<Vec3> set_down_offsets;
   std::uint64_t seed = 0;
 };
 
@@ -133,6 +138,7 @@ class HumanLikeOperator final : public tasks::ExpertPerturbation {
   bool retried_ = false;             // a retry lift has run: the next descent re-presses
   Vec3 hover_;                       // added to the approach's end until the descent
   Vec3 place_hover_;                 // added to the carry's end until the last descent
+  Vec3 set_down_;                    // added from the carry to the retreat (set_down_offsets)
   int block_index_ = -1;             // blocks planned so far less one, in the order placed
   int place_corrected_block_ = -1;
   Vec3 residual_;                    // set-down error of the current placement

@@ -326,6 +326,75 @@ TEST(Acquisition, PlaceCorrectionPatchStartsOffTheSlotAndCorrectsOnTheWayDown) {
   EXPECT_LT(off_goal(e.length() - 1), 0.005);
 }
 
+TEST(Acquisition, PlaceCorrectionOntoABlockOffItsSlotSetsDownOnTheBlockAsItStands) {
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    RecordOptions o = fast(Recording::kPlaceCorrectionPatch, s);
+    o.task = sim::Task::kP2;
+    o.support_offset_min_m = 0.010;
+    o.support_offset_max_m = 0.015;
+    r = record_demonstration(o);
+  }
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  // Privileged row: cup tip xyz, pad x y yaw, then block0 x y z yaw, block1 ...
+  const auto& first = e.privileged_state.front();
+  // The corrected placement is P2's second: block0 stands on the pad, 10-15 mm off the slot.
+  const double bottom_off_slot = std::hypot(first[6] - first[3], first[7] - first[4]);
+  EXPECT_GT(bottom_off_slot, 0.010 - 0.003);
+  EXPECT_LT(bottom_off_slot, 0.015 + 0.003);
+  EXPECT_LT(first[8], 0.06);  // on the pad, not held
+  std::size_t release = 0;
+  while (release < e.length() && e.action_suction[release] != std::uint8_t(SuctionCode::kRelease)) ++release;
+  ASSERT_LT(release, e.length());
+  // Let go over the block beneath, not over the slot.
+  const auto& let_go = e.privileged_state[release];
+  EXPECT_LT(std::hypot(let_go[10] - let_go[6], let_go[11] - let_go[7]), 0.005);
+  EXPECT_GT(std::hypot(let_go[10] - let_go[3], let_go[11] - let_go[4]), 0.005);
+}
+
+TEST(Acquisition, P4sFirstLayerStandsOffItsSlotsButNeverTowardsTheStackBeside) {
+  RecordResult r;
+  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
+    RecordOptions o = fast(Recording::kPlaceCorrectionPatch, s);
+    o.task = sim::Task::kP4;
+    o.support_offset_min_m = 0.010;
+    o.support_offset_max_m = 0.015;
+    r = record_demonstration(o);
+  }
+  ASSERT_TRUE(r.ok) << r.why;
+  const data::Episode& e = r.episode;
+  const auto& row = e.privileged_state.front();
+  const double c = std::cos(row[5]), s = std::sin(row[5]);
+  // Both first-layer blocks are on the pad before the corrected (second-layer)
+  // placement: block i in slot i, at -x and +x half an edge along the pad.
+  for (int i = 0; i < 2; ++i) {
+    const double along = i == 0 ? -tasks::kHalfEdgeM : tasks::kHalfEdgeM;
+    const double dx = row[6 + 4 * i] - (row[3] + c * along), dy = row[7 + 4 * i] - (row[4] + s * along);
+    EXPECT_GT(std::hypot(dx, dy), 0.010 - 0.003) << "block " << i;
+    EXPECT_LT(std::hypot(dx, dy), 0.015 + 0.003) << "block " << i;
+    // Its offset along the pad's x points away from the slot beside.
+    EXPECT_GT((dx * c + dy * s) * (i == 0 ? -1.0 : 1.0), -0.002) << "block " << i;
+  }
+  // The corrected block (held, highest) is let go over the one beneath it.
+  const int held = row[8 + 4 * 2] > row[8 + 4 * 3] ? 2 : 3;
+  std::size_t release = 0;
+  while (release < e.length() && e.action_suction[release] != std::uint8_t(SuctionCode::kRelease)) ++release;
+  ASSERT_LT(release, e.length());
+  const auto& let_go = e.privileged_state[release];
+  EXPECT_LT(std::hypot(let_go[6 + 4 * held] - let_go[6 + 4 * (held - 2)],
+                       let_go[7 + 4 * held] - let_go[7 + 4 * (held - 2)]), 0.005);
+}
+
+TEST(Acquisition, SupportOffsetsNeedATaskThatStacksAndAnOrderedRange) {
+  RecordOptions o = fast(Recording::kPlaceCorrectionPatch, 1);
+  o.support_offset_max_m = 0.01;
+  EXPECT_THROW(record_demonstration(o), std::invalid_argument);  // P1
+  o.task = sim::Task::kP2;
+  o.support_offset_min_m = 0.02;
+  EXPECT_THROW(record_demonstration(o), std::invalid_argument);  // min > max
+}
+
 // A collection killed mid-episode leaves only complete, loadable episodes.
 // A chunk that moves the cup top-down to `target` in 30 of its 50 steps
 // (joint-space interpolation to an IK solution), every step commanding `suction`.
