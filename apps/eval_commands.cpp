@@ -248,7 +248,7 @@ void run_demo(const DemoArgs& a) {
 struct AimProbeArgs {
   std::string checkpoint, task = "P1", colours = "mono", out, move = "cup", phase = "press";
   bool expert = false;
-  int scenes = 10, lead = 10, threads = 1, set_down = 1;
+  int scenes = 10, lead = 10, threads = 1, set_down = 1, release_steps = 0;
   double offset_mm = 15.0, closed_loop_s = 0.0;
   std::uint64_t seed = 0;
 };
@@ -337,6 +337,13 @@ void run_aim_probe(const AimProbeArgs& a) {
   spec.closed_loop_s = a.closed_loop_s;
   spec.executor = eval::executor_for_variant(factory->variant());  // as clap eval runs it
   spec.executor.target_smoothing_s = eval::kDefaultTargetSmoothingS;
+  if (a.release_steps != 0) {
+    if (!(a.closed_loop_s > 0)) throw CommandError("--release-steps runs the set-down through the executor: give --closed-loop S");
+    if (a.release_steps <= spec.executor.executed_steps || a.release_steps > clap::policy::kChunkSize)
+      throw CommandError("--release-steps must be 0 (off) or in (" + std::to_string(spec.executor.executed_steps) + ", " +
+                         std::to_string(clap::policy::kChunkSize) + "]");
+    spec.executor.release_steps = a.release_steps;
+  }
   const eval::PolicyProvider provider = [&](const clap::sim::SimRobot& robot) -> clap::policy::Policy& {
     return factory->for_robot(robot);
   };
@@ -414,7 +421,8 @@ void run_aim_probe(const AimProbeArgs& a) {
     if (set_down) config["move_s"] = spec.move_s, config["set_down"] = a.set_down;
     if (a.closed_loop_s > 0)
       config["closed_loop_s"] = a.closed_loop_s, config["target_smoothing_s"] = spec.executor.target_smoothing_s,
-      config["executed_steps"] = spec.executor.executed_steps, config["abort"] = spec.executor.abort_enabled;
+      config["executed_steps"] = spec.executor.executed_steps, config["abort"] = spec.executor.abort_enabled,
+      config["release_steps"] = spec.executor.release_steps;
     clap::write_text_atomically(out / "config.json", config.dump(2) + "\n");
     const nlohmann::json summary = {{"press_lateral_mm_median", unmoved.median},
                                     {"moved_press_lateral_mm_median", moved.median},
@@ -726,6 +734,10 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
                   "and take where it lets go, instead of where its first chunk plans to (0, the default)")
         ->capture_default_str()
         ->check(CLI::NonNegativeNumber);
+    c->add_option("--release-steps", a.release_steps,
+                  "with --closed-loop: a chunk that plans a release past its executed steps, within this many, runs "
+                  "through the release before re-inferring (clap eval --release-steps; 0: off)")
+        ->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads")->capture_default_str();
     c->add_option("--out", a.out, "write samples.jsonl, summary.json and config.json here");
     c->callback([] { run_aim_probe(a); });
