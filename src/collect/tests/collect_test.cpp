@@ -326,15 +326,22 @@ TEST(Acquisition, PlaceCorrectionPatchStartsOffTheSlotAndCorrectsOnTheWayDown) {
   EXPECT_LT(off_goal(e.length() - 1), 0.005);
 }
 
-TEST(Acquisition, PlaceCorrectionOntoABlockOffItsSlotSetsDownOnTheBlockAsItStands) {
+// A placement correction onto a block, the blocks on the pad before it set
+// down 10-15 mm off their slots, trying a few seeds.
+RecordResult first_ok_onto_a_block_off_its_slot(sim::Task task) {
   RecordResult r;
   for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
     RecordOptions o = fast(Recording::kPlaceCorrectionPatch, s);
-    o.task = sim::Task::kP2;
+    o.task = task;
     o.support_offset_min_m = 0.010;
     o.support_offset_max_m = 0.015;
     r = record_demonstration(o);
   }
+  return r;
+}
+
+TEST(Acquisition, PlaceCorrectionOntoABlockOffItsSlotSetsDownOnTheBlockAsItStands) {
+  const RecordResult r = first_ok_onto_a_block_off_its_slot(sim::Task::kP2);
   ASSERT_TRUE(r.ok) << r.why;
   const data::Episode& e = r.episode;
   // Privileged row: cup tip xyz, pad x y yaw, then block0 x y z yaw, block1 ...
@@ -354,14 +361,7 @@ TEST(Acquisition, PlaceCorrectionOntoABlockOffItsSlotSetsDownOnTheBlockAsItStand
 }
 
 TEST(Acquisition, P4sFirstLayerStandsOffItsSlotsButNeverTowardsTheStackBeside) {
-  RecordResult r;
-  for (std::uint64_t s = 1; s < 6 && !r.ok; ++s) {
-    RecordOptions o = fast(Recording::kPlaceCorrectionPatch, s);
-    o.task = sim::Task::kP4;
-    o.support_offset_min_m = 0.010;
-    o.support_offset_max_m = 0.015;
-    r = record_demonstration(o);
-  }
+  const RecordResult r = first_ok_onto_a_block_off_its_slot(sim::Task::kP4);
   ASSERT_TRUE(r.ok) << r.why;
   const data::Episode& e = r.episode;
   const auto& row = e.privileged_state.front();
