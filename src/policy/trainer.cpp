@@ -15,6 +15,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <set>
 #include <sstream>
 
 #include "clap/common/cpu.h"
@@ -1315,7 +1316,9 @@ TrainReport train(const TrainOptions& options) {
     std::unique_ptr<Progress> progress;
     if (show) progress = std::make_unique<Progress>(label, static_cast<std::int64_t>(paths.size()));
     for (std::size_t i = 0; i < paths.size(); ++i) {
-      ds.add(data::read_episode(paths[i]));
+      // A mixture's further links to one file are kept without reading it again.
+      const std::string source = std::filesystem::weakly_canonical(paths[i]).string();
+      if (!ds.add_again(source)) ds.add(data::read_episode(paths[i]), source);
       if (progress) progress->update(static_cast<std::int64_t>(i + 1));
     }
     if (progress) progress->finish();
@@ -1332,9 +1335,12 @@ TrainReport train(const TrainOptions& options) {
   }
   // Each episode gives a sample every stride frames; its length is in the
   // metadata, so a corpus too large for memory is refused before it is read.
+  // The images are kept once per distinct file (ChunkDataset::add_again).
   std::size_t planned_samples = 0;
   const auto stride = static_cast<std::size_t>(options.config.stride);
+  std::set<std::string> distinct;
   for (const auto& f : files) {
+    if (!distinct.insert(std::filesystem::weakly_canonical(f).string()).second) continue;
     std::size_t length = 0;
     (void)data::read_episode_meta(f, &length);
     planned_samples += (length + stride - 1) / stride;

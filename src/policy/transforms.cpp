@@ -461,6 +461,25 @@ void ChunkDataset::add(const data::Episode& ep) {
   }
 }
 
+void ChunkDataset::add(const data::Episode& ep, const std::string& source) {
+  const std::size_t first = samples_.size(), used = episodes_used_;
+  add(ep);
+  readings_[source] = {first, samples_.size(), episodes_used_ != used};
+}
+
+bool ChunkDataset::add_again(const std::string& source) {
+  const auto it = readings_.find(source);
+  if (it == readings_.end()) return false;
+  if (!it->second.used) return true;
+  for (std::size_t i = it->second.first; i < it->second.last; ++i) {
+    Sample again = samples_[i];  // its frame index points at the first reading's pixels
+    again.episode = episodes_used_;
+    samples_.push_back(std::move(again));
+  }
+  ++episodes_used_;
+  return true;
+}
+
 void ChunkDataset::finish() {
   if (samples_.empty())
     throw std::invalid_argument("no training samples: no episode matches task '" +

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <nlohmann/json_fwd.hpp>
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -145,6 +146,14 @@ class ChunkDataset {
   ChunkDataset(const VariantSpec& variant, const ModelConfig& config, int stride,
                const std::string& task);
   void add(const data::Episode& episode);
+  // The same, naming the episode's `source` (its file), so that a further
+  // link to that file (a mixture weighs a corpus by links, `clap data mix`)
+  // is kept by add_again(source) without reading it: the first reading's
+  // samples once more, as another episode, sharing its pixels. A corpus so
+  // weighed costs the memory of its distinct files. add_again returns false
+  // when no episode of that source was added yet.
+  void add(const data::Episode& episode, const std::string& source);
+  bool add_again(const std::string& source);
   void finish();
 
   std::size_t size() const { return samples_.size(); }
@@ -201,6 +210,13 @@ class ChunkDataset {
   std::vector<std::string> instructions_;
   std::vector<std::string> tasks_;
   std::size_t episodes_used_ = 0;
+  // Per named source, the samples its first reading kept: [first, last), and
+  // whether it was used at all (a task filter may drop it).
+  struct Reading {
+    std::size_t first = 0, last = 0;
+    bool used = false;
+  };
+  std::map<std::string, Reading> readings_;
 };
 
 // The chunk targets' normaliser (TrainConfig::action_normalisation).

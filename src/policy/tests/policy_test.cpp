@@ -877,6 +877,40 @@ TEST(ChunkDataset, DisplacementTargetsPaddingAndSemantics) {
   EXPECT_THROW(ChunkDataset({ep}, variant_by_name("full"), c, 4, "P4"), std::invalid_argument);
 }
 
+// A mixture's second link to one file: the same samples again, as another
+// episode, on the first reading's pixels, exactly as reading it twice gives.
+TEST(ChunkDataset, AFileAddedAgainRepeatsItsSamplesOnTheSamePixels) {
+  const auto a = synthetic_episode(5, 40, 32), b = synthetic_episode(6, 24, 32);
+  const auto c = model_preset("tiny");
+  const auto& v = variant_by_name("full");
+  const ChunkDataset read_twice({a, b, a}, v, c, 4, "");
+  ChunkDataset linked(v, c, 4, "");
+  EXPECT_FALSE(linked.add_again("a.hdf5"));
+  linked.add(a, "a.hdf5");
+  linked.add(b, "b.hdf5");
+  EXPECT_TRUE(linked.add_again("a.hdf5"));
+  linked.finish();
+  ASSERT_EQ(linked.size(), read_twice.size());
+  EXPECT_EQ(linked.episodes_used(), 3u);
+  const std::size_t image = std::size_t(c.image_size) * c.image_size * 3;
+  for (std::size_t i = 0; i < linked.size(); ++i) {
+    EXPECT_EQ(linked.episode(i), read_twice.episode(i));
+    EXPECT_EQ(linked.state(i), read_twice.state(i));
+    EXPECT_TRUE(std::equal(linked.actions(i), linked.actions(i) + c.chunk * kActionDim, read_twice.actions(i)));
+    EXPECT_TRUE(std::equal(linked.head(i), linked.head(i) + image, read_twice.head(i)));
+    EXPECT_TRUE(std::equal(linked.wrist(i), linked.wrist(i) + image, read_twice.wrist(i)));
+  }
+  // The repeat points at the first reading's frames: no pixels were kept for it.
+  const std::size_t from_a = 10, from_b = 6;
+  EXPECT_EQ(linked.head(from_a + from_b), linked.head(0));
+  // A source the task filter dropped is known, and kept again as nothing.
+  ChunkDataset p4_only(v, c, 4, "P4");
+  p4_only.add(a, "a.hdf5");
+  EXPECT_TRUE(p4_only.add_again("a.hdf5"));
+  EXPECT_EQ(p4_only.size(), 0u);
+  EXPECT_EQ(p4_only.episodes_used(), 0u);
+}
+
 // A joint offset reads the state as q + d and moves every arm target by -d,
 // so the chunk still ends at the demonstrated joints; the suction targets and
 // the recorded sample (zero offset) stay as they were.
