@@ -883,12 +883,13 @@ TEST(ChunkDataset, AFileAddedAgainRepeatsItsSamplesOnTheSamePixels) {
   const auto a = synthetic_episode(5, 40, 32), b = synthetic_episode(6, 24, 32);
   const auto c = model_preset("tiny");
   const auto& v = variant_by_name("full");
-  const ChunkDataset read_twice({a, b, a}, v, c, 4, "");
+  // The repeat between two readings: the samples after it keep their own pixels.
+  const ChunkDataset read_twice({a, a, b}, v, c, 4, "");
   ChunkDataset linked(v, c, 4, "");
   EXPECT_FALSE(linked.add_again("a.hdf5"));
   linked.add(a, "a.hdf5");
-  linked.add(b, "b.hdf5");
   EXPECT_TRUE(linked.add_again("a.hdf5"));
+  linked.add(b, "b.hdf5");
   linked.finish();
   ASSERT_EQ(linked.size(), read_twice.size());
   EXPECT_EQ(linked.episodes_used(), 3u);
@@ -901,8 +902,9 @@ TEST(ChunkDataset, AFileAddedAgainRepeatsItsSamplesOnTheSamePixels) {
     EXPECT_TRUE(std::equal(linked.wrist(i), linked.wrist(i) + image, read_twice.wrist(i)));
   }
   // The repeat points at the first reading's frames: no pixels were kept for it.
-  const std::size_t from_a = 10, from_b = 6;
-  EXPECT_EQ(linked.head(from_a + from_b), linked.head(0));
+  const std::size_t from_a = 10;
+  EXPECT_EQ(linked.head(from_a), linked.head(0));
+  EXPECT_EQ(linked.head(2 * from_a), linked.head(from_a - 1) + linked.cameras() * image);
   // A source the task filter dropped is known, and kept again as nothing.
   ChunkDataset p4_only(v, c, 4, "P4");
   p4_only.add(a, "a.hdf5");
