@@ -390,7 +390,8 @@ struct AutocastScope {
 
 // The dataset as tensors, normalised once.
 struct TensorData {
-  Tensor pixels;     // (N, 2, S, S, 3) uint8 (a view over ChunkDataset's buffer)
+  Tensor pixels;     // (F, C, S, S, 3) uint8 per image frame (a view over ChunkDataset's buffer)
+  Tensor frame;      // (N) int64: each sample's row of `pixels` (repeated files share theirs)
   Tensor tokens;     // (N, L, D) cached visual tokens, pretrained-encoder mode only
   Tensor state;      // (N, ModelConfig::state_width()): normalised s_t, then the tool pose
   Tensor joints;     // (N, 6) measured joint angles, rad (where the wrist camera is)
@@ -403,6 +404,11 @@ struct TensorData {
   Tensor privileged; // (N, P) float, NaN where absent
   Tensor episode;    // (N) int64, the sample's episode ordinal
 };
+
+// The images of samples `idx`, (B, C, S, S, 3).
+Tensor sample_pixels(const TensorData& td, const Tensor& idx) {
+  return td.pixels.index_select(0, td.frame.index_select(0, idx));
+}
 
 // Writes a normalised_sample into row `row` of a (N, state width) state and
 // a (N, K, kActionDim) target tensor.
@@ -419,7 +425,9 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
   const auto N = static_cast<std::int64_t>(ds.size());
   const int K = ds.chunk(), S = ds.image_size(), T = mc.max_text_tokens;
   TensorData td;
-  td.pixels = torch::from_blob(const_cast<std::uint8_t*>(ds.head(0)), {N, ds.cameras(), S, S, 3}, torch::kUInt8);
+  td.pixels = torch::from_blob(const_cast<std::uint8_t*>(ds.head(0)),
+                               {static_cast<std::int64_t>(ds.frames()), ds.cameras(), S, S, 3}, torch::kUInt8);
+  td.frame = torch::empty({N}, torch::kInt64);
   td.state = torch::empty({N, mc.state_width()});
   td.joints = torch::empty({N, kNumArmJoints});
   td.u = torch::empty({N, 1});
@@ -448,6 +456,7 @@ TensorData to_tensors(const ChunkDataset& ds, const QuantileNormalizer& state_no
     const auto ids = tok.encode(ds.instruction(i), T, &m);
     for (int t = 0; t < T; ++t) tx[i][t] = ids[t], tm[i][t] = m[t] != 0;
     td.episode[i] = static_cast<std::int64_t>(ds.episode(static_cast<std::size_t>(i)));
+    td.frame[i] = static_cast<std::int64_t>(ds.frame(static_cast<std::size_t>(i)));
     const auto& p = ds.privileged(i);
     for (std::size_t d = 0; d < p.size(); ++d) pv[i][static_cast<std::int64_t>(d)] = p[d];
   }
@@ -485,7 +494,7 @@ detail::PolicyInputs batch_inputs(const TensorData& td, PolicyModel& model, cons
   if (td.tokens.defined()) {
     in.visual = td.tokens.index_select(0, idx).to(torch::kFloat);
   } else {
-    const auto px = td.pixels.index_select(0, idx);
+    const auto px = sample_pixels(td, idx);
     in.visual = model->encoder->forward_stacked(px, nullptr, nullptr, true_labels(td, model, idx));
   }
   in.text = td.text.index_select(0, idx);
@@ -557,14 +566,15 @@ Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size
 // A large corpus takes minutes: `progress_label` non-empty shows them.
 void cache_tokens(PolicyModel& model, TensorData& td, const std::string& progress_label = "") {
   torch::NoGradGuard no_grad;
-  const auto N = td.pixels.size(0);
+  const auto N = td.frame.size(0);
   std::unique_ptr<Progress> progress;
   if (!progress_label.empty()) progress = std::make_unique<Progress>(progress_label, N);
   std::vector<Tensor> chunks;
   for (std::int64_t i = 0; i < N; i += 64) {
     const auto n = std::min<std::int64_t>(64, N - i);
-    const auto px = td.pixels.narrow(0, i, n);
-    const auto labels = true_labels(td, model, torch::arange(i, i + n, torch::kInt64));
+    const auto rows = torch::arange(i, i + n, torch::kInt64);
+    const auto px = sample_pixels(td, rows);
+    const auto labels = true_labels(td, model, rows);
     chunks.push_back(model->encoder->forward_stacked(px, nullptr, nullptr, labels).to(torch::kBFloat16));
     if (progress) progress->update(i + px.size(0));
   }
@@ -622,7 +632,7 @@ void keep_encoder_figures(const std::filesystem::path& config_json, nlohmann::js
 void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainConfig& cfg,
                                 bool pretrain, TrainReport& report, bool show_progress) {
   const auto t0 = std::chrono::steady_clock::now();
-  const auto N = td.pixels.size(0);
+  const auto N = td.frame.size(0);
   if (pretrain) {
     const auto have = td.privileged.isfinite();
     if (td.privileged.size(1) == 0 || !have.any().item<bool>())
@@ -684,7 +694,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
     // (ImageEncoder::forward); yaw_out: the head camera's yaw maps, then the fovea's.
     auto predict = [&](const Tensor& idx, Tensor* dense_loss = nullptr, Tensor* logits_out = nullptr,
                        Tensor* yaw_out = nullptr) {
-      const auto px = td.pixels.index_select(0, idx);
+      const auto px = sample_pixels(td, idx);
       const auto B = idx.size(0);
       Tensor logits, yaw_maps;
       const auto v = model->encoder->forward_stacked(px, dense ? &logits : nullptr, yaw ? &yaw_maps : nullptr,
@@ -1141,8 +1151,8 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   // The probes, every checkpoint: the weights inference serves (the EMA's when kept).
   std::vector<ProbeRow> probes;
   if (opt.resume) probes = read_probe_csv(opt.out_dir / "validation.csv", start);
-  const Tensor training_probe = validating ? probe_rows(td.pixels.size(0)) : Tensor();
-  const Tensor validation_probe = validating ? probe_rows(vtd.pixels.size(0)) : Tensor();
+  const Tensor training_probe = validating ? probe_rows(td.frame.size(0)) : Tensor();
+  const Tensor validation_probe = validating ? probe_rows(vtd.frame.size(0)) : Tensor();
   auto probe = [&](std::int64_t step) {
     auto& served = ema.is_empty() ? model : ema;
     probes.push_back({step, probe_loss(served, td, training_probe, cfg),
@@ -1285,7 +1295,7 @@ LossProbe probe_checkpoint_loss(const std::filesystem::path& checkpoint,
   auto& served = loaded.ema.is_empty() ? loaded.model : loaded.ema;
   // Tokens from the frozen encoder, cached as training caches them.
   if (cfg.encoder == EncoderMode::kPretrained) cache_tokens(loaded.model, td);
-  const auto rows = probe_rows(td.pixels.size(0));
+  const auto rows = probe_rows(td.frame.size(0));
   return {probe_loss(served, td, rows, cfg), ds.size(), static_cast<std::size_t>(rows.size(0))};
 }
 

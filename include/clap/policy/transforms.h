@@ -173,6 +173,10 @@ class ChunkDataset {
   const std::vector<float>& privileged(std::size_t i) const { return samples_[i].privileged; }
   // true_goal_slots of the sample's frame when config.true_goal_slots, else empty.
   const std::vector<float>& goal_slots(std::size_t i) const { return samples_[i].goal_slots; }
+  // The image frame sample i reads (head(i) is frame(i)'s head image), and
+  // how many frames are kept: fewer than samples when a file is added again.
+  std::size_t frame(std::size_t i) const { return samples_[i].frame; }
+  std::size_t frames() const;
   // Which of the episodes kept (0 .. episodes_used() - 1) the sample came from.
   std::size_t episode(std::size_t i) const { return samples_[i].episode; }
   std::vector<std::string> instructions() const { return instructions_; }
