@@ -427,7 +427,7 @@ void ChunkDataset::add(const data::Episode& ep) {
   ++episodes_used_;
   for (std::size_t t = 0; t < T; t += static_cast<std::size_t>(stride_)) {
     Sample s;
-    s.frame = frames();
+    s.frame = frames_++;  // its images are appended below
     s.episode = episodes_used_ - 1;
     // eq. (2): the state field carries the pressure (u_t = 1 - h_t) or the command.
     const double u = variant_->semantics == StateSemantics::kPressure
@@ -459,10 +459,6 @@ void ChunkDataset::add(const data::Episode& ep) {
     }
     samples_.push_back(std::move(s));
   }
-}
-
-std::size_t ChunkDataset::frames() const {
-  return pixels_.size() / (static_cast<std::size_t>(cameras_) * image_size_ * image_size_ * 3);
 }
 
 void ChunkDataset::add(const data::Episode& ep, const std::string& source) {

@@ -176,7 +176,7 @@ class ChunkDataset {
   // The image frame sample i reads (head(i) is frame(i)'s head image), and
   // how many frames are kept: fewer than samples when a file is added again.
   std::size_t frame(std::size_t i) const { return samples_[i].frame; }
-  std::size_t frames() const;
+  std::size_t frames() const { return frames_; }
   // Which of the episodes kept (0 .. episodes_used() - 1) the sample came from.
   std::size_t episode(std::size_t i) const { return samples_[i].episode; }
   std::vector<std::string> instructions() const { return instructions_; }
@@ -210,6 +210,7 @@ class ChunkDataset {
   double fovea_zoom_ = 0.0;
   bool goal_slots_ = false;
   std::vector<std::uint8_t> pixels_;  // frames x cameras x size x size x 3
+  std::size_t frames_ = 0;            // image frames in pixels_
   std::vector<Sample> samples_;
   std::vector<std::string> instructions_;
   std::vector<std::string> tasks_;
