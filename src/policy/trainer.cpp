@@ -1314,6 +1314,14 @@ TrainReport train_on_episodes(const TrainOptions& options, const std::vector<dat
       fill_validation, 0);
 }
 
+namespace {
+// The file an episode path names, links resolved: a mixture's links to one
+// file share it (ChunkDataset::add_again).
+std::string episode_source(const std::filesystem::path& path) {
+  return std::filesystem::weakly_canonical(path).string();
+}
+}  // namespace
+
 TrainReport train(const TrainOptions& options) {
   validate(options.config);
   std::string task = options.config.task;
@@ -1327,7 +1335,7 @@ TrainReport train(const TrainOptions& options) {
     if (show) progress = std::make_unique<Progress>(label, static_cast<std::int64_t>(paths.size()));
     for (std::size_t i = 0; i < paths.size(); ++i) {
       // A mixture's further links to one file are kept without reading it again.
-      const std::string source = std::filesystem::weakly_canonical(paths[i]).string();
+      const std::string source = episode_source(paths[i]);
       if (!ds.add_again(source)) ds.add(data::read_episode(paths[i]), source);
       if (progress) progress->update(static_cast<std::int64_t>(i + 1));
     }
@@ -1350,7 +1358,7 @@ TrainReport train(const TrainOptions& options) {
   const auto stride = static_cast<std::size_t>(options.config.stride);
   std::set<std::string> distinct;
   for (const auto& f : files) {
-    if (!distinct.insert(std::filesystem::weakly_canonical(f).string()).second) continue;
+    if (!distinct.insert(episode_source(f)).second) continue;
     std::size_t length = 0;
     (void)data::read_episode_meta(f, &length);
     planned_samples += (length + stride - 1) / stride;
