@@ -674,7 +674,9 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   auto* tracking = pol->add_subcommand(
       "joint-tracking", "How closely the inferred chunks follow the demonstrations' joint moves in one phase");
   add_open_loop_options(*tracking, ca->in);
-  tracking->add_option("--phase", ca->phase, "carry (holding a block) or approach (to the next pick)")
+  tracking->add_option("--phase", ca->phase,
+                       "carry (holding a block), approach (to the next pick) or set-down (--step frames before each "
+                       "let-go, compared where the block is let go)")
       ->capture_default_str();
   tracking->add_option("--step", ca->step, "Chunk step to compare (24: the last executed)")
       ->check(CLI::Range(0, 49))->capture_default_str();

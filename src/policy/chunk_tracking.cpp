@@ -14,12 +14,20 @@ namespace {
 double rms(double sum_sq, int n) { return n > 0 ? std::sqrt(sum_sq / n) : 0.0; }
 }  // namespace
 
-const char* to_string(TrackedPhase phase) { return phase == TrackedPhase::kCarry ? "carry" : "approach"; }
+const char* to_string(TrackedPhase phase) {
+  switch (phase) {
+    case TrackedPhase::kCarry: return "carry";
+    case TrackedPhase::kApproach: return "approach";
+    case TrackedPhase::kSetDown: return "set-down";
+  }
+  return "?";
+}
 
 TrackedPhase tracked_phase_from_string(const std::string& name) {
   if (name == "carry") return TrackedPhase::kCarry;
   if (name == "approach") return TrackedPhase::kApproach;
-  throw std::invalid_argument("unknown phase '" + name + "' (carry or approach)");
+  if (name == "set-down") return TrackedPhase::kSetDown;
+  throw std::invalid_argument("unknown phase '" + name + "' (carry, approach or set-down)");
 }
 
 double JointTracking::slope(std::size_t joint) const {
@@ -42,6 +50,17 @@ std::vector<std::size_t> phase_frames(const data::Episode& episode, TrackedPhase
   const bool carry = phase == TrackedPhase::kCarry;
   const auto k = static_cast<std::size_t>(step);
   const auto& codes = episode.action_suction;
+  if (phase == TrackedPhase::kSetDown) {
+    std::vector<std::size_t> frames;
+    for (std::size_t r = k + 1; r < codes.size() && r < episode.length(); ++r) {
+      if (codes[r] == kSuck || codes[r - 1] != kSuck) continue;  // r: the first released frame
+      const std::size_t t = r - 1 - k;
+      bool carried = t < episode.u.size() && episode.u[t] == 0.0f;
+      for (std::size_t i = t; i < r && carried; ++i) carried = codes[i] == kSuck;
+      if (carried) frames.push_back(t);
+    }
+    return frames;
+  }
   // last_edge: the last release -> suck edge (picks come before it).
   std::size_t last_edge = 0;
   for (std::size_t i = 1; i < codes.size(); ++i)

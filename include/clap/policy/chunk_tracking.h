@@ -26,7 +26,11 @@ namespace clap::policy {
 // episode (a pick is still to come). In reversed demonstrations (eq. 8) the
 // wrist meets each block already turned to its yaw, so the approach is where
 // a policy must read that yaw; the carry only turns the wrist back.
-enum class TrackedPhase { kCarry, kApproach };
+// Set-down: the one frame per let-go that is `step` steps before it, where the
+// cup holds and sucks through t + step and releases at t + step + 1, so the
+// step compared is where the demonstration lets the block go and the error
+// across the move is the set-down's aim (the stride does not apply).
+enum class TrackedPhase { kCarry, kApproach, kSetDown };
 const char* to_string(TrackedPhase phase);
 TrackedPhase tracked_phase_from_string(const std::string& name);  // throws std::invalid_argument
 
@@ -56,7 +60,7 @@ struct JointTracking {
 };
 
 // The phase's frames among t = 0, stride, 2 stride, ... of one episode
-// whose `step` steps ahead stay in it. Throws std::invalid_argument for
+// whose `step` steps ahead stay in it (set-down: one frame per let-go). Throws std::invalid_argument for
 // stride < 1 or step < 0.
 std::vector<std::size_t> phase_frames(const data::Episode& episode, TrackedPhase phase, int step, int stride);
 

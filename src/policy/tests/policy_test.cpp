@@ -657,6 +657,26 @@ TEST(ChunkTracking, SlopeSaysWhetherTheChunkMakesTheDemonstratedMoveInEachPhase)
   EXPECT_THROW(tracked_phase_from_string("lift"), std::invalid_argument);
 }
 
+TEST(ChunkTracking, SetDownComparesTheStepWhereTheDemonstrationLetsGo) {
+  auto ep = synthetic_episode(9, 60, 32);  // sucks from frame 30, holds from 32
+  constexpr std::size_t kRelease = 50;     // let go here: released from 50 on
+  for (std::size_t t = kRelease; t < ep.length(); ++t) ep.action_suction[t] = 1;
+  // One frame per let-go, `step` before its last sucked frame; none where the
+  // cup did not yet hold at that frame, or the step reaches past the release.
+  EXPECT_EQ(phase_frames(ep, TrackedPhase::kSetDown, 5, 3), std::vector<std::size_t>{kRelease - 6});
+  EXPECT_EQ(phase_frames(ep, TrackedPhase::kSetDown, 17, 1), std::vector<std::size_t>{kRelease - 18});
+  EXPECT_TRUE(phase_frames(ep, TrackedPhase::kSetDown, 18, 1).empty());  // frame 31: sucking, not yet held
+  ScaledReplay follows(ep, 1.0), still(ep, 0.0);
+  JointTracking f, s;
+  add_joint_tracking(follows, ep, TrackedPhase::kSetDown, 5, 1, f);
+  add_joint_tracking(still, ep, TrackedPhase::kSetDown, 5, 1, s);
+  ASSERT_EQ(f.frames, 1);
+  EXPECT_NEAR(f.tip_lateral_error_rms(), 0.0, 1e-9);
+  EXPECT_GT(s.tip_lateral_error_rms() + s.tip_vertical_error_rms(), 1e-4);  // the let-go is where the demo went
+  EXPECT_EQ(tracked_phase_from_string("set-down"), TrackedPhase::kSetDown);
+  EXPECT_STREQ(to_string(TrackedPhase::kSetDown), "set-down");
+}
+
 TEST(Keypoints, DenseTargetsAreTheProjectedLabelsAndPreferMapsThatPeakThere) {
   std::vector<float> row = {0.30f, -0.05f, 0.20f, 0.25f, 0.28f, 0.3f, 0.40f, 0.10f, 0.04f, 0.0f};
   const auto labels = torch::tensor(privileged_labels(row)).unsqueeze(0);
