@@ -450,6 +450,14 @@ void run_joint_tracking(const std::string& ckpt, const std::string& data_dir, co
               1e3 * tracking.tip_move_rms(), 1e3 * tracking.tip_lateral_error_rms(),
               1e3 * tracking.tip_along_error_rms(), 1e3 * tracking.tip_across_error_rms(),
               1e3 * tracking.tip_vertical_error_rms());
+  if (phase != policy::TrackedPhase::kSetDown) return;
+  const auto release = clap::data::quartiles(tracking.planned_release_step);
+  const auto let_go = clap::data::quartiles(tracking.planned_let_go_lateral_m);
+  std::printf("# planned let-go: the chunk's first released step %.1f (%.1f-%.1f), demonstrated %d; %zu of %d "
+              "chunks release, their last sucked target %.1f mm (%.1f-%.1f) from the demonstrated let-go "
+              "(lateral, median and quartiles)\n",
+              release.median, release.q25, release.q75, step + 1, tracking.planned_let_go_lateral_m.size(),
+              tracking.frames, 1e3 * let_go.median, 1e3 * let_go.q25, 1e3 * let_go.q75);
 }
 
 // policy::add_turn_reading over a spread of a folder's episodes; prints how

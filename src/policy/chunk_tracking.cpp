@@ -106,6 +106,16 @@ void add_joint_tracking(Policy& policy, const data::Episode& episode, TrackedPha
     const double along = planar_move < JointTracking::kMinPlanarMoveM ? 0.0 : (ex * mx + ey * my) / planar_move;
     tracking.tip_along_error_sq += along * along;
     tracking.tip_across_error_sq += std::max(0.0, ex * ex + ey * ey - along * along);  // rounding can go below 0
+    if (phase == TrackedPhase::kSetDown) {
+      const auto& actions = chunk.actions;
+      std::size_t release = 0;
+      while (release < actions.size() && actions[release].suction == SuctionCode::kSuck) ++release;
+      tracking.planned_release_step.push_back(static_cast<double>(release));
+      if (release < actions.size()) {
+        const auto let_go = tip(actions[release > 0 ? release - 1 : 0].q_target);
+        tracking.planned_let_go_lateral_m.push_back(std::hypot(let_go.x - demonstrated.x, let_go.y - demonstrated.y));
+      }
+    }
     ++tracking.frames;
   }
 }

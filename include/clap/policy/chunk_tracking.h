@@ -47,6 +47,11 @@ struct JointTracking {
   static constexpr double kMinPlanarMoveM = 1e-3;
   double tip_move_sq = 0, tip_lateral_error_sq = 0, tip_vertical_error_sq = 0;
   double tip_along_error_sq = 0, tip_across_error_sq = 0;  // sum to tip_lateral_error_sq
+  // Set-down only, per frame: the chunk's first released step (the chunk's
+  // length where it never releases; the demonstration's is step + 1), and,
+  // where it releases, the cup tip's lateral distance at its last sucked
+  // target from the demonstration's let-go (m): the planned let-go, pace aside.
+  std::vector<double> planned_release_step, planned_let_go_lateral_m;
 
   double slope(std::size_t joint) const;             // sum p d / sum d^2 (NaN without motion)
   double demonstrated_rms(std::size_t joint) const;  // radians

@@ -622,6 +622,7 @@ TEST(ChunkTracking, SlopeSaysWhetherTheChunkMakesTheDemonstratedMoveInEachPhase)
     }
     ASSERT_GT(frames, 3);
     EXPECT_EQ(f.frames, frames);
+    EXPECT_TRUE(f.planned_release_step.empty());  // set-down only
     std::size_t moving = 0;
     for (std::size_t j = 0; j < kNumArmJoints; ++j) {
       if (f.demonstrated_rms(j) < 1e-6) continue;
@@ -673,6 +674,15 @@ TEST(ChunkTracking, SetDownComparesTheStepWhereTheDemonstrationLetsGo) {
   ASSERT_EQ(f.frames, 1);
   EXPECT_NEAR(f.tip_lateral_error_rms(), 0.0, 1e-9);
   EXPECT_GT(s.tip_lateral_error_rms() + s.tip_vertical_error_rms(), 1e-4);  // the let-go is where the demo went
+  // The planned let-go: both release where the demonstration does; holding
+  // still lets go where the cup is, the demonstrated move away.
+  EXPECT_EQ(f.planned_release_step, std::vector<double>{6.0});
+  EXPECT_EQ(s.planned_release_step, std::vector<double>{6.0});
+  ASSERT_EQ(f.planned_let_go_lateral_m.size(), 1u);
+  EXPECT_NEAR(f.planned_let_go_lateral_m[0], 0.0, 1e-9);
+  const auto tip = [](const JointVector& q) { return kinematics::forward_kinematics(q, kinematics::Frame::kTool).position; };
+  const auto now = tip(ep.qpos[kRelease - 6]), let_go = tip(ep.action_arm[kRelease - 1]);
+  EXPECT_NEAR(s.planned_let_go_lateral_m.at(0), std::hypot(now.x - let_go.x, now.y - let_go.y), 1e-9);
   EXPECT_EQ(tracked_phase_from_string("set-down"), TrackedPhase::kSetDown);
   EXPECT_STREQ(to_string(TrackedPhase::kSetDown), "set-down");
 }
