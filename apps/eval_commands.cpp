@@ -61,6 +61,7 @@ std::pair<clap::sim::Task, clap::sim::Colours> parse_setting(const std::string& 
 struct EvalArgs {
   std::string checkpoint, task = "P2", colours = "mono", variant, regime = "multi", out;
   int trials = 20, videos = 0, image_size = 96, threads = 1;  // 1: the renderer shares the cores
+  int trial = -1;  // -1: every trial
   int executed_steps = clap::policy::kExecutedSteps;
   int contact_steps = 0;
   int release_steps = 0;
@@ -114,6 +115,8 @@ void run_eval(const EvalArgs& a) {
     throw CommandError("--release-steps must be 0 (off) or in (--executed-steps, " +
                        std::to_string(clap::policy::kChunkSize) + "]");
   setting.release_steps = a.release_steps;
+  if (a.trial >= a.trials) throw CommandError("--trial must be below --trials (the trials are 0 to --trials - 1)");
+  if (a.trial >= 0) setting.only_trial = a.trial;
   eval::ArtefactOptions art;
   art.out_dir = a.out;
   art.video_trials = a.videos;
@@ -135,6 +138,7 @@ void run_eval(const EvalArgs& a) {
     nlohmann::json config = {{"checkpoint", a.checkpoint}, {"expert", a.expert},
                              {"task", a.task},             {"colours", a.colours},
                              {"trials", a.trials},         {"seed", a.seed},
+                             {"trial", a.trial >= 0 ? nlohmann::json(a.trial) : nlohmann::json()},
                              {"variant", a.variant},       {"regime", a.regime},
                              {"image_size", a.image_size}, {"budget_scale", a.budget_scale},
                              {"target_smoothing_s", a.smoothing_s},
@@ -630,7 +634,11 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--variant", a.variant, "runtime variant (e.g. no-interrupt over a full model)");
     c->add_option("--regime", a.regime, "label for Table I: single or multi")->capture_default_str();
     c->add_option("--out", a.out, "write trials.jsonl, summary.json, traces, videos here");
-    c->add_option("--videos", a.videos, "first N trials get an MP4 (needs --out)")->capture_default_str();
+    c->add_option("--videos", a.videos, "first N trials run get an MP4 (needs --out)")->capture_default_str();
+    c->add_option("--trial", a.trial,
+                  "run only this trial (0-based) of the --trials scenes, exactly as it runs among them: to film "
+                  "one (--videos 1) or look again")
+        ->check(CLI::NonNegativeNumber);
     c->add_option("--image-size", a.image_size, "camera pixels given to the policy")->capture_default_str();
     c->add_option("--budget-scale", a.budget_scale, "scale the task's time budget")->capture_default_str();
     c->add_option("--smoothing", a.smoothing_s,

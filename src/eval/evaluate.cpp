@@ -312,6 +312,11 @@ policy::Policy& PolicyFactory::for_robot(const sim::SimRobot& robot) {
 SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& setting,
                                const ArtefactOptions& artefacts) {
   if (setting.trials < 1) throw std::invalid_argument("trials must be >= 1");
+  if (setting.only_trial && (*setting.only_trial < 0 || *setting.only_trial >= setting.trials))
+    throw std::invalid_argument("trial " + std::to_string(*setting.only_trial) + " is not one of the " +
+                                std::to_string(setting.trials) + " trials (0 to " +
+                                std::to_string(setting.trials - 1) + ")");
+  const int trials_to_run = setting.only_trial ? 1 : setting.trials;
   PolicyFactory factory(source);
   const auto scenes = tasks::evaluation_scenes(setting.task, setting.colours, setting.trials,
                                                setting.seed);
@@ -324,11 +329,13 @@ SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& se
   std::unique_ptr<Progress> progress;
   const std::string label = factory.method() + " " + sim::to_string(setting.task) + " " +
                             sim::to_string(setting.colours);
-  if (artefacts.progress) progress = std::make_unique<Progress>(label, setting.trials);
+  if (artefacts.progress) progress = std::make_unique<Progress>(label, trials_to_run);
 
   double inference_total = 0;
   int chunks_total = 0;
   for (int i = 0; i < setting.trials; ++i) {
+    if (setting.only_trial && i != *setting.only_trial) continue;
+    const int run = static_cast<int>(out.trials.size());  // trials run before this one
     TrialOptions options;
     options.executor = executor_for_variant(factory.variant());
     options.executor.target_smoothing_s = setting.target_smoothing_s;
@@ -345,7 +352,7 @@ SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& se
     std::unique_ptr<render::Renderer> renderer;
     std::unique_ptr<viz::VideoWriter> video;
     TrialFrameHook hook;
-    if (write && i < artefacts.video_trials) {
+    if (write && run < artefacts.video_trials) {
       const fs::path path = artefacts.out_dir / ("trial_" + stem + ".mp4");
       hook = [&, path](const sim::SimRobot& robot, const TraceSample& tick) {
         if (!renderer) {
@@ -373,7 +380,7 @@ SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& se
     if (video) video->close();
     trial.result.method = factory.method();
     trial.result.regime = setting.regime;
-    if (write && i < artefacts.trace_trials) {
+    if (write && run < artefacts.trace_trials) {
       const fs::path path = artefacts.out_dir / ("trace_" + stem + ".png");
       write_contact_trace_png(path, trial.trace,
                               factory.method() + " " + sim::to_string(setting.task) + " trial " +
@@ -388,7 +395,7 @@ SettingResult evaluate_setting(const PolicySource& source, const SettingSpec& se
     out.trials.push_back(trial.result);
     if (progress) {
       const auto s = summarise(out.trials);
-      progress->update(i + 1, "SR " + std::to_string(s.successes) + "/" +
+      progress->update(run + 1, "SR " + std::to_string(s.successes) + "/" +
                                   std::to_string(s.trials));
     }
   }

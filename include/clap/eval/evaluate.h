@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -92,12 +93,15 @@ struct SettingSpec {
   int contact_steps = 0;
   // Run through a release planned this far ahead (runtime::ExecutorConfig::release_steps; 0 = off).
   int release_steps = 0;
+  // Run only this trial of the `trials` scenes, exactly as it runs among
+  // them (its scene, simulator seed and policy noise), e.g. to film it.
+  std::optional<int> only_trial;
 };
 
 struct ArtefactOptions {
   std::filesystem::path out_dir;  // empty: write nothing
-  int video_trials = 0;           // first N trials get an MP4
-  int trace_trials = 1;           // first N trials get a contact-trace PNG
+  int video_trials = 0;           // first N trials run get an MP4
+  int trace_trials = 1;           // first N trials run get a contact-trace PNG
   int video_width = 320;          // per camera
   int video_height = 240;
   bool progress = true;           // clap::Progress on stderr

@@ -119,6 +119,33 @@ TEST(Evaluate, RunsTheExecutedHorizonItIsGiven) {
   EXPECT_GT(short_horizon.trials[0].chunks, 2 * paper.trials[0].chunks);
 }
 
+TEST(Evaluate, OneTrialRunsAloneAsItRunsAmongTheOthers) {
+  PolicySource expert;
+  expert.expert = true;
+  SettingSpec setting;
+  setting.task = sim::Task::kP1;
+  setting.trials = 3;
+  setting.seed = 4;
+  setting.image_size = 0;
+  ArtefactOptions quiet;
+  quiet.progress = false;
+  const auto all = evaluate_setting(expert, setting, quiet);
+  ASSERT_EQ(all.trials.size(), 3u);
+  setting.only_trial = 2;
+  const auto alone = evaluate_setting(expert, setting, quiet);
+  ASSERT_EQ(alone.trials.size(), 1u);
+  EXPECT_EQ(alone.trials[0].scene_seed, all.trials[2].scene_seed);
+  EXPECT_NE(alone.trials[0].scene_seed, all.trials[0].scene_seed);
+  EXPECT_EQ(alone.trials[0].success, all.trials[2].success);
+  EXPECT_EQ(alone.trials[0].steps, all.trials[2].steps);
+  EXPECT_EQ(alone.trials[0].chunks, all.trials[2].chunks);
+  EXPECT_EQ(alone.trials[0].error_mm, all.trials[2].error_mm);
+  setting.only_trial = 3;
+  EXPECT_THROW(evaluate_setting(expert, setting, quiet), std::invalid_argument);
+  setting.only_trial = -1;
+  EXPECT_THROW(evaluate_setting(expert, setting, quiet), std::invalid_argument);
+}
+
 TEST(Trial, ForcedSealFailureWithoutFeedbackIsClassifiedN) {
   const std::vector<robot::Action> recorded = successful_expert_run();
   ASSERT_FALSE(recorded.empty());
