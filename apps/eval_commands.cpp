@@ -115,8 +115,7 @@ void run_eval(const EvalArgs& a) {
     throw CommandError("--release-steps must be 0 (off) or in (--executed-steps, " +
                        std::to_string(clap::policy::kChunkSize) + "]");
   setting.release_steps = a.release_steps;
-  if (a.trial >= a.trials) throw CommandError("--trial must be below --trials (the trials are 0 to --trials - 1)");
-  if (a.trial >= 0) setting.only_trial = a.trial;
+  if (a.trial >= 0) setting.only_trial = a.trial;  // evaluate_setting checks it is one of the trials
   eval::ArtefactOptions art;
   art.out_dir = a.out;
   art.video_trials = a.videos;

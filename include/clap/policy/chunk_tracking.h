@@ -65,8 +65,8 @@ struct JointTracking {
 };
 
 // The phase's frames among t = 0, stride, 2 stride, ... of one episode
-// whose `step` steps ahead stay in it (set-down: one frame per let-go). Throws std::invalid_argument for
-// stride < 1 or step < 0.
+// whose `step` steps ahead stay in it (set-down: one frame per let-go).
+// Throws std::invalid_argument for stride < 1 or step < 0.
 std::vector<std::size_t> phase_frames(const data::Episode& episode, TrackedPhase phase, int step, int stride);
 
 // Adds the phase's frames (phase_frames) of one episode.

@@ -100,16 +100,23 @@ TEST(Trial, ExpertCompletesP1ThroughTheChunkExecutor) {
 // Issue: "a trial with the seal forced to fail is classified N for a
 // no-abort, command-semantics policy". The replayed motion is a successful
 // expert run; with every seal failing it is flown empty-handed.
+// The scripted expert on P1 without cameras, quietly: the cheapest real setting.
+struct QuietExpertSetting {
+  PolicySource expert;
+  SettingSpec setting;
+  ArtefactOptions quiet;
+  QuietExpertSetting() {
+    expert.expert = true;
+    setting.task = sim::Task::kP1;
+    setting.trials = 1;
+    setting.image_size = 0;
+    quiet.progress = false;
+  }
+};
+
 TEST(Evaluate, RunsTheExecutedHorizonItIsGiven) {
   // The expert works at any horizon: fewer executed steps, more chunks for the same task.
-  PolicySource expert;
-  expert.expert = true;
-  SettingSpec setting;
-  setting.task = sim::Task::kP1;
-  setting.trials = 1;
-  setting.image_size = 0;
-  ArtefactOptions quiet;
-  quiet.progress = false;
+  auto [expert, setting, quiet] = QuietExpertSetting();
   const auto paper = evaluate_setting(expert, setting, quiet);
   setting.executed_steps = 10;
   const auto short_horizon = evaluate_setting(expert, setting, quiet);
@@ -120,15 +127,9 @@ TEST(Evaluate, RunsTheExecutedHorizonItIsGiven) {
 }
 
 TEST(Evaluate, OneTrialRunsAloneAsItRunsAmongTheOthers) {
-  PolicySource expert;
-  expert.expert = true;
-  SettingSpec setting;
-  setting.task = sim::Task::kP1;
+  auto [expert, setting, quiet] = QuietExpertSetting();
   setting.trials = 3;
   setting.seed = 4;
-  setting.image_size = 0;
-  ArtefactOptions quiet;
-  quiet.progress = false;
   const auto all = evaluate_setting(expert, setting, quiet);
   ASSERT_EQ(all.trials.size(), 3u);
   setting.only_trial = 2;
