@@ -117,6 +117,7 @@ void run_train(const TrainArgs& a) {
               static_cast<long long>(r.parameters), static_cast<long long>(r.trainable_parameters));
   std::printf("loss %.4f -> %.4f, %.1f s, %.1f samples/s", r.first_loss, r.last_loss, r.seconds,
               r.samples_per_second);
+  if (r.token_frames > 0) std::printf(", tokens cached for %zu distinct frames", r.token_frames);
   if (a.resume && r.encoder_pretrain_seconds > 0) {
     std::printf(", token caching %.1f s (the encoder was pretrained by the first run: its figures are in config.json)",
                 r.encoder_pretrain_seconds);

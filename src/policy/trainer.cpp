@@ -392,7 +392,8 @@ struct AutocastScope {
 struct TensorData {
   Tensor pixels;     // (F, C, S, S, 3) uint8 per image frame (a view over ChunkDataset's buffer)
   Tensor frame;      // (N) int64: each sample's row of `pixels` (repeated files share theirs)
-  Tensor tokens;     // (N, L, D) cached visual tokens, pretrained-encoder mode only
+  Tensor tokens;     // (U, L, D) cached visual tokens per distinct image frame, pretrained-encoder mode only
+  Tensor token_row;  // (N) int64: each sample's row of `tokens`
   Tensor state;      // (N, ModelConfig::state_width()): normalised s_t, then the tool pose
   Tensor joints;     // (N, 6) measured joint angles, rad (where the wrist camera is)
   Tensor u;          // (N, 1) raw u_t
@@ -492,7 +493,7 @@ Tensor true_labels(const TensorData& td, const PolicyModel& model, const Tensor&
 detail::PolicyInputs batch_inputs(const TensorData& td, PolicyModel& model, const Tensor& idx) {
   detail::PolicyInputs in;
   if (td.tokens.defined()) {
-    in.visual = td.tokens.index_select(0, idx).to(torch::kFloat);
+    in.visual = td.tokens.index_select(0, td.token_row.index_select(0, idx)).to(torch::kFloat);
   } else {
     const auto px = sample_pixels(td, idx);
     in.visual = model->encoder->forward_stacked(px, nullptr, nullptr, true_labels(td, model, idx));
@@ -562,17 +563,32 @@ Tensor batch_indices(std::uint64_t seed, std::int64_t step, int batch, std::size
   return idx;
 }
 
-// The frozen encoder's tokens for every frame, kept in bf16 (half the memory).
-// A large corpus takes minutes: `progress_label` non-empty shows them.
+// The frozen encoder's tokens, kept in bf16 (half the memory), once per
+// distinct image frame: a file linked into a mixture more than once shares
+// its pixels (`TensorData::frame`) and its labels, so its repeats share one
+// row of tokens too. A large corpus takes minutes: `progress_label` non-empty
+// shows them.
 void cache_tokens(PolicyModel& model, TensorData& td, const std::string& progress_label = "") {
   torch::NoGradGuard no_grad;
   const auto N = td.frame.size(0);
+  // One representative sample per distinct frame, in the order first met.
+  std::vector<std::int64_t> row_of_frame(static_cast<std::size_t>(td.pixels.size(0)), -1);
+  std::vector<std::int64_t> representative;
+  td.token_row = torch::empty({N}, torch::kInt64);
+  const auto frame = td.frame.accessor<std::int64_t, 1>();
+  auto row = td.token_row.accessor<std::int64_t, 1>();
+  for (std::int64_t i = 0; i < N; ++i) {
+    auto& r = row_of_frame[static_cast<std::size_t>(frame[i])];
+    if (r < 0) r = static_cast<std::int64_t>(representative.size()), representative.push_back(i);
+    row[i] = r;
+  }
+  const auto U = static_cast<std::int64_t>(representative.size());
+  const auto samples = torch::from_blob(representative.data(), {U}, torch::kInt64);
   std::unique_ptr<Progress> progress;
-  if (!progress_label.empty()) progress = std::make_unique<Progress>(progress_label, N);
+  if (!progress_label.empty()) progress = std::make_unique<Progress>(progress_label, U);
   std::vector<Tensor> chunks;
-  for (std::int64_t i = 0; i < N; i += 64) {
-    const auto n = std::min<std::int64_t>(64, N - i);
-    const auto rows = torch::arange(i, i + n, torch::kInt64);
+  for (std::int64_t i = 0; i < U; i += 64) {
+    const auto rows = samples.narrow(0, i, std::min<std::int64_t>(64, U - i));
     const auto px = sample_pixels(td, rows);
     const auto labels = true_labels(td, model, rows);
     chunks.push_back(model->encoder->forward_stacked(px, nullptr, nullptr, labels).to(torch::kBFloat16));
@@ -832,6 +848,7 @@ void pretrain_and_cache_encoder(PolicyModel& model, TensorData& td, const TrainC
   }
   for (auto& p : model->encoder->parameters()) p.set_requires_grad(false);
   cache_tokens(model, td, show_progress ? "cache tokens" : "");
+  report.token_frames = static_cast<std::size_t>(td.tokens.size(0));
   report.encoder_pretrain_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
@@ -1103,6 +1120,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"validation_data", opt.validation_dir.string()},
                           {"validation_samples", validation_ds.size()},
                           {"samples", ds.size()},
+                          {"token_frames", report.token_frames},
                           {"episodes", ds.episodes_used()},
                           {"parameters", report.parameters},
                           {"trainable_parameters", report.trainable_parameters},

@@ -225,6 +225,9 @@ struct TrainReport {
   // median over the dataset's states, millimetres.
   double state_offset_tip_shift_mm = 0.0;
   std::size_t samples = 0;
+  // Pretrained mode: the distinct image frames whose tokens were cached; a
+  // mixture's repeated links share their frames' tokens (0 in other modes).
+  std::size_t token_frames = 0;
   std::int64_t parameters = 0;
   std::int64_t trainable_parameters = 0;
 };

@@ -1939,6 +1939,27 @@ TEST(Training, ReadsHdf5EpisodesFromAFolderAndFiltersByTask) {
   fs::remove_all(out);
 }
 
+// A mixture's second link to one file trains on its samples twice and caches
+// the frozen encoder's tokens for its frames once.
+TEST(Training, ARepeatedLinkSharesItsFramesCachedTokens) {
+  const auto data_dir = temp_dir("linked"), out = temp_dir("linked-out");
+  data::write_episode(data_dir / "episode_0.h5", synthetic_episode(71));
+  auto o = smoke_options(out);
+  o.data_dir = data_dir;
+  o.config.encoder = EncoderMode::kPretrained;
+  o.config.steps = 2;
+  const auto once = train(o);
+  ASSERT_GT(once.token_frames, 0u);
+  EXPECT_LE(once.token_frames, once.samples);
+  fs::remove_all(out);
+  fs::create_symlink(data_dir / "episode_0.h5", data_dir / "episode_0_again.h5");
+  const auto twice = train(o);
+  EXPECT_EQ(twice.samples, 2 * once.samples);
+  EXPECT_EQ(twice.token_frames, once.token_frames);
+  fs::remove_all(data_dir);
+  fs::remove_all(out);
+}
+
 TEST(Training, EmaWeightsAreSavedAndServedWhenAsked) {
   const auto out = temp_dir("ema");
   auto o = smoke_options(out);
