@@ -552,9 +552,11 @@ struct DaggerArgs {
   std::string preset = "round", lead, base_data, validation, out, tasks;
   int rounds = 1, threads = 2;
   int pick_takeovers = -1, place_takeovers = -1, trials = -1;
+  int lead_executed_steps = 0, lead_release_steps = -1, takeover_links = 0;
   std::int64_t steps = 0;
+  double lr = 0.0;
   std::uint64_t seed = 0;
-  bool force = false;
+  bool bf16 = false, force = false;
 };
 
 void run_dagger_rounds(const DaggerArgs& a) {
@@ -573,6 +575,11 @@ void run_dagger_rounds(const DaggerArgs& a) {
     throw CommandError("a round needs takeovers: --pick-takeovers or --place-takeovers > 0");
   if (a.trials >= 0) o.preset.trials = a.trials;
   if (a.steps > 0) o.preset.steps = a.steps;
+  if (a.lr > 0) o.preset.lr = a.lr;
+  if (a.bf16) o.preset.fp32 = false;
+  if (a.lead_executed_steps > 0) o.preset.lead_executed_steps = a.lead_executed_steps;
+  if (a.lead_release_steps >= 0) o.preset.lead_release_steps = a.lead_release_steps;
+  if (a.takeover_links > 0) o.preset.takeover_links = a.takeover_links;
   o.lead = a.lead;
   o.base_data = a.base_data;
   o.validation = a.validation;
@@ -777,6 +784,17 @@ CLAP_REGISTER_COMMANDS(eval, [](CLI::App& app) {
     c->add_option("--pick-takeovers", a.pick_takeovers, "pick takeovers a task and round (default: the preset's)");
     c->add_option("--place-takeovers", a.place_takeovers, "placement takeovers a task and round (default: the preset's)");
     c->add_option("--steps", a.steps, "training steps a round (default: the preset's)");
+    c->add_option("--lr", a.lr, "the trainings' cosine peak (default: the preset's)")->check(CLI::PositiveNumber);
+    c->add_flag("--bf16", a.bf16, "train with bf16 autocast where the CPU has it (the preset trains in fp32)");
+    c->add_option("--lead-executed-steps", a.lead_executed_steps,
+                  "steps of each of the lead's chunks run before it re-infers (default: the preset's)")
+        ->check(CLI::Range(1, 50));
+    c->add_option("--lead-release-steps", a.lead_release_steps,
+                  "the lead's chunks run through a release planned this far ahead; 0: off (default: the preset's)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--takeover-links", a.takeover_links,
+                  "links to each takeover episode in the training folder (default: the preset's)")
+        ->check(CLI::PositiveNumber);
     c->add_option("--trials", a.trials, "closed-loop trials a task and seed (default: the preset's)");
     c->add_option("--seed", a.seed, "root seed of every collection, training and flow-noise draw")->capture_default_str();
     c->add_option("--threads", a.threads, "torch threads of the trainings, and collections, probes and trial settings run side by side")->capture_default_str()->check(CLI::PositiveNumber);
