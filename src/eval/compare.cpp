@@ -112,7 +112,7 @@ std::vector<TrialResult> read_trials_under(const fs::path& root) {
 
 TrialDigest digest(const std::vector<TrialResult>& trials) {
   TrialDigest d;
-  std::vector<double> first, best, near, near_yaw;
+  std::vector<double> first, best, near, near_yaw, taken_again;
   for (const TrialResult& t : trials) {
     ++d.trials;
     d.aborts += t.aborts;
@@ -153,12 +153,15 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
       }
       if (x < kCloseSetDownMm && has_yaw && yaw < kCloseSetDownDeg) ++d.close_set_downs;
     }
+    for (const double s : t.set_down_taken_again_s)
+      if (s >= 0) ++d.set_downs_taken_again, taken_again.push_back(s);
   }
   d.near_set_downs = static_cast<int>(near.size());
   d.first_press_median_mm = median(std::move(first));
   d.best_press_median_mm = median(std::move(best));
   d.near_set_down_median_mm = median(std::move(near));
   d.near_set_down_yaw_median_deg = median(std::move(near_yaw));
+  d.taken_again_median_s = median(std::move(taken_again));
   return d;
 }
 
@@ -189,6 +192,9 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
   add("C+E", a.all.carried_and_set_down, b.all.carried_and_set_down);
   if (a.all.set_downs + b.all.set_downs > 0)
     add_out_of("close set-downs", a.all.close_set_downs, a.all.set_downs, b.all.close_set_downs, b.all.set_downs);
+  if (a.all.set_downs_taken_again + b.all.set_downs_taken_again > 0)
+    add_out_of("set-downs taken again", a.all.set_downs_taken_again, a.all.set_downs, b.all.set_downs_taken_again,
+               b.all.set_downs);
   // Only over the tasks both runs recorded slots for: a P1 slot fills far more
   // often than a P4 one, so pooling one run's P1 with the other's none would
   // compare the task mixes, not the runs.
@@ -222,6 +228,10 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
       for (const auto& [cause, n] : r.all.slots_lost) md << sep << cause << " " << n, sep = ", ";
       md << ".\n\n";
     }
+    if (r.all.set_downs_taken_again > 0)
+      md << "Set-downs the cup took again where the block lay (tasks::SetDownGeometry::taken_again_s): "
+         << r.all.set_downs_taken_again << " of " << r.all.set_downs << ", a median "
+         << fixed(r.all.taken_again_median_s, 1) << " s after the let-go.\n\n";
     // Where the carried block or the empty cup met the block it took out: the
     // two causes that are the arm's doing.
     for (const char* cause : {"held_block", "cup"}) {

@@ -168,6 +168,7 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.set_down_grasp_yaw_deg.push_back(s.grasp_yaw_deg);
     r.set_down_carry_turn_deg.push_back(s.carry_turn_deg);
     r.set_down_carry_azimuth_deg.push_back(s.carry_azimuth_deg);
+    r.set_down_taken_again_s.push_back(s.taken_again_s);
   }
   return out;
 }

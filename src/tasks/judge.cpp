@@ -358,6 +358,12 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
         s.grasp_yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(grasped), yaw_of(g), 4)) * 180.0 / geom::kPi;
       }
     }
+    for (std::size_t k = t + 1; k < r.steps.size(); ++k) {
+      if (r.steps[k].held_block != s.block) continue;
+      if (r.steps[k].blocks.size() > b && geom::dist(r.steps[k].blocks[b].position, centre) < kTakenAgainM)
+        s.taken_again_s = r.steps[k].time_s - s.time_s;
+      break;
+    }
     set_downs.push_back(s);
   }
   return set_downs;

@@ -47,6 +47,10 @@ struct TrialDigest {
   std::optional<double> near_set_down_median_mm;
   std::optional<double> near_set_down_yaw_median_deg;  // their yaw off the slot's (0..45)
   int close_set_downs = 0;  // within kCloseSetDownMm and kCloseSetDownDeg
+  // Set-downs the cup took again where the block lay (TrialResult::
+  // set_down_taken_again_s >= 0), and how soon after the let-go.
+  int set_downs_taken_again = 0;
+  std::optional<double> taken_again_median_s;
   // Goal slots filled, summed over the trials that recorded them
   // (TrialResult::slots): once settled, and the most at once during a trial.
   int slots = 0, slots_filled = 0, slots_filled_most = 0;
@@ -81,7 +85,8 @@ struct CountComparison {
 };
 
 // `b` against `a` over all tasks: success, each failure class either run
-// has, C + E, the close set-downs and the settled slots filled, over the
+// has, C + E, the close set-downs and those taken again (either run having
+// some), and the settled slots filled, over the
 // tasks both runs recorded slots for (none: no such row).
 std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest& b);
 

@@ -63,6 +63,9 @@ struct TrialResult {
   std::vector<double> set_down_grasp_yaw_deg;  // ... and the yaw it had when picked up
   // ... and what the carry turned it, signed: its yaw, and its azimuth about the base
   std::vector<double> set_down_carry_turn_deg, set_down_carry_azimuth_deg;
+  // ... and how soon the cup took the block again where it lay (seconds; -1:
+  // it did not; SetDownGeometry::taken_again_s)
+  std::vector<double> set_down_taken_again_s;
   int drops = 0;
   // Goal slots the judge counts filled (tasks::filled_slots: a block within
   // kSlotCaptureM of its slot, on a filled support, not held), out of `slots`:

@@ -215,7 +215,13 @@ struct SetDownGeometry {
   // turn, which the expert sizes to the slot.
   double carry_turn_deg = 0.0;
   double carry_azimuth_deg = 0.0;
+  // Seconds from the let-go until the cup next holds this block, when the
+  // block then still lies where it was let go (within kTakenAgainM): the
+  // policy taking for a pick the block it has just set down. -1 when the
+  // block's next hold finds it moved, or it is never held again.
+  double taken_again_s = -1.0;
 };
+inline constexpr double kTakenAgainM = 0.005;
 std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& record);
 
 // ---- slots lost: what took a built block out of its slot ----

@@ -307,6 +307,32 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
   EXPECT_NEAR(set_downs[1].radial_mm, 2.0, 1e-6);  // the pad is straight out along +x: beyond it
   EXPECT_NEAR(set_downs[1].tangential_mm, 0.0, 1e-6);
   EXPECT_NEAR(set_downs[1].height_mm, 0.0, 1e-6);  // the upper slot, not the pad's
+  EXPECT_EQ(set_downs[0].taken_again_s, -1.0);  // neither is held again
+  EXPECT_EQ(set_downs[1].taken_again_s, -1.0);
+}
+
+// P1: the block is let go on the pad and taken again where it lies 0.5 s
+// later; set down again, it is pushed 20 mm before the cup takes it a third
+// time, which is a pick of a moved block, not the same set-down taken again.
+TEST(SetDownGeometry, ABlockHeldAgainWhereItWasLetGoIsTakenAgain) {
+  auto s = scene_with_pad(Task::kP1, Colours::kMono, 0.35, 0.0, 0.0);
+  const Pose slot = goal_poses(s)[0];
+  TrialRecord r;
+  r.scene = s;
+  for (int t = 0; t < 90; ++t) {
+    TrialStep st;
+    st.time_s = t / 30.0;
+    st.blocks = {t < 60 ? shifted(slot, 0.0, 0.008) : shifted(slot, 0.02, 0.008)};
+    const bool held = t < 10 || (t >= 25 && t < 40) || t >= 75;
+    st.held_block = held ? 0 : -1;
+    st.suction = held ? SuctionCode::kSuck : SuctionCode::kRelease;
+    r.steps.push_back(st);
+  }
+  const std::vector<SetDownGeometry> set_downs = set_down_geometry(r);
+  ASSERT_EQ(set_downs.size(), 2u);
+  EXPECT_NEAR(set_downs[0].taken_again_s, 15 / 30.0, 1e-9);
+  EXPECT_EQ(set_downs[1].taken_again_s, -1.0);
+  EXPECT_NEAR(set_downs[1].lateral_mm, 8.0, 1e-6);
 }
 
 // P4, poly: one loss of each cause, in turn. Block 1 is pushed out of its
