@@ -153,8 +153,11 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
       }
       if (x < kCloseSetDownMm && has_yaw && yaw < kCloseSetDownDeg) ++d.close_set_downs;
     }
-    for (const double s : t.set_down_taken_again_s)
-      if (s >= 0) ++d.set_downs_taken_again, taken_again.push_back(s);
+    if (t.set_down_taken_again_s.size() == t.set_down_lateral_mm.size()) {
+      d.set_downs_checked_taken_again += static_cast<int>(t.set_down_taken_again_s.size());
+      for (const double s : t.set_down_taken_again_s)
+        if (s >= 0) ++d.set_downs_taken_again, taken_again.push_back(s);
+    }
   }
   d.near_set_downs = static_cast<int>(near.size());
   d.first_press_median_mm = median(std::move(first));
@@ -192,9 +195,11 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
   add("C+E", a.all.carried_and_set_down, b.all.carried_and_set_down);
   if (a.all.set_downs + b.all.set_downs > 0)
     add_out_of("close set-downs", a.all.close_set_downs, a.all.set_downs, b.all.close_set_downs, b.all.set_downs);
-  if (a.all.set_downs_taken_again + b.all.set_downs_taken_again > 0)
-    add_out_of("set-downs taken again", a.all.set_downs_taken_again, a.all.set_downs, b.all.set_downs_taken_again,
-               b.all.set_downs);
+  // Only where both runs recorded it: an older run's none is not a count of 0.
+  if (a.all.set_downs_checked_taken_again > 0 && b.all.set_downs_checked_taken_again > 0 &&
+      a.all.set_downs_taken_again + b.all.set_downs_taken_again > 0)
+    add_out_of("set-downs taken again", a.all.set_downs_taken_again, a.all.set_downs_checked_taken_again,
+               b.all.set_downs_taken_again, b.all.set_downs_checked_taken_again);
   // Only over the tasks both runs recorded slots for: a P1 slot fills far more
   // often than a P4 one, so pooling one run's P1 with the other's none would
   // compare the task mixes, not the runs.
@@ -230,7 +235,7 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
     }
     if (r.all.set_downs_taken_again > 0)
       md << "Set-downs the cup took again where the block lay (tasks::SetDownGeometry::taken_again_s): "
-         << r.all.set_downs_taken_again << " of " << r.all.set_downs << ", a median "
+         << r.all.set_downs_taken_again << " of " << r.all.set_downs_checked_taken_again << ", a median "
          << fixed(r.all.taken_again_median_s, 1) << " s after the let-go.\n\n";
     // Where the carried block or the empty cup met the block it took out: the
     // two causes that are the arm's doing.

@@ -48,8 +48,9 @@ struct TrialDigest {
   std::optional<double> near_set_down_yaw_median_deg;  // their yaw off the slot's (0..45)
   int close_set_downs = 0;  // within kCloseSetDownMm and kCloseSetDownDeg
   // Set-downs the cup took again where the block lay (TrialResult::
-  // set_down_taken_again_s >= 0), and how soon after the let-go.
-  int set_downs_taken_again = 0;
+  // set_down_taken_again_s >= 0), of those whose trial recorded it (trials
+  // written before it was recorded have none), and how soon after the let-go.
+  int set_downs_taken_again = 0, set_downs_checked_taken_again = 0;
   std::optional<double> taken_again_median_s;
   // Goal slots filled, summed over the trials that recorded them
   // (TrialResult::slots): once settled, and the most at once during a trial.

@@ -171,9 +171,9 @@ TEST(CompareRuns, SlotsLostAreCountedByCause) {
   EXPECT_EQ(md.find("the empty cup's lip"), std::string::npos) << md;  // none recorded how
 }
 
-// The set-downs taken again where the block lay are counted over all
-// set-downs, their delay's median reported, and tested between runs; trials
-// written before it was recorded count none.
+// The set-downs taken again where the block lay are counted over the
+// set-downs whose trials recorded it, their delay's median reported, and
+// tested between runs that both recorded it.
 TEST(CompareRuns, SetDownsTakenAgainAreCountedAndTested) {
   auto taking = [](TrialResult t, std::vector<double> again) {
     t.set_down_taken_again_s = std::move(again);
@@ -181,11 +181,12 @@ TEST(CompareRuns, SetDownsTakenAgainAreCountedAndTested) {
   };
   const RunDigest a = digest_run("A", {taking(trial("P1", 'E', 5.0, {9.0, 8.9}), {0.4, -1.0}),
                                        taking(trial("P1", 'C', 5.0, {12.0, 30.0}), {1.2, -1.0}),
-                                       trial("P1", 'C', 5.0, {15.0})});
+                                       trial("P1", 'C', 5.0, {15.0})});  // written before: not checked
   EXPECT_EQ(a.all.set_downs, 5);
+  EXPECT_EQ(a.all.set_downs_checked_taken_again, 4);
   EXPECT_EQ(a.all.set_downs_taken_again, 2);
   EXPECT_DOUBLE_EQ(*a.all.taken_again_median_s, 0.8);
-  const RunDigest b = digest_run("B", {trial("P1", 'C', 5.0, {9.0})});
+  const RunDigest b = digest_run("B", {taking(trial("P1", 'C', 5.0, {9.0}), {-1.0})});
   EXPECT_EQ(b.all.set_downs_taken_again, 0);
   EXPECT_FALSE(b.all.taken_again_median_s.has_value());
   const auto counts = compare_counts(a, b);
@@ -193,14 +194,17 @@ TEST(CompareRuns, SetDownsTakenAgainAreCountedAndTested) {
                                 [](const CountComparison& c) { return c.what == "set-downs taken again"; });
   ASSERT_NE(row, counts.end());
   EXPECT_EQ(row->count_a, 2);
-  EXPECT_EQ(row->out_of_a, 5);
+  EXPECT_EQ(row->out_of_a, 4);
   EXPECT_EQ(row->count_b, 0);
   EXPECT_EQ(row->out_of_b, 1);
   const std::string md = comparison_markdown({a, b});
-  EXPECT_NE(md.find("Set-downs the cup took again where the block lay (tasks::SetDownGeometry::taken_again_s): 2 of 5, "
+  EXPECT_NE(md.find("Set-downs the cup took again where the block lay (tasks::SetDownGeometry::taken_again_s): 2 of 4, "
                     "a median 0.8 s after the let-go."),
             std::string::npos)
       << md;
+  // A run that never recorded it is not compared on it.
+  const RunDigest old = digest_run("C", {trial("P1", 'C', 5.0, {9.0})});
+  for (const auto& c : compare_counts(a, old)) EXPECT_NE(c.what, "set-downs taken again");
   // A trial's JSON line keeps them.
   const TrialResult back = trial_from_json(to_json(taking(trial("P1", 'E'), {0.4, -1.0})));
   EXPECT_EQ(back.set_down_taken_again_s, (std::vector<double>{0.4, -1.0}));
