@@ -251,12 +251,13 @@ void write_contact_trace_png(const fs::path& path, const std::vector<TraceSample
   const clap_thresholds tau = clap_default_thresholds();
   viz::LinePlot volts(900, 300);
   volts.title(title + ": board signal").x_label("time (s)").y_label("volts");
+  volts.y_range(-0.02, 0.32);  // headroom for the legend above the open-cup level
   volts.add_series("v_t", t, v, viz::colours::kBlue, 1.5);
   volts.add_hline(tau.tau_low_uv * 1e-6, "tau_l", viz::colours::kGreen);
   volts.add_hline(tau.tau_high_uv * 1e-6, "tau_h", viz::colours::kOrange);
   viz::LinePlot states(900, 300);
   states.title("decoded contact state (eq. 1) and suction command").x_label("time (s)");
-  states.y_range(-1.5, 2.6);
+  states.y_range(-1.5, 4.2);  // headroom: the legend sits above the sealed level, not over it
   states.y_ticks({{-1, "unknown"}, {0, "open"}, {1, "leaking"}, {2, "sealed"}});
   states.add_step_series("regime", t, regime, viz::colours::kGreen);
   states.add_step_series("suck (top) / release (bottom)", t, command, viz::colours::kPurple, 1.0);
