@@ -35,4 +35,9 @@ if(CLAP_BUILD_TESTS)
            COMMAND bash ${CMAKE_SOURCE_DIR}/tests/perception_sweep_smoke.sh $<TARGET_FILE:clap>
                    ${CMAKE_BINARY_DIR}/test-perception-sweep)
   set_tests_properties(perception_sweep_smoke PROPERTIES TIMEOUT 300)
+  # `clap train --resume` keeps the run's own step count.
+  add_test(NAME train_resume_smoke
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tests/train_resume_smoke.sh $<TARGET_FILE:clap>
+                   ${CMAKE_BINARY_DIR}/test-train-resume)
+  set_tests_properties(train_resume_smoke PROPERTIES TIMEOUT 300)
 endif()

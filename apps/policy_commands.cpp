@@ -98,12 +98,22 @@ void run_train(const TrainArgs& a) {
   } catch (const std::invalid_argument& e) {
     throw CommandError(e.what());
   }
+  // A resumed run trains on to the step count it started with: the preset's
+  // (the default preset's, when none is given) would silently lengthen a run
+  // started with --steps. --steps given to the resume lengthens it on purpose.
+  const auto own = std::filesystem::path(a.out) / "checkpoint.pt";
+  if (a.resume && !std::filesystem::exists(own)) throw CommandError("--resume: no checkpoint at '" + own.string() + "'");
+  if (a.resume && a.steps <= 0) {
+    try {
+      o.config.steps = policy::read_checkpoint_summary(own).train.steps;
+    } catch (const policy::CheckpointError& e) {
+      throw CommandError(std::string("--resume: ") + e.what());
+    }
+  }
   o.data_dir = a.data;
   o.validation_dir = a.validation;
   o.out_dir = a.out;
   o.resume = a.resume;
-  if (a.resume && !std::filesystem::exists(o.out_dir / "checkpoint.pt"))
-    throw CommandError("--resume: no checkpoint at '" + (o.out_dir / "checkpoint.pt").string() + "'");
   policy::TrainReport r;
   try {
     r = policy::train(o);
@@ -542,7 +552,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--task", args->task, "Train on one task only (P1, P2, P4); default: all (multi-task)");
   train->add_option("--model", args->model, "Model size preset: tiny | small | base");
   train->add_option("--encoder", args->encoder, "end-to-end | pretrained (frozen, tokens cached)");
-  train->add_option("--steps", args->steps, "Override the preset's step count");
+  train->add_option("--steps", args->steps,
+                    "Override the preset's step count (with --resume: train on to this step; default: the run's own)");
   train->add_option("--batch", args->batch, "Override the preset's batch size");
   train->add_option("--pretrain-steps", args->pretrain_steps,
                     "Override the encoder's pretraining steps (--encoder pretrained)");
