@@ -40,4 +40,9 @@ if(CLAP_BUILD_TESTS)
            COMMAND bash ${CMAKE_SOURCE_DIR}/tests/train_resume_smoke.sh $<TARGET_FILE:clap>
                    ${CMAKE_BINARY_DIR}/test-train-resume)
   set_tests_properties(train_resume_smoke PROPERTIES TIMEOUT 300)
+  # The documented chain behind run TRSOXT2, at the smoke scale (a few minutes).
+  add_test(NAME chain_smoke
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tests/chain_smoke.sh $<TARGET_FILE:clap>
+                   ${CMAKE_BINARY_DIR}/test-chain-smoke)
+  set_tests_properties(chain_smoke PROPERTIES TIMEOUT 900)
 endif()

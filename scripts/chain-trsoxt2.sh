@@ -1,0 +1,214 @@
+#!/usr/bin/env bash
+# Runs the diagnostic chain behind run TRSOXT2 (docs/results.md, "Run TRSOXT2") from nothing:
+# the corpora, run TRSO trained from scratch, three continuations (TRSOX-TRSOX3), two DAgger
+# rounds (pick takeovers led by TRSOX3 -> TRSOXT; placement and pick takeovers led by TRSOXT ->
+# TRSOXT2), and TRSOXT2's 120 protocol trials. Every command is the one docs/results.md gives
+# for that run; only the folders are under OUT.
+#
+# These runs read the simulator's true object positions (--true-object-positions
+# --true-object-offsets): they are diagnostics, not results a real arm could give.
+#
+#   scripts/chain-trsoxt2.sh [--out DIR] [--scale full|smoke] [--until STAGE] [--list]
+#
+# --scale full   the documented counts and steps: about 5 hours on 2 cores, 18 GB peak
+# --scale smoke  the same commands with tiny counts and a few steps: the chain's
+#                plumbing in minutes (its numbers mean nothing)
+# --until STAGE  stop after STAGE (see --list)
+#
+# Each stage leaves OUT/.done/STAGE when it succeeds and its output in OUT/logs/STAGE.log; a
+# second call skips finished stages. A stage killed halfway is run again from its start, except
+# a training, which continues from its last checkpoint (clap train --resume).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+OUT=out/chain-trsoxt2
+SCALE=full
+UNTIL=""
+LIST=0
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --out) OUT=$2; shift 2 ;;
+    --scale) SCALE=$2; shift 2 ;;
+    --until) UNTIL=$2; shift 2 ;;
+    --list) LIST=1; shift ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    *) echo "chain-trsoxt2: unknown argument '$1' (--out, --scale, --until, --list)" >&2; exit 2 ;;
+  esac
+done
+CLAP=${CLAP:-build/clap}
+if [ "$LIST" = 0 ] && [ ! -x "$CLAP" ]; then
+  echo "chain-trsoxt2: no clap at '$CLAP'; build first (scripts/build.sh) or set CLAP" >&2
+  exit 2
+fi
+
+# n FULL SMOKE: a count at this scale.
+case "$SCALE" in
+  full)
+    n() { echo "$1"; }
+    PX=96
+    TRAIN="--preset paper"
+    STEPS=10000
+    TRIALS=20
+    ;;
+  smoke)
+    n() { echo "$2"; }
+    PX=96
+    TRAIN="--preset quick --pretrain-steps 20 --batch 8"
+    STEPS=20
+    TRIALS=1
+    ;;
+  *) echo "chain-trsoxt2: --scale is full or smoke, not '$SCALE'" >&2; exit 2 ;;
+esac
+
+[ "$LIST" = 1 ] || mkdir -p "$OUT/.done" "$OUT/logs"
+# stage NAME COMMAND...: runs COMMAND once, logged, unless NAME is done.
+stage() {
+  local name=$1; shift
+  if [ "$LIST" = 1 ]; then echo "$name"; return 0; fi
+  if [ -f "$OUT/.done/$name" ]; then
+    echo "== $name: done before"
+  else
+    echo "== $name ($(date -u +%H:%M:%S))"
+    if ! "$@" > "$OUT/logs/$name.log" 2>&1; then
+      echo "chain-trsoxt2: stage $name failed; its log: $OUT/logs/$name.log" >&2
+      tail -n 20 "$OUT/logs/$name.log" >&2
+      exit 1
+    fi
+    touch "$OUT/.done/$name"
+  fi
+  if [ "$name" = "$UNTIL" ]; then echo "== stopped after $name (--until)"; exit 0; fi
+}
+# pair NAME1 "CMD1" NAME2 "CMD2": two one-core stages side by side, as the runs were collected.
+pair() {
+  if [ "$LIST" = 1 ] || [ -f "$OUT/.done/$1" ] || [ -f "$OUT/.done/$3" ]; then
+    stage "$1" bash -c "$2"
+    stage "$3" bash -c "$4"
+    return
+  fi
+  stage "$1" bash -c "$2" &
+  local first=$!
+  stage "$3" bash -c "$4" &
+  local second=$!
+  local rc=0
+  wait "$first" || rc=1
+  wait "$second" || rc=1
+  [ "$rc" = 0 ] || exit 1
+  if [ "$1" = "$UNTIL" ] || [ "$3" = "$UNTIL" ]; then echo "== stopped after $1, $3 (--until)"; exit 0; fi
+}
+# collect DIR ARGS...: a fresh recording into DIR (a half-written one is removed first).
+collect() {
+  local dir=$1; shift
+  rm -rf "$dir"
+  "$CLAP" collect --image-px "$PX" "$@" --out "$dir"
+}
+# train OUT ARGS...: a training into OUT, continued from its checkpoint when one was left.
+train() {
+  local dir=$1; shift
+  if [ -f "$dir/checkpoint.pt" ]; then
+    "$CLAP" train --out "$dir" --resume --threads 2 --data "$DATA" --validation "$OUT/heldout-fovea/P1"
+  else
+    rm -rf "$dir"
+    "$CLAP" train --out "$dir" --threads 2 --data "$DATA" --validation "$OUT/heldout-fovea/P1" "$@"
+  fi
+}
+# mix OUT SOURCES...: a fresh mixture of links (clap data mix). At the smoke scale a lead
+# trained for a few steps seldom holds a block at a placement handover, so a source that
+# recorded nothing is left out there, said; at full scale it stops the chain (clap data mix).
+mix() {
+  local dir=$1; shift
+  local sources=() s
+  for s in "$@"; do
+    if [ "$SCALE" = smoke ] && [ -d "${s%:*}" ] && ! find "${s%:*}" -name '*.hdf5' -print -quit | grep -q .; then
+      echo "smoke scale: ${s%:*} recorded no episodes; left out of the mixture"
+      continue
+    fi
+    sources+=("$s")
+  done
+  rm -rf "$dir"
+  "$CLAP" data mix --out "$dir" "${sources[@]}"
+}
+export -f collect
+export CLAP PX OUT SCALE
+
+# --- The corpora of run TRSO ("Set-downs onto a block that stands off its slot") ------------------
+stage heldout collect "$OUT/heldout-fovea/P1" --task P1 --direction reverse --episodes "$(n 10 2)" --colours mono \
+  --seed 99 --fovea-zoom 4
+# The paper corpus; the chain keeps its P1 and P2 shares (P4's comes left-first, below).
+if [ "$SCALE" = full ]; then
+  stage paper-corpus "$CLAP" collect --preset paper --out "$OUT/corpus-paper-fovea" --seed 0 --fovea-zoom 4
+else
+  stage paper-corpus "$CLAP" collect --preset smoke --out "$OUT/corpus-paper-fovea" --seed 0 --fovea-zoom 4
+fi
+P4L=$OUT/corpus-p4-left
+pair p4-demos-mono "collect $P4L/demos/reverse-mono --task P4 --direction reverse --episodes $(n 63 1) --colours mono \
+       --seed 7315628286293381454" \
+     p4-demos-poly "collect $P4L/demos/reverse-poly --task P4 --direction reverse --episodes $(n 62 1) --colours poly \
+       --seed 12293265829593212783"
+CORR="--patches --picks 0 --placements 0 --correction-offsets 3,20 --colours mono"
+pair p4-patches "collect $P4L/demos/patches --task P4 --patches --picks $(n 16 1) --placements $(n 22 1) --colours poly \
+       --seed 1067586487706787303" \
+     p4-corr-a "collect $P4L/corr/a --task P4 $CORR --place-corrections $(n 500 2) --seed 21"
+SP2=$OUT/corpus-place-correction-sp2
+pair p4-corr-b "collect $P4L/corr/b --task P4 $CORR --place-corrections $(n 300 2) --seed 22" \
+     sp2 "collect $SP2/P1 --task P1 $CORR --place-corrections $(n 200 2) --seed 21 && \
+          collect $SP2/P2 --task P2 $CORR --place-corrections $(n 400 2) --seed 21"
+SO=$OUT/corpus-support-off
+pair support-off-P4 "collect $SO/P4a --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 33 && \
+                     collect $SO/P4b --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 34" \
+     support-off-P2 "collect $SO/P2a --task P2 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 31 && \
+                     collect $SO/P2b --task P2 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 32"
+stage mix-so mix "$OUT/data-so" "$OUT/corpus-paper-fovea/train" --exclude 'P4_*' \
+  "$P4L/demos" "$SP2/P1:3" "$SP2/P2:3" "$P4L/corr:3" "$SO:3"
+
+# --- TRSO from scratch, then TRSOX, TRSOX2, TRSOX3 (10,000 steps more each) ---------------------
+DATA=$OUT/data-so
+stage train-trso train "$OUT/train-trso" $TRAIN --lr 6e-4 --object-tokens 4 --object-yaw 1 --object-turn 1 \
+  --true-object-positions --true-object-offsets --steps "$STEPS"
+prev=$OUT/train-trso
+for run in trsox trsox2 trsox3; do
+  stage "train-$run" train "$OUT/train-$run" $TRAIN --lr 3e-4 --init-from "$prev" --steps "$STEPS"
+  prev=$OUT/train-$run
+done
+
+# --- Round 1: pick takeovers led by TRSOX3 -> TRSOXT ---------------------------------------------
+TK=$OUT/corpus-takeover-sox3
+LEAD="--patches --picks 0 --placements 0 --colours mono --lead-policy $OUT/train-trsox3"
+LATER="--takeover-block 0 --expert-builds-before"
+pair takeover-sox3-P1 "collect $TK/P1 --task P1 $LEAD --takeovers $(n 600 2) --seed 61" \
+     takeover-sox3-P2 "collect $TK/P2 --task P2 $LEAD --takeovers $(n 450 2) --seed 62 && \
+                       collect $TK/P2-later --task P2 $LEAD --takeovers $(n 150 2) $LATER --seed 64"
+stage takeover-sox3-P4 bash -c "collect $TK/P4 --task P4 $LEAD --takeovers $(n 450 2) --seed 63 && \
+  collect $TK/P4-later --task P4 $LEAD --takeovers $(n 150 2) $LATER --seed 65"
+stage mix-sotk mix "$OUT/data-sotk" "$OUT/data-so" "$TK:2"
+DATA=$OUT/data-sotk
+stage train-trsoxt train "$OUT/train-trsoxt" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsox3" --steps "$STEPS"
+
+# --- Round 2: placement and pick takeovers led by TRSOXT -> TRSOXT2 ------------------------------
+# The documented collections were stopped at 20 min; the counts are what they had written.
+TK2=$OUT/corpus-takeover-soxt
+LEAD="--patches --picks 0 --placements 0 --colours mono --lead-policy $OUT/train-trsoxt"
+pair takeover-soxt-place-P1 "collect $TK2/place-P1 --task P1 $LEAD --lead-seconds 20 --place-takeovers $(n 398 2) \
+       --seed 71" \
+     takeover-soxt-place-P2 "collect $TK2/place-P2 --task P2 $LEAD --lead-seconds 20 --place-takeovers $(n 400 2) \
+       $LATER --seed 72"
+pair takeover-soxt-place-P4 "collect $TK2/place-P4 --task P4 $LEAD --lead-seconds 20 --place-takeovers $(n 338 2) \
+       $LATER --seed 73" \
+     takeover-soxt-pick "collect $TK2/pick-P2 --task P2 $LEAD --takeovers $(n 150 2) $LATER --seed 74 && \
+       collect $TK2/pick-P4 --task P4 $LEAD --takeovers $(n 150 2) $LATER --seed 75"
+stage mix-sotk2 mix "$OUT/data-sotk2" "$OUT/data-sotk" "$TK2/place-P1:3" "$TK2/place-P2:3" \
+  "$TK2/place-P4:3" "$TK2/pick-P2:2" "$TK2/pick-P4:2"
+DATA=$OUT/data-sotk2
+stage train-trsoxt2 train "$OUT/train-trsoxt2" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsoxt" --steps "$STEPS"
+
+# --- TRSOXT2 on the protocol's 120 trials (P1, P2, P4 on seeds 0 and 1) --------------------------
+for seed in 0 1; do
+  E=$OUT/eval-trsoxt2-seed$seed
+  pair "eval-seed$seed-P1" "$CLAP eval --checkpoint $OUT/train-trsoxt2 --task P1 --trials $TRIALS --seed $seed \
+         --threads 1 --out $E/P1 --json" \
+       "eval-seed$seed-P2" "$CLAP eval --checkpoint $OUT/train-trsoxt2 --task P2 --trials $TRIALS --seed $seed \
+         --threads 1 --out $E/P2 --json"
+  stage "eval-seed$seed-P4" "$CLAP" eval --checkpoint "$OUT/train-trsoxt2" --task P4 --trials "$TRIALS" --seed "$seed" \
+    --threads 2 --out "$E/P4" --json
+done
+stage compare bash -c "$CLAP compare TRSOXT2=$OUT/eval-trsoxt2-seed0,$OUT/eval-trsoxt2-seed1 | tee $OUT/compare.txt"
+[ "$LIST" = 1 ] || echo "== chain done: $OUT/compare.txt"
