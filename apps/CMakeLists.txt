@@ -44,5 +44,6 @@ if(CLAP_BUILD_TESTS)
   add_test(NAME chain_smoke
            COMMAND bash ${CMAKE_SOURCE_DIR}/tests/chain_smoke.sh $<TARGET_FILE:clap>
                    ${CMAKE_BINARY_DIR}/test-chain-smoke)
-  set_tests_properties(chain_smoke PROPERTIES TIMEOUT 900)
+  # Started first: it is the longest, and otherwise runs alone at the end.
+  set_tests_properties(chain_smoke PROPERTIES TIMEOUT 900 COST 1000)
 endif()
