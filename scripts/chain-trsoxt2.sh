@@ -131,32 +131,32 @@ export -f collect
 export CLAP PX OUT SCALE
 
 # --- The corpora of run TRSO ("Set-downs onto a block that stands off its slot") ------------------
-stage heldout collect "$OUT/heldout-fovea/P1" --task P1 --direction reverse --episodes "$(n 10 2)" --colours mono \
-  --seed 99 --fovea-zoom 4
-# The paper corpus; the chain keeps its P1 and P2 shares (P4's comes left-first, below).
-if [ "$SCALE" = full ]; then
-  stage paper-corpus "$CLAP" collect --preset paper --out "$OUT/corpus-paper-fovea" --seed 0 --fovea-zoom 4
-else
-  stage paper-corpus "$CLAP" collect --preset smoke --out "$OUT/corpus-paper-fovea" --seed 0 --fovea-zoom 4
-fi
 P4L=$OUT/corpus-p4-left
-pair p4-demos-mono "collect $P4L/demos/reverse-mono --task P4 --direction reverse --episodes $(n 63 1) --colours mono \
-       --seed 7315628286293381454" \
-     p4-demos-poly "collect $P4L/demos/reverse-poly --task P4 --direction reverse --episodes $(n 62 1) --colours poly \
-       --seed 12293265829593212783"
-CORR="--patches --picks 0 --placements 0 --correction-offsets 3,20 --colours mono"
-pair p4-patches "collect $P4L/demos/patches --task P4 --patches --picks $(n 16 1) --placements $(n 22 1) --colours poly \
-       --seed 1067586487706787303" \
-     p4-corr-a "collect $P4L/corr/a --task P4 $CORR --place-corrections $(n 500 2) --seed 21"
 SP2=$OUT/corpus-place-correction-sp2
-pair p4-corr-b "collect $P4L/corr/b --task P4 $CORR --place-corrections $(n 300 2) --seed 22" \
-     sp2 "collect $SP2/P1 --task P1 $CORR --place-corrections $(n 200 2) --seed 21 && \
-          collect $SP2/P2 --task P2 $CORR --place-corrections $(n 400 2) --seed 21"
 SO=$OUT/corpus-support-off
-pair support-off-P4 "collect $SO/P4a --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 33 && \
-                     collect $SO/P4b --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 34" \
-     support-off-P2 "collect $SO/P2a --task P2 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 31 && \
-                     collect $SO/P2b --task P2 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 32"
+CORR="--patches --picks 0 --placements 0 --correction-offsets 3,20 --colours mono"
+[ "$SCALE" = full ] && PAPER=paper || PAPER=smoke
+# The paper corpus (about 28 min on a core; the chain keeps its P1 and P2 shares) beside the
+# held-out P1 scenes, P4's demonstrations recorded again on the left-first draw, and the P1 and
+# P2 placement corrections.
+pair paper-corpus "rm -rf $OUT/corpus-paper-fovea && \
+       $CLAP collect --preset $PAPER --out $OUT/corpus-paper-fovea --seed 0 --fovea-zoom 4" \
+     demos "collect $OUT/heldout-fovea/P1 --task P1 --direction reverse --episodes $(n 10 2) --colours mono --seed 99 \
+              --fovea-zoom 4 && \
+            collect $P4L/demos/reverse-mono --task P4 --direction reverse --episodes $(n 63 1) --colours mono \
+              --seed 7315628286293381454 && \
+            collect $P4L/demos/reverse-poly --task P4 --direction reverse --episodes $(n 62 1) --colours poly \
+              --seed 12293265829593212783 && \
+            collect $P4L/demos/patches --task P4 --patches --picks $(n 16 1) --placements $(n 22 1) --colours poly \
+              --seed 1067586487706787303 && \
+            collect $SP2/P1 --task P1 $CORR --place-corrections $(n 200 2) --seed 21 && \
+            collect $SP2/P2 --task P2 $CORR --place-corrections $(n 400 2) --seed 21"
+pair p4-corr-a "collect $P4L/corr/a --task P4 $CORR --place-corrections $(n 500 2) --seed 21" \
+     p4-corr-b-support-off-P2 "collect $P4L/corr/b --task P4 $CORR --place-corrections $(n 300 2) --seed 22 && \
+       collect $SO/P2a --task P2 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 31 && \
+       collect $SO/P2b --task P2 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 32"
+pair support-off-P4a "collect $SO/P4a --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 33" \
+     support-off-P4b "collect $SO/P4b --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 34"
 stage mix-so mix "$OUT/data-so" "$OUT/corpus-paper-fovea/train" --exclude 'P4_*' \
   "$P4L/demos" "$SP2/P1:3" "$SP2/P2:3" "$P4L/corr:3" "$SO:3"
 
@@ -177,8 +177,8 @@ LATER="--takeover-block 0 --expert-builds-before"
 pair takeover-sox3-P1 "collect $TK/P1 --task P1 $LEAD --takeovers $(n 600 2) --seed 61" \
      takeover-sox3-P2 "collect $TK/P2 --task P2 $LEAD --takeovers $(n 450 2) --seed 62 && \
                        collect $TK/P2-later --task P2 $LEAD --takeovers $(n 150 2) $LATER --seed 64"
-stage takeover-sox3-P4 bash -c "collect $TK/P4 --task P4 $LEAD --takeovers $(n 450 2) --seed 63 && \
-  collect $TK/P4-later --task P4 $LEAD --takeovers $(n 150 2) $LATER --seed 65"
+pair takeover-sox3-P4 "collect $TK/P4 --task P4 $LEAD --takeovers $(n 450 2) --seed 63" \
+     takeover-sox3-P4-later "collect $TK/P4-later --task P4 $LEAD --takeovers $(n 150 2) $LATER --seed 65"
 stage mix-sotk mix "$OUT/data-sotk" "$OUT/data-so" "$TK:2"
 DATA=$OUT/data-sotk
 stage train-trsoxt train "$OUT/train-trsoxt" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsox3" --steps "$STEPS"
@@ -201,14 +201,14 @@ DATA=$OUT/data-sotk2
 stage train-trsoxt2 train "$OUT/train-trsoxt2" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsoxt" --steps "$STEPS"
 
 # --- TRSOXT2 on the protocol's 120 trials (P1, P2, P4 on seeds 0 and 1) --------------------------
+# One trial at a time on each core, as the documented trials ran (--threads 1).
+EVAL="$CLAP eval --checkpoint $OUT/train-trsoxt2 --trials $TRIALS --threads 1 --json"
+E=$OUT/eval-trsoxt2-seed
 for seed in 0 1; do
-  E=$OUT/eval-trsoxt2-seed$seed
-  pair "eval-seed$seed-P1" "$CLAP eval --checkpoint $OUT/train-trsoxt2 --task P1 --trials $TRIALS --seed $seed \
-         --threads 1 --out $E/P1 --json" \
-       "eval-seed$seed-P2" "$CLAP eval --checkpoint $OUT/train-trsoxt2 --task P2 --trials $TRIALS --seed $seed \
-         --threads 1 --out $E/P2 --json"
-  stage "eval-seed$seed-P4" "$CLAP" eval --checkpoint "$OUT/train-trsoxt2" --task P4 --trials "$TRIALS" --seed "$seed" \
-    --threads 2 --out "$E/P4" --json
+  pair "eval-seed$seed-P1" "$EVAL --task P1 --seed $seed --out ${E}$seed/P1" \
+       "eval-seed$seed-P2" "$EVAL --task P2 --seed $seed --out ${E}$seed/P2"
 done
-stage compare bash -c "$CLAP compare TRSOXT2=$OUT/eval-trsoxt2-seed0,$OUT/eval-trsoxt2-seed1 | tee $OUT/compare.txt"
+pair eval-seed0-P4 "$EVAL --task P4 --seed 0 --out ${E}0/P4" \
+     eval-seed1-P4 "$EVAL --task P4 --seed 1 --out ${E}1/P4"
+stage compare bash -c "$CLAP compare TRSOXT2=${E}0,${E}1 | tee $OUT/compare.txt"
 [ "$LIST" = 1 ] || echo "== chain done: $OUT/compare.txt"
