@@ -112,7 +112,7 @@ std::vector<TrialResult> read_trials_under(const fs::path& root) {
 
 TrialDigest digest(const std::vector<TrialResult>& trials) {
   TrialDigest d;
-  std::vector<double> first, best, near, near_yaw, taken_again;
+  std::vector<double> first, best, near, near_yaw, taken_again, withdrawal_again, withdrawal_other;
   for (const TrialResult& t : trials) {
     ++d.trials;
     d.aborts += t.aborts;
@@ -158,6 +158,15 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
       for (const double s : t.set_down_taken_again_s)
         if (s >= 0) ++d.set_downs_taken_again, taken_again.push_back(s);
     }
+    const std::size_t n = t.set_down_lateral_mm.size();
+    if (t.set_down_withdrawal_mm.size() == n && t.set_down_suck_again_s.size() == n &&
+        t.set_down_taken_again_s.size() == n) {
+      d.set_downs_checked_after_let_go += static_cast<int>(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        if (t.set_down_suck_again_s[i] >= 0) ++d.set_downs_sucked_again;
+        (t.set_down_taken_again_s[i] >= 0 ? withdrawal_again : withdrawal_other).push_back(t.set_down_withdrawal_mm[i]);
+      }
+    }
   }
   d.near_set_downs = static_cast<int>(near.size());
   d.first_press_median_mm = median(std::move(first));
@@ -165,6 +174,8 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
   d.near_set_down_median_mm = median(std::move(near));
   d.near_set_down_yaw_median_deg = median(std::move(near_yaw));
   d.taken_again_median_s = median(std::move(taken_again));
+  d.withdrawal_taken_again_median_mm = median(std::move(withdrawal_again));
+  d.withdrawal_other_median_mm = median(std::move(withdrawal_other));
   return d;
 }
 
@@ -200,6 +211,10 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
       a.all.set_downs_taken_again + b.all.set_downs_taken_again > 0)
     add_out_of("set-downs taken again", a.all.set_downs_taken_again, a.all.set_downs_checked_taken_again,
                b.all.set_downs_taken_again, b.all.set_downs_checked_taken_again);
+  if (a.all.set_downs_checked_after_let_go > 0 && b.all.set_downs_checked_after_let_go > 0 &&
+      a.all.set_downs_sucked_again + b.all.set_downs_sucked_again > 0)
+    add_out_of("set-downs sucked again within 1 s", a.all.set_downs_sucked_again, a.all.set_downs_checked_after_let_go,
+               b.all.set_downs_sucked_again, b.all.set_downs_checked_after_let_go);
   // Only over the tasks both runs recorded slots for: a P1 slot fills far more
   // often than a P4 one, so pooling one run's P1 with the other's none would
   // compare the task mixes, not the runs.
@@ -237,6 +252,17 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
       md << "Set-downs the cup took again where the block lay (tasks::SetDownGeometry::taken_again_s): "
          << r.all.set_downs_taken_again << " of " << r.all.set_downs_checked_taken_again << ", a median "
          << fixed(r.all.taken_again_median_s, 1) << " s after the let-go.\n\n";
+    if (r.all.set_downs_checked_after_let_go > 0) {
+      md << "In the second after the let-go (tasks::SetDownGeometry::withdrawal_mm, suck_again_s) suction came back on "
+         << r.all.set_downs_sucked_again << " of " << r.all.set_downs_checked_after_let_go
+         << " set-downs; before it the lip rose a median";
+      const char* sep = " ";
+      if (r.all.withdrawal_taken_again_median_mm)
+        md << sep << fixed(r.all.withdrawal_taken_again_median_mm, 1) << " mm after those taken again", sep = ", ";
+      if (r.all.withdrawal_other_median_mm)
+        md << sep << fixed(r.all.withdrawal_other_median_mm, 1) << " mm after the others";
+      md << ".\n\n";
+    }
     // Where the carried block or the empty cup met the block it took out: the
     // two causes that are the arm's doing.
     for (const char* cause : {"held_block", "cup"}) {

@@ -76,6 +76,8 @@ nlohmann::json to_json(const TrialResult& t) {
   j["set_down_carry_turn_deg"] = t.set_down_carry_turn_deg;
   j["set_down_carry_azimuth_deg"] = t.set_down_carry_azimuth_deg;
   j["set_down_taken_again_s"] = t.set_down_taken_again_s;
+  j["set_down_withdrawal_mm"] = t.set_down_withdrawal_mm;
+  j["set_down_suck_again_s"] = t.set_down_suck_again_s;
   j["drops"] = t.drops;
   j["slots"] = t.slots;
   j["slots_filled"] = t.slots_filled;
@@ -131,6 +133,8 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.set_down_carry_turn_deg = j.value("set_down_carry_turn_deg", std::vector<double>{});
   t.set_down_carry_azimuth_deg = j.value("set_down_carry_azimuth_deg", std::vector<double>{});
   t.set_down_taken_again_s = j.value("set_down_taken_again_s", std::vector<double>{});
+  t.set_down_withdrawal_mm = j.value("set_down_withdrawal_mm", std::vector<double>{});
+  t.set_down_suck_again_s = j.value("set_down_suck_again_s", std::vector<double>{});
   t.drops = j.value("drops", 0);
   t.slots = j.value("slots", 0);
   t.slots_filled = j.value("slots_filled", 0);

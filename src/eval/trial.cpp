@@ -169,6 +169,8 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.set_down_carry_turn_deg.push_back(s.carry_turn_deg);
     r.set_down_carry_azimuth_deg.push_back(s.carry_azimuth_deg);
     r.set_down_taken_again_s.push_back(s.taken_again_s);
+    r.set_down_withdrawal_mm.push_back(s.withdrawal_mm);
+    r.set_down_suck_again_s.push_back(s.suck_again_s);
   }
   return out;
 }

@@ -364,6 +364,14 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
         s.taken_again_s = r.steps[k].time_s - s.time_s;
       break;
     }
+    const double let_go_z = step.tool.position.z;
+    for (std::size_t k = t + 1; k < r.steps.size() && r.steps[k].time_s - s.time_s <= kAfterLetGoS; ++k) {
+      if (s.released && r.steps[k].suction == SuctionCode::kSuck) {
+        s.suck_again_s = r.steps[k].time_s - s.time_s;
+        break;
+      }
+      s.withdrawal_mm = std::max(s.withdrawal_mm, 1000.0 * (r.steps[k].tool.position.z - let_go_z));
+    }
     set_downs.push_back(s);
   }
   return set_downs;

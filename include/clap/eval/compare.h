@@ -52,6 +52,12 @@ struct TrialDigest {
   // written before it was recorded have none), and how soon after the let-go.
   int set_downs_taken_again = 0, set_downs_checked_taken_again = 0;
   std::optional<double> taken_again_median_s;
+  // In the second after each let-go, over the set-downs that recorded it
+  // (TrialResult::set_down_withdrawal_mm, set_down_suck_again_s): how many had
+  // suction commanded again, and the lip's rise before that, median, after
+  // the set-downs taken again and after the others.
+  int set_downs_sucked_again = 0, set_downs_checked_after_let_go = 0;
+  std::optional<double> withdrawal_taken_again_median_mm, withdrawal_other_median_mm;
   // Goal slots filled, summed over the trials that recorded them
   // (TrialResult::slots): once settled, and the most at once during a trial.
   int slots = 0, slots_filled = 0, slots_filled_most = 0;

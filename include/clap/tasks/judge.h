@@ -220,8 +220,17 @@ struct SetDownGeometry {
   // policy taking for a pick the block it has just set down. -1 when the
   // block's next hold finds it moved, or it is never held again.
   double taken_again_s = -1.0;
+  // What the cup did in the kAfterLetGoS after the let-go, until suction was
+  // commanded again: how far the lip rose above where it let go (mm, 0 when
+  // it never rose), and seconds until suction was commanded again (-1: not
+  // within the window, or the seal gave way under suction). Under eq. (2) the
+  // state just after a let-go reads an open cup on a block's face, as just
+  // before a pick: a cup that takes it for one rises little and sucks soon.
+  double withdrawal_mm = 0.0;
+  double suck_again_s = -1.0;
 };
 inline constexpr double kTakenAgainM = 0.005;
+inline constexpr double kAfterLetGoS = 1.0;
 std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& record);
 
 // ---- slots lost: what took a built block out of its slot ----

@@ -210,6 +210,51 @@ TEST(CompareRuns, SetDownsTakenAgainAreCountedAndTested) {
   EXPECT_EQ(back.set_down_taken_again_s, (std::vector<double>{0.4, -1.0}));
 }
 
+// What the cup did after each let-go: suction back within the second counted
+// over the set-downs that recorded it, the lip's rise split by whether the
+// set-down was taken again, tested between runs that both recorded it, and
+// kept in a trial's JSON line.
+TEST(CompareRuns, WhatTheCupDidAfterTheLetGoIsCountedAndTested) {
+  auto after = [](TrialResult t, std::vector<double> again, std::vector<double> rise, std::vector<double> suck) {
+    t.set_down_taken_again_s = std::move(again);
+    t.set_down_withdrawal_mm = std::move(rise);
+    t.set_down_suck_again_s = std::move(suck);
+    return t;
+  };
+  const RunDigest a = digest_run("A", {after(trial("P1", 'E', 5.0, {9.0, 8.9}), {0.4, -1.0}, {2.0, 60.0}, {0.3, -1.0}),
+                                       after(trial("P1", 'C', 5.0, {12.0}), {0.5}, {4.0}, {0.2}),
+                                       trial("P1", 'C', 5.0, {15.0})});  // written before: not checked
+  EXPECT_EQ(a.all.set_downs_checked_after_let_go, 3);
+  EXPECT_EQ(a.all.set_downs_sucked_again, 2);
+  EXPECT_DOUBLE_EQ(*a.all.withdrawal_taken_again_median_mm, 3.0);
+  EXPECT_DOUBLE_EQ(*a.all.withdrawal_other_median_mm, 60.0);
+  const RunDigest b = digest_run("B", {after(trial("P1", 'C', 5.0, {9.0, 7.0}), {-1.0, -1.0}, {50.0, 70.0}, {-1.0, -1.0})});
+  EXPECT_EQ(b.all.set_downs_sucked_again, 0);
+  EXPECT_FALSE(b.all.withdrawal_taken_again_median_mm.has_value());
+  const auto counts = compare_counts(a, b);
+  const auto row = std::find_if(counts.begin(), counts.end(), [](const CountComparison& c) {
+    return c.what == "set-downs sucked again within 1 s";
+  });
+  ASSERT_NE(row, counts.end());
+  EXPECT_EQ(row->count_a, 2);
+  EXPECT_EQ(row->out_of_a, 3);
+  EXPECT_EQ(row->count_b, 0);
+  EXPECT_EQ(row->out_of_b, 2);
+  const std::string md = comparison_markdown({a, b});
+  EXPECT_NE(md.find("suction came back on 2 of 3 set-downs; before it the lip rose a median 3.0 mm after those taken "
+                    "again, 60.0 mm after the others."),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("suction came back on 0 of 2 set-downs; before it the lip rose a median 60.0 mm after the others."),
+            std::string::npos)
+      << md;
+  const RunDigest old = digest_run("C", {trial("P1", 'C', 5.0, {9.0})});
+  for (const auto& c : compare_counts(a, old)) EXPECT_NE(c.what, "set-downs sucked again within 1 s");
+  const TrialResult back = trial_from_json(to_json(after(trial("P1", 'E'), {0.4}, {2.5}, {0.3})));
+  EXPECT_EQ(back.set_down_withdrawal_mm, (std::vector<double>{2.5}));
+  EXPECT_EQ(back.set_down_suck_again_s, (std::vector<double>{0.3}));
+}
+
 // A folder with no trials, and a corrupt line, are errors that say where:
 // neither may read as a run that simply failed every trial.
 TEST(CompareRuns, EmptyFoldersAndCorruptLinesAreNamedErrors) {

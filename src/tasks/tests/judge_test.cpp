@@ -1,6 +1,7 @@
 // The judge on hand-made poses: exact geometry, no simulator.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <tuple>
 
@@ -333,6 +334,35 @@ TEST(SetDownGeometry, ABlockHeldAgainWhereItWasLetGoIsTakenAgain) {
   EXPECT_NEAR(set_downs[0].taken_again_s, 15 / 30.0, 1e-9);
   EXPECT_EQ(set_downs[1].taken_again_s, -1.0);
   EXPECT_NEAR(set_downs[1].lateral_mm, 8.0, 1e-6);
+}
+
+// Two set-downs: after the first the lip stays on the block and suction comes
+// back 0.2 s later; after the second it rises 60 mm over 0.5 s and holds
+// there, released, past the window.
+TEST(SetDownGeometry, WhatTheCupDoesAfterTheLetGoIsMeasuredUntilItSucksAgain) {
+  auto s = scene_with_pad(Task::kP1, Colours::kMono, 0.35, 0.0, 0.0);
+  const Pose slot = goal_poses(s)[0];
+  TrialRecord r;
+  r.scene = s;
+  const double lip_z = slot.position.z + kHalfEdgeM;
+  for (int t = 0; t < 120; ++t) {
+    TrialStep st;
+    st.time_s = t / 30.0;
+    st.blocks = {slot};
+    const bool held = t < 10 || (t >= 16 && t < 50);
+    st.held_block = held ? 0 : -1;
+    st.suction = held ? SuctionCode::kSuck : SuctionCode::kRelease;
+    st.tool.position = {slot.position.x, slot.position.y, lip_z};
+    if (t > 50) st.tool.position.z += 0.06 * std::min(1.0, (t - 50) / 15.0);
+    r.steps.push_back(st);
+  }
+  const std::vector<SetDownGeometry> set_downs = set_down_geometry(r);
+  ASSERT_EQ(set_downs.size(), 2u);
+  EXPECT_NEAR(set_downs[0].suck_again_s, 6 / 30.0, 1e-9);
+  EXPECT_NEAR(set_downs[0].withdrawal_mm, 0.0, 1e-9);
+  EXPECT_NEAR(set_downs[0].taken_again_s, 6 / 30.0, 1e-9);
+  EXPECT_EQ(set_downs[1].suck_again_s, -1.0);
+  EXPECT_NEAR(set_downs[1].withdrawal_mm, 60.0, 1e-6);
 }
 
 // P4, poly: one loss of each cause, in turn. Block 1 is pushed out of its
