@@ -179,6 +179,10 @@ void run_eval(const EvalArgs& a) {
                 summary["set_down_lateral_mm_median"].get<double>(), summary["set_down_height_mm_median"].get<double>(),
                 summary["set_down_yaw_deg_median"].get<double>(),
                 summary["set_down_grasp_yaw_deg_median"].get<double>());
+  if (!summary["set_down_withdrawal_mm_median"].is_null())
+    std::printf("; in the second after each, the lip rose a median %.1f mm, and suction came back within it "
+                "after %d of them",
+                summary["set_down_withdrawal_mm_median"].get<double>(), summary["set_downs_sucked_again"].get<int>());
   std::printf("\n");
   for (const auto& v : r.videos) std::printf("  video: %s\n", v.c_str());
   for (const auto& t : r.traces) std::printf("  contact trace: %s\n", t.c_str());

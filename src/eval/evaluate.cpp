@@ -170,6 +170,8 @@ nlohmann::json summary_json(const SettingResult& r) {
   std::vector<double> lateral, height, tilt, best, approach_speed, approach_before, commanded;
   int central = 0, central_sealed = 0, lifted = 0, lifted_sealed = 0, pressed = 0;
   std::vector<double> lowest, lowest_commanded, set_down_lateral, set_down_height, set_down_yaw, grasp_yaw;
+  std::vector<double> withdrawal;
+  int sucked_again = 0;
   int drops = 0, slots = 0, slots_filled = 0, slots_filled_most = 0;
   std::map<std::string, int> slots_lost;
   for (const TrialResult& t : r.trials) {
@@ -181,6 +183,8 @@ nlohmann::json summary_json(const SettingResult& r) {
     set_down_height.insert(set_down_height.end(), t.set_down_height_mm.begin(), t.set_down_height_mm.end());
     set_down_yaw.insert(set_down_yaw.end(), t.set_down_yaw_deg.begin(), t.set_down_yaw_deg.end());
     grasp_yaw.insert(grasp_yaw.end(), t.set_down_grasp_yaw_deg.begin(), t.set_down_grasp_yaw_deg.end());
+    withdrawal.insert(withdrawal.end(), t.set_down_withdrawal_mm.begin(), t.set_down_withdrawal_mm.end());
+    for (const double s : t.set_down_suck_again_s) sucked_again += s >= 0 ? 1 : 0;
     drops += t.drops;
     central += t.central_presses;
     central_sealed += t.central_presses_sealed;
@@ -221,6 +225,9 @@ nlohmann::json summary_json(const SettingResult& r) {
   j["set_down_yaw_deg_median"] = optional_json(median(set_down_yaw));
   j["set_down_grasp_yaw_deg_median"] = optional_json(median(grasp_yaw));
   j["drops"] = drops;
+  // What the cup did in the second after each let-go (SetDownGeometry).
+  j["set_down_withdrawal_mm_median"] = optional_json(median(withdrawal));
+  j["set_downs_sucked_again"] = sucked_again;
   // How far the structures got, summed over the trials (a failed P4 trial
   // with three blocks in their slots is not one that built nothing).
   j["slots"] = slots;

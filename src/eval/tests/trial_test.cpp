@@ -554,7 +554,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
                           "central_presses_sealed", "central_presses_lifted_clear",
                           "central_presses_lifted_clear_sealed", "central_presses_pressed",
                           "central_press_lowest_mm", "central_press_lowest_commanded_mm",
-                          "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "set_down_grasp_yaw_deg", "drops",
+                          "set_down_lateral_mm", "set_down_height_mm", "set_down_yaw_deg", "set_down_grasp_yaw_deg",
+                          "set_down_withdrawal_mm", "set_down_suck_again_s", "drops",
                           "slots", "slots_filled", "slots_filled_most", "slots_lost", "slots_lost_s",
                           "slots_lost_slot", "slots_lost_nearest_mm", "slots_lost_above_mm",
                           "slots_lost_aside_mm", "slots_lost_vz_mm_s", "slots_lost_vxy_mm_s"})
@@ -566,6 +567,8 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_FALSE(from_old.first_press_lateral_speed_mm_s.has_value());
   EXPECT_TRUE(from_old.central_press_lowest_mm.empty());
   EXPECT_TRUE(from_old.set_down_lateral_mm.empty());
+  EXPECT_TRUE(from_old.set_down_withdrawal_mm.empty());
+  EXPECT_TRUE(from_old.set_down_suck_again_s.empty());
   EXPECT_EQ(from_old.drops, 0);
   EXPECT_TRUE(from_old.slots_lost.empty());
   EXPECT_TRUE(from_old.slots_lost_above_mm.empty());
