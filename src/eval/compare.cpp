@@ -10,6 +10,7 @@
 
 #include "clap/data/analysis.h"
 #include "clap/eval/evaluate.h"
+#include "clap/tasks/judge.h"
 
 namespace clap::eval {
 
@@ -161,8 +162,9 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
     const std::size_t n = t.set_down_lateral_mm.size();
     if (t.set_down_withdrawal_mm.size() == n && t.set_down_suck_again_s.size() == n &&
         t.set_down_taken_again_s.size() == n) {
-      d.set_downs_checked_after_let_go += static_cast<int>(n);
       for (std::size_t i = 0; i < n; ++i) {
+        if (t.set_down_withdrawal_mm[i] < 0) continue;  // the trial ended within the second
+        ++d.set_downs_checked_after_let_go;
         if (t.set_down_suck_again_s[i] >= 0) ++d.set_downs_sucked_again;
         (t.set_down_taken_again_s[i] >= 0 ? withdrawal_again : withdrawal_other).push_back(t.set_down_withdrawal_mm[i]);
       }
@@ -213,7 +215,7 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
                b.all.set_downs_taken_again, b.all.set_downs_checked_taken_again);
   if (a.all.set_downs_checked_after_let_go > 0 && b.all.set_downs_checked_after_let_go > 0 &&
       a.all.set_downs_sucked_again + b.all.set_downs_sucked_again > 0)
-    add_out_of("set-downs sucked again within 1 s", a.all.set_downs_sucked_again, a.all.set_downs_checked_after_let_go,
+    add_out_of("set-downs sucked again within " + fixed(tasks::kAfterLetGoS, 0) + " s", a.all.set_downs_sucked_again, a.all.set_downs_checked_after_let_go,
                b.all.set_downs_sucked_again, b.all.set_downs_checked_after_let_go);
   // Only over the tasks both runs recorded slots for: a P1 slot fills far more
   // often than a P4 one, so pooling one run's P1 with the other's none would

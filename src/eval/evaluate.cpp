@@ -183,7 +183,8 @@ nlohmann::json summary_json(const SettingResult& r) {
     set_down_height.insert(set_down_height.end(), t.set_down_height_mm.begin(), t.set_down_height_mm.end());
     set_down_yaw.insert(set_down_yaw.end(), t.set_down_yaw_deg.begin(), t.set_down_yaw_deg.end());
     grasp_yaw.insert(grasp_yaw.end(), t.set_down_grasp_yaw_deg.begin(), t.set_down_grasp_yaw_deg.end());
-    withdrawal.insert(withdrawal.end(), t.set_down_withdrawal_mm.begin(), t.set_down_withdrawal_mm.end());
+    for (const double mm : t.set_down_withdrawal_mm)
+      if (mm >= 0) withdrawal.push_back(mm);  // -1: the trial ended within the second
     for (const double s : t.set_down_suck_again_s) sucked_again += s >= 0 ? 1 : 0;
     drops += t.drops;
     central += t.central_presses;

@@ -372,6 +372,8 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
       }
       s.withdrawal_mm = std::max(s.withdrawal_mm, 1000.0 * (r.steps[k].tool.position.z - let_go_z));
     }
+    const bool window_cut_short = r.steps.back().time_s < s.time_s + kAfterLetGoS - 1e-9;
+    if (s.suck_again_s < 0 && window_cut_short) s.withdrawal_mm = -1.0;
     set_downs.push_back(s);
   }
   return set_downs;

@@ -67,8 +67,8 @@ struct TrialResult {
   // it did not; SetDownGeometry::taken_again_s)
   std::vector<double> set_down_taken_again_s;
   // ... and, in the second after the let-go, how far the lip rose before
-  // suction came back, and how soon it came back (-1: not within the second;
-  // SetDownGeometry::withdrawal_mm, suck_again_s)
+  // suction came back (-1: the trial ended first), and how soon it came back
+  // (-1: not within the second; SetDownGeometry::withdrawal_mm, suck_again_s)
   std::vector<double> set_down_withdrawal_mm, set_down_suck_again_s;
   int drops = 0;
   // Goal slots the judge counts filled (tasks::filled_slots: a block within

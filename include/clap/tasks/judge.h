@@ -222,8 +222,10 @@ struct SetDownGeometry {
   double taken_again_s = -1.0;
   // What the cup did in the kAfterLetGoS after the let-go, until suction was
   // commanded again: how far the lip rose above where it let go (mm, 0 when
-  // it never rose), and seconds until suction was commanded again (-1: not
-  // within the window, or the seal gave way under suction). Under eq. (2) the
+  // it never rose; -1 when the trial ended within the window with suction
+  // still off: not measured, as after a successful trial's last set-down),
+  // and seconds until suction was commanded again (-1: not within the window,
+  // or the seal gave way under suction). Under eq. (2) the
   // state just after a let-go reads an open cup on a block's face, as just
   // before a pick: a cup that takes it for one rises little and sucks soon.
   double withdrawal_mm = 0.0;

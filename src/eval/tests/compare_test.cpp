@@ -222,7 +222,8 @@ TEST(CompareRuns, WhatTheCupDidAfterTheLetGoIsCountedAndTested) {
     return t;
   };
   const RunDigest a = digest_run("A", {after(trial("P1", 'E', 5.0, {9.0, 8.9}), {0.4, -1.0}, {2.0, 60.0}, {0.3, -1.0}),
-                                       after(trial("P1", 'C', 5.0, {12.0}), {0.5}, {4.0}, {0.2}),
+                                       // the second set-down's trial ended within the second: not checked
+                                       after(trial("P1", 'C', 5.0, {12.0, 20.0}), {0.5, -1.0}, {4.0, -1.0}, {0.2, -1.0}),
                                        trial("P1", 'C', 5.0, {15.0})});  // written before: not checked
   EXPECT_EQ(a.all.set_downs_checked_after_let_go, 3);
   EXPECT_EQ(a.all.set_downs_sucked_again, 2);

@@ -363,6 +363,14 @@ TEST(SetDownGeometry, WhatTheCupDoesAfterTheLetGoIsMeasuredUntilItSucksAgain) {
   EXPECT_NEAR(set_downs[0].taken_again_s, 6 / 30.0, 1e-9);
   EXPECT_EQ(set_downs[1].suck_again_s, -1.0);
   EXPECT_NEAR(set_downs[1].withdrawal_mm, 60.0, 1e-6);
+  // A trial that ends half a second after the second let-go (as a successful
+  // one does once the lip is clear) did not see its second out: not measured.
+  r.steps.resize(65);
+  const std::vector<SetDownGeometry> cut = set_down_geometry(r);
+  ASSERT_EQ(cut.size(), 2u);
+  EXPECT_NEAR(cut[0].suck_again_s, 6 / 30.0, 1e-9);
+  EXPECT_EQ(cut[1].withdrawal_mm, -1.0);
+  EXPECT_EQ(cut[1].suck_again_s, -1.0);
 }
 
 // P4, poly: one loss of each cause, in turn. Block 1 is pushed out of its
