@@ -553,7 +553,7 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--model", args->model, "Model size preset: tiny | small | base");
   train->add_option("--encoder", args->encoder, "end-to-end | pretrained (frozen, tokens cached)");
   train->add_option("--steps", args->steps,
-                    "Override the preset's step count (with --resume: train on to this step; default: the run's own)");
+                    "Override the preset's step count (with --resume: lengthen the run to this step; default: the run's own)");
   train->add_option("--batch", args->batch, "Override the preset's batch size");
   train->add_option("--pretrain-steps", args->pretrain_steps,
                     "Override the encoder's pretraining steps (--encoder pretrained)");

@@ -13,13 +13,17 @@
 # --scale full   the documented counts and steps: about 5 hours on 2 cores, 18 GB peak
 # --scale smoke  the same commands with tiny counts and a few steps: the chain's
 #                plumbing in minutes (its numbers mean nothing)
-# --until STAGE  stop after STAGE (see --list)
+# --until STAGE  stop after STAGE (see --list; a stage run beside it finishes too)
+#
+# OUT and CLAP, when relative, are taken from the repository's root; neither may hold spaces or
+# glob characters (the stages pass them through bash -c).
 #
 # Each stage leaves OUT/.done/STAGE when it succeeds and its output in OUT/logs/STAGE.log; a
 # second call skips finished stages. A stage killed halfway is run again from its start, except
 # a training, which continues from its last checkpoint (clap train --resume).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+SELF=$(cd "$(dirname "$0")" && pwd)/$(basename "$0")
+cd "$(dirname "$SELF")/.."
 
 OUT=out/chain-trsoxt2
 SCALE=full
@@ -31,11 +35,22 @@ while [ $# -gt 0 ]; do
     --scale) SCALE=$2; shift 2 ;;
     --until) UNTIL=$2; shift 2 ;;
     --list) LIST=1; shift ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$SELF"; exit 0 ;;
     *) echo "chain-trsoxt2: unknown argument '$1' (--out, --scale, --until, --list)" >&2; exit 2 ;;
   esac
 done
 CLAP=${CLAP:-build/clap}
+for path in "$OUT" "$CLAP"; do
+  case "$path" in
+    *[[:space:]\*\?\[\]\'\"\$\;\&\|\(\)\<\>]*)
+      echo "chain-trsoxt2: '$path' holds a space or a shell character; give a plain path" >&2
+      exit 2 ;;
+  esac
+done
+if [ -n "$UNTIL" ] && ! bash "$SELF" --list | grep -qx -- "$UNTIL"; then
+  echo "chain-trsoxt2: --until '$UNTIL' is no stage; --list gives them" >&2
+  exit 2
+fi
 if [ "$LIST" = 0 ] && [ ! -x "$CLAP" ]; then
   echo "chain-trsoxt2: no clap at '$CLAP'; build first (scripts/build.sh) or set CLAP" >&2
   exit 2
@@ -45,14 +60,12 @@ fi
 case "$SCALE" in
   full)
     n() { echo "$1"; }
-    PX=96
     TRAIN="--preset paper"
     STEPS=10000
     TRIALS=20
     ;;
   smoke)
     n() { echo "$2"; }
-    PX=96
     TRAIN="--preset quick --pretrain-steps 20 --batch 8"
     STEPS=20
     TRIALS=1
@@ -60,7 +73,18 @@ case "$SCALE" in
   *) echo "chain-trsoxt2: --scale is full or smoke, not '$SCALE'" >&2; exit 2 ;;
 esac
 
-[ "$LIST" = 1 ] || mkdir -p "$OUT/.done" "$OUT/logs"
+if [ "$LIST" = 0 ]; then
+  mkdir -p "$OUT/.done" "$OUT/logs"
+  # A folder holds one scale's chain: its markers must not pass for the other's.
+  if [ -f "$OUT/.done/scale" ] && [ "$(cat "$OUT/.done/scale")" != "$SCALE" ]; then
+    echo "chain-trsoxt2: $OUT holds a chain at --scale $(cat "$OUT/.done/scale"); give another --out" >&2
+    exit 2
+  fi
+  echo "$SCALE" > "$OUT/.done/scale"
+  # Stopped (Ctrl-C, SIGTERM): the stages running beside one another stop too.
+  trap 'trap - INT TERM; echo "chain-trsoxt2: stopped; a second call goes on from the last finished stage" >&2; kill 0' \
+    INT TERM
+fi
 # stage NAME COMMAND...: runs COMMAND once, logged, unless NAME is done.
 stage() {
   local name=$1; shift
@@ -99,7 +123,13 @@ pair() {
 collect() {
   local dir=$1; shift
   rm -rf "$dir"
-  "$CLAP" collect --image-px "$PX" "$@" --out "$dir"
+  "$CLAP" collect "$@" --out "$dir"
+}
+# evaluate DIR ARGS...: fresh trials into DIR (clap eval appends to a trials.jsonl left there).
+evaluate() {
+  local dir=$1; shift
+  rm -rf "$dir"
+  "$CLAP" eval "$@" --out "$dir"
 }
 # train OUT ARGS...: a training into OUT, continued from its checkpoint when one was left.
 train() {
@@ -127,8 +157,8 @@ mix() {
   rm -rf "$dir"
   "$CLAP" data mix --out "$dir" "${sources[@]}"
 }
-export -f collect
-export CLAP PX OUT SCALE
+export -f collect evaluate
+export CLAP OUT SCALE
 
 # --- The corpora of run TRSO ("Set-downs onto a block that stands off its slot") ------------------
 P4L=$OUT/corpus-p4-left
@@ -157,7 +187,7 @@ pair p4-corr-a "collect $P4L/corr/a --task P4 $CORR --place-corrections $(n 500 
        collect $SO/P2b --task P2 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 32"
 pair support-off-P4a "collect $SO/P4a --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 33" \
      support-off-P4b "collect $SO/P4b --task P4 $CORR --place-corrections $(n 200 2) --support-offsets 5,15 --seed 34"
-stage mix-so mix "$OUT/data-so" "$OUT/corpus-paper-fovea/train" --exclude 'P4_*' \
+stage mix-so mix "$OUT/data-so" "$OUT/corpus-paper-fovea/train" --exclude 'P4_*' --exclude 'patches/P4_place_002*' \
   "$P4L/demos" "$SP2/P1:3" "$SP2/P2:3" "$P4L/corr:3" "$SO:3"
 
 # --- TRSO from scratch, then TRSOX, TRSOX2, TRSOX3 (10,000 steps more each) ---------------------
@@ -184,10 +214,10 @@ DATA=$OUT/data-sotk
 stage train-trsoxt train "$OUT/train-trsoxt" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsox3" --steps "$STEPS"
 
 # --- Round 2: placement and pick takeovers led by TRSOXT -> TRSOXT2 ------------------------------
-# The documented collections were stopped at 20 min; the counts are what they had written.
+# The documented P4 placement collection was stopped at 20 min: 338 is what it had written.
 TK2=$OUT/corpus-takeover-soxt
 LEAD="--patches --picks 0 --placements 0 --colours mono --lead-policy $OUT/train-trsoxt"
-pair takeover-soxt-place-P1 "collect $TK2/place-P1 --task P1 $LEAD --lead-seconds 20 --place-takeovers $(n 398 2) \
+pair takeover-soxt-place-P1 "collect $TK2/place-P1 --task P1 $LEAD --lead-seconds 20 --place-takeovers $(n 400 2) \
        --seed 71" \
      takeover-soxt-place-P2 "collect $TK2/place-P2 --task P2 $LEAD --lead-seconds 20 --place-takeovers $(n 400 2) \
        $LATER --seed 72"
@@ -202,13 +232,13 @@ stage train-trsoxt2 train "$OUT/train-trsoxt2" $TRAIN --lr 3e-4 --init-from "$OU
 
 # --- TRSOXT2 on the protocol's 120 trials (P1, P2, P4 on seeds 0 and 1) --------------------------
 # One trial at a time on each core, as the documented trials ran (--threads 1).
-EVAL="$CLAP eval --checkpoint $OUT/train-trsoxt2 --trials $TRIALS --threads 1 --json"
+EVAL="--checkpoint $OUT/train-trsoxt2 --trials $TRIALS --threads 1 --json"
 E=$OUT/eval-trsoxt2-seed
 for seed in 0 1; do
-  pair "eval-seed$seed-P1" "$EVAL --task P1 --seed $seed --out ${E}$seed/P1" \
-       "eval-seed$seed-P2" "$EVAL --task P2 --seed $seed --out ${E}$seed/P2"
+  pair "eval-seed$seed-P1" "evaluate ${E}$seed/P1 --task P1 --seed $seed $EVAL" \
+       "eval-seed$seed-P2" "evaluate ${E}$seed/P2 --task P2 --seed $seed $EVAL"
 done
-pair eval-seed0-P4 "$EVAL --task P4 --seed 0 --out ${E}0/P4" \
-     eval-seed1-P4 "$EVAL --task P4 --seed 1 --out ${E}1/P4"
-stage compare bash -c "$CLAP compare TRSOXT2=${E}0,${E}1 | tee $OUT/compare.txt"
+pair eval-seed0-P4 "evaluate ${E}0/P4 --task P4 --seed 0 $EVAL" \
+     eval-seed1-P4 "evaluate ${E}1/P4 --task P4 --seed 1 $EVAL"
+stage compare bash -c "$CLAP compare TRSOXT2=${E}0,${E}1 > $OUT/compare.txt && cat $OUT/compare.txt"
 [ "$LIST" = 1 ] || echo "== chain done: $OUT/compare.txt"
