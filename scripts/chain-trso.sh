@@ -1,16 +1,21 @@
 #!/usr/bin/env bash
-# Runs the diagnostic chain behind run TRSOXT2 (docs/results.md, "Run TRSOXT2") from nothing:
-# the corpora, run TRSO trained from scratch, three continuations (TRSOX-TRSOX3), two DAgger
-# rounds (pick takeovers led by TRSOX3 -> TRSOXT; placement and pick takeovers led by TRSOXT ->
-# TRSOXT2), and TRSOXT2's 120 protocol trials. Every command is the one docs/results.md gives
-# for that run; only the folders are under OUT.
+# Runs the diagnostic chain of the TRSO runs (docs/results.md, from "Set-downs onto a block that
+# stands off its slot") from nothing: the corpora, run TRSO trained from scratch, three
+# continuations (TRSOX-TRSOX3), and DAgger rounds, each led by the run before it:
+#   round 1  pick takeovers led by TRSOX3                  -> TRSOXT
+#   round 2  placement and pick takeovers led by TRSOXT    -> TRSOXT2, its 120 protocol trials
+#   round 3  placement takeovers led by TRSOXT2, P4 first  -> TRSOXT3 and TRSOXT3B (the same
+#            recipe, root seed 1), the 120 trials of each, compared with TRSOXT2's
+# Every command of rounds 1 and 2 is the one docs/results.md gives for that run; only the
+# folders are under OUT. `--until compare` stops at TRSOXT2's comparison.
 #
 # These runs read the simulator's true object positions (--true-object-positions
 # --true-object-offsets): they are diagnostics, not results a real arm could give.
 #
-#   scripts/chain-trsoxt2.sh [--out DIR] [--scale full|smoke] [--until STAGE] [--list]
+#   scripts/chain-trso.sh [--out DIR] [--scale full|smoke] [--until STAGE] [--list]
 #
-# --scale full   the documented counts and steps: about 5 hours on 2 cores, 18 GB peak
+# --scale full   the documented counts and steps: about 5 hours to TRSOXT2 and 2.5 more for
+#                round 3 on 2 cores, 18 GB peak
 # --scale smoke  the same commands with tiny counts and a few steps: the chain's
 #                plumbing in minutes (its numbers mean nothing)
 # --until STAGE  stop after STAGE (see --list; a stage run beside it finishes too)
@@ -25,7 +30,7 @@ set -euo pipefail
 SELF=$(cd "$(dirname "$0")" && pwd)/$(basename "$0")
 cd "$(dirname "$SELF")/.."
 
-OUT=out/chain-trsoxt2
+OUT=out/chain-trso
 SCALE=full
 UNTIL=""
 LIST=0
@@ -36,23 +41,23 @@ while [ $# -gt 0 ]; do
     --until) UNTIL=$2; shift 2 ;;
     --list) LIST=1; shift ;;
     -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$SELF"; exit 0 ;;
-    *) echo "chain-trsoxt2: unknown argument '$1' (--out, --scale, --until, --list)" >&2; exit 2 ;;
+    *) echo "chain-trso: unknown argument '$1' (--out, --scale, --until, --list)" >&2; exit 2 ;;
   esac
 done
 CLAP=${CLAP:-build/clap}
 for path in "$OUT" "$CLAP"; do
   case "$path" in
     *[[:space:]\*\?\[\]\'\"\$\;\&\|\(\)\<\>]*)
-      echo "chain-trsoxt2: '$path' holds a space or a shell character; give a plain path" >&2
+      echo "chain-trso: '$path' holds a space or a shell character; give a plain path" >&2
       exit 2 ;;
   esac
 done
 if [ -n "$UNTIL" ] && ! bash "$SELF" --list | grep -qx -- "$UNTIL"; then
-  echo "chain-trsoxt2: --until '$UNTIL' is no stage; --list gives them" >&2
+  echo "chain-trso: --until '$UNTIL' is no stage; --list gives them" >&2
   exit 2
 fi
 if [ "$LIST" = 0 ] && [ ! -x "$CLAP" ]; then
-  echo "chain-trsoxt2: no clap at '$CLAP'; build first (scripts/build.sh) or set CLAP" >&2
+  echo "chain-trso: no clap at '$CLAP'; build first (scripts/build.sh) or set CLAP" >&2
   exit 2
 fi
 
@@ -70,19 +75,19 @@ case "$SCALE" in
     STEPS=20
     TRIALS=1
     ;;
-  *) echo "chain-trsoxt2: --scale is full or smoke, not '$SCALE'" >&2; exit 2 ;;
+  *) echo "chain-trso: --scale is full or smoke, not '$SCALE'" >&2; exit 2 ;;
 esac
 
 if [ "$LIST" = 0 ]; then
   mkdir -p "$OUT/.done" "$OUT/logs"
   # A folder holds one scale's chain: its markers must not pass for the other's.
   if [ -f "$OUT/.done/scale" ] && [ "$(cat "$OUT/.done/scale")" != "$SCALE" ]; then
-    echo "chain-trsoxt2: $OUT holds a chain at --scale $(cat "$OUT/.done/scale"); give another --out" >&2
+    echo "chain-trso: $OUT holds a chain at --scale $(cat "$OUT/.done/scale"); give another --out" >&2
     exit 2
   fi
   echo "$SCALE" > "$OUT/.done/scale"
   # Stopped (Ctrl-C, SIGTERM): the stages running beside one another stop too.
-  trap 'trap - INT TERM; echo "chain-trsoxt2: stopped; a second call goes on from the last finished stage" >&2; kill 0' \
+  trap 'trap - INT TERM; echo "chain-trso: stopped; a second call goes on from the last finished stage" >&2; kill 0' \
     INT TERM
 fi
 # stage NAME COMMAND...: runs COMMAND once, logged, unless NAME is done.
@@ -94,7 +99,7 @@ stage() {
   else
     echo "== $name ($(date -u +%H:%M:%S))"
     if ! "$@" > "$OUT/logs/$name.log" 2>&1; then
-      echo "chain-trsoxt2: stage $name failed; its log: $OUT/logs/$name.log" >&2
+      echo "chain-trso: stage $name failed; its log: $OUT/logs/$name.log" >&2
       tail -n 20 "$OUT/logs/$name.log" >&2
       exit 1
     fi
@@ -230,15 +235,49 @@ stage mix-sotk2 mix "$OUT/data-sotk2" "$OUT/data-sotk" "$TK2/place-P1:3" "$TK2/p
 DATA=$OUT/data-sotk2
 stage train-trsoxt2 train "$OUT/train-trsoxt2" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsoxt" --steps "$STEPS"
 
-# --- TRSOXT2 on the protocol's 120 trials (P1, P2, P4 on seeds 0 and 1) --------------------------
-# One trial at a time on each core, as the documented trials ran (--threads 1).
-EVAL="--checkpoint $OUT/train-trsoxt2 --trials $TRIALS --threads 1 --json"
-E=$OUT/eval-trsoxt2-seed
-for seed in 0 1; do
-  pair "eval-seed$seed-P1" "evaluate ${E}$seed/P1 --task P1 --seed $seed $EVAL" \
-       "eval-seed$seed-P2" "evaluate ${E}$seed/P2 --task P2 --seed $seed $EVAL"
-done
-pair eval-seed0-P4 "evaluate ${E}0/P4 --task P4 --seed 0 $EVAL" \
-     eval-seed1-P4 "evaluate ${E}1/P4 --task P4 --seed 1 $EVAL"
-stage compare bash -c "$CLAP compare TRSOXT2=${E}0,${E}1 > $OUT/compare.txt && cat $OUT/compare.txt"
-[ "$LIST" = 1 ] || echo "== chain done: $OUT/compare.txt"
+# trials RUN PREFIX: RUN's 120 protocol trials (P1, P2, P4 on seeds 0 and 1) into
+# OUT/eval-RUN-seedS/TASK, as stages PREFIXseedS-TASK; one trial at a time on each core, as the
+# documented trials ran (--threads 1).
+trials() {
+  local run=$1 prefix=$2 seed
+  local eval="--checkpoint $OUT/train-$run --trials $TRIALS --threads 1 --json"
+  local e=$OUT/eval-$run-seed
+  for seed in 0 1; do
+    pair "${prefix}seed$seed-P1" "evaluate ${e}$seed/P1 --task P1 --seed $seed $eval" \
+         "${prefix}seed$seed-P2" "evaluate ${e}$seed/P2 --task P2 --seed $seed $eval"
+  done
+  pair "${prefix}seed0-P4" "evaluate ${e}0/P4 --task P4 --seed 0 $eval" \
+       "${prefix}seed1-P4" "evaluate ${e}1/P4 --task P4 --seed 1 $eval"
+}
+# runs NAME...: clap compare's arguments for these runs' trials (NAME=seed0,seed1).
+runs() {
+  local name
+  for name in "$@"; do
+    local run=$(echo "$name" | tr '[:upper:]' '[:lower:]')
+    echo -n "$name=$OUT/eval-$run-seed0,$OUT/eval-$run-seed1 "
+  done
+}
+
+# --- TRSOXT2 on the protocol's 120 trials ------------------------------------------------------
+trials trsoxt2 eval-
+stage compare bash -c "$CLAP compare $(runs TRSOXT2) > $OUT/compare.txt && cat $OUT/compare.txt"
+
+# --- Round 3: placement takeovers led by TRSOXT2 -> TRSOXT3, TRSOXT3B ---------------------------
+# P4's set-downs first: its first layer lands 33 mm off under TRSOXT2 (P1, P2: 7-9 mm), so P4
+# and P2 get 300 takes each and P1 200, each mixed in twice onto round 2's mixture. TRSOXT3B is
+# the same training with root seed 1: a recipe is scored over two trainings.
+TK3=$OUT/corpus-takeover-soxt2
+LEAD="--patches --picks 0 --placements 0 --colours mono --lead-policy $OUT/train-trsoxt2 --lead-seconds 20"
+pair takeover-soxt2-place-P4 "collect $TK3/place-P4 --task P4 $LEAD --place-takeovers $(n 300 2) $LATER --seed 81" \
+     takeover-soxt2-place-P2-P1 "collect $TK3/place-P2 --task P2 $LEAD --place-takeovers $(n 300 2) $LATER \
+       --seed 82 && collect $TK3/place-P1 --task P1 $LEAD --place-takeovers $(n 200 2) --seed 83"
+stage mix-sotk3 mix "$OUT/data-sotk3" "$OUT/data-sotk2" "$TK3/place-P4:2" "$TK3/place-P2:2" "$TK3/place-P1:2"
+DATA=$OUT/data-sotk3
+stage train-trsoxt3 train "$OUT/train-trsoxt3" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsoxt2" --steps "$STEPS"
+stage train-trsoxt3b train "$OUT/train-trsoxt3b" $TRAIN --lr 3e-4 --init-from "$OUT/train-trsoxt2" --steps "$STEPS" \
+  --seed 1
+trials trsoxt3 eval-trsoxt3-
+trials trsoxt3b eval-trsoxt3b-
+stage compare-trsoxt3 bash -c "$CLAP compare $(runs TRSOXT2 TRSOXT3 TRSOXT3B) > $OUT/compare-trsoxt3.txt && \
+  cat $OUT/compare-trsoxt3.txt"
+[ "$LIST" = 1 ] || echo "== chain done: $OUT/compare.txt (TRSOXT2), $OUT/compare-trsoxt3.txt (round 3)"
