@@ -253,8 +253,7 @@ trials() {
 runs() {
   local name
   for name in "$@"; do
-    local run=$(echo "$name" | tr '[:upper:]' '[:lower:]')
-    echo -n "$name=$OUT/eval-$run-seed0,$OUT/eval-$run-seed1 "
+    echo -n "$name=$OUT/eval-${name,,}-seed0,$OUT/eval-${name,,}-seed1 "
   done
 }
 
