@@ -164,8 +164,13 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
         t.set_down_taken_again_s.size() == n) {
       for (std::size_t i = 0; i < n; ++i) {
         if (t.set_down_withdrawal_mm[i] < 0) continue;  // the trial ended within the second
+        const bool sucked_again = t.set_down_suck_again_s[i] >= 0;
         ++d.set_downs_checked_after_let_go;
-        if (t.set_down_suck_again_s[i] >= 0) ++d.set_downs_sucked_again;
+        d.set_downs_sucked_again += sucked_again;
+        if (t.set_down_lateral_mm[i] < kNearSetDownMm) {
+          ++d.near_set_downs_checked_after_let_go;
+          d.near_set_downs_sucked_again += sucked_again;
+        }
         (t.set_down_taken_again_s[i] >= 0 ? withdrawal_again : withdrawal_other).push_back(t.set_down_withdrawal_mm[i]);
       }
     }
@@ -217,6 +222,11 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
       a.all.set_downs_sucked_again + b.all.set_downs_sucked_again > 0)
     add_out_of("set-downs sucked again within " + fixed(tasks::kAfterLetGoS, 0) + " s", a.all.set_downs_sucked_again, a.all.set_downs_checked_after_let_go,
                b.all.set_downs_sucked_again, b.all.set_downs_checked_after_let_go);
+  if (a.all.near_set_downs_checked_after_let_go > 0 && b.all.near_set_downs_checked_after_let_go > 0 &&
+      a.all.near_set_downs_sucked_again + b.all.near_set_downs_sucked_again > 0)
+    add_out_of("near set-downs sucked again within " + fixed(tasks::kAfterLetGoS, 0) + " s",
+               a.all.near_set_downs_sucked_again, a.all.near_set_downs_checked_after_let_go,
+               b.all.near_set_downs_sucked_again, b.all.near_set_downs_checked_after_let_go);
   // Only over the tasks both runs recorded slots for: a P1 slot fills far more
   // often than a P4 one, so pooling one run's P1 with the other's none would
   // compare the task mixes, not the runs.
@@ -256,8 +266,9 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
          << fixed(r.all.taken_again_median_s, 1) << " s after the let-go.\n\n";
     if (r.all.set_downs_checked_after_let_go > 0) {
       md << "In the second after the let-go (tasks::SetDownGeometry::withdrawal_mm, suck_again_s) suction came back on "
-         << r.all.set_downs_sucked_again << " of " << r.all.set_downs_checked_after_let_go
-         << " set-downs; before it the lip rose a median";
+         << r.all.set_downs_sucked_again << " of " << r.all.set_downs_checked_after_let_go << " set-downs ("
+         << r.all.near_set_downs_sucked_again << " of the " << r.all.near_set_downs_checked_after_let_go
+         << " within " << static_cast<int>(kNearSetDownMm) << " mm of a slot); before it the lip rose a median";
       const char* sep = " ";
       if (r.all.withdrawal_taken_again_median_mm)
         md << sep << fixed(r.all.withdrawal_taken_again_median_mm, 1) << " mm after those taken again", sep = ", ";

@@ -55,8 +55,11 @@ struct TrialDigest {
   // In the second after each let-go, over the set-downs that recorded it
   // (TrialResult::set_down_withdrawal_mm, set_down_suck_again_s): how many had
   // suction commanded again, and the lip's rise before that, median, after
-  // the set-downs taken again and after the others.
+  // the set-downs taken again and after the others. The same count over the
+  // near set-downs alone: one far from every slot is a block not placed, and
+  // taking it again is a retry, not the cup mistaking a placed block for a pick.
   int set_downs_sucked_again = 0, set_downs_checked_after_let_go = 0;
+  int near_set_downs_sucked_again = 0, near_set_downs_checked_after_let_go = 0;
   std::optional<double> withdrawal_taken_again_median_mm, withdrawal_other_median_mm;
   // Goal slots filled, summed over the trials that recorded them
   // (TrialResult::slots): once settled, and the most at once during a trial.

@@ -224,9 +224,13 @@ TEST(CompareRuns, WhatTheCupDidAfterTheLetGoIsCountedAndTested) {
   const RunDigest a = digest_run("A", {after(trial("P1", 'E', 5.0, {9.0, 8.9}), {0.4, -1.0}, {2.0, 60.0}, {0.3, -1.0}),
                                        // the second set-down's trial ended within the second: not checked
                                        after(trial("P1", 'C', 5.0, {12.0, 20.0}), {0.5, -1.0}, {4.0, -1.0}, {0.2, -1.0}),
+                                       after(trial("P1", 'E', 5.0, {200.0}), {0.6}, {3.0}, {0.1}),
                                        trial("P1", 'C', 5.0, {15.0})});  // written before: not checked
-  EXPECT_EQ(a.all.set_downs_checked_after_let_go, 3);
-  EXPECT_EQ(a.all.set_downs_sucked_again, 2);
+  EXPECT_EQ(a.all.set_downs_checked_after_let_go, 4);
+  EXPECT_EQ(a.all.set_downs_sucked_again, 3);
+  // The far set-down (200 mm from every slot) is left out of the near count.
+  EXPECT_EQ(a.all.near_set_downs_checked_after_let_go, 3);
+  EXPECT_EQ(a.all.near_set_downs_sucked_again, 2);
   EXPECT_DOUBLE_EQ(*a.all.withdrawal_taken_again_median_mm, 3.0);
   EXPECT_DOUBLE_EQ(*a.all.withdrawal_other_median_mm, 60.0);
   const RunDigest b = digest_run("B", {after(trial("P1", 'C', 5.0, {9.0, 7.0}), {-1.0, -1.0}, {50.0, 70.0}, {-1.0, -1.0})});
@@ -237,16 +241,23 @@ TEST(CompareRuns, WhatTheCupDidAfterTheLetGoIsCountedAndTested) {
     return c.what == "set-downs sucked again within 1 s";
   });
   ASSERT_NE(row, counts.end());
-  EXPECT_EQ(row->count_a, 2);
-  EXPECT_EQ(row->out_of_a, 3);
+  EXPECT_EQ(row->count_a, 3);
+  EXPECT_EQ(row->out_of_a, 4);
   EXPECT_EQ(row->count_b, 0);
   EXPECT_EQ(row->out_of_b, 2);
+  const auto near_row = std::find_if(counts.begin(), counts.end(), [](const CountComparison& c) {
+    return c.what == "near set-downs sucked again within 1 s";
+  });
+  ASSERT_NE(near_row, counts.end());
+  EXPECT_EQ(near_row->count_a, 2);
+  EXPECT_EQ(near_row->out_of_a, 3);
   const std::string md = comparison_markdown({a, b});
-  EXPECT_NE(md.find("suction came back on 2 of 3 set-downs; before it the lip rose a median 3.0 mm after those taken "
-                    "again, 60.0 mm after the others."),
+  EXPECT_NE(md.find("suction came back on 3 of 4 set-downs (2 of the 3 within 60 mm of a slot); before it the lip "
+                    "rose a median 3.0 mm after those taken again, 60.0 mm after the others."),
             std::string::npos)
       << md;
-  EXPECT_NE(md.find("suction came back on 0 of 2 set-downs; before it the lip rose a median 60.0 mm after the others."),
+  EXPECT_NE(md.find("suction came back on 0 of 2 set-downs (0 of the 2 within 60 mm of a slot); before it the lip "
+                    "rose a median 60.0 mm after the others."),
             std::string::npos)
       << md;
   const RunDigest old = digest_run("C", {trial("P1", 'C', 5.0, {9.0})});
