@@ -14,7 +14,7 @@
 #
 #   scripts/chain-trso.sh [--out DIR] [--scale full|smoke] [--until STAGE] [--list]
 #
-# --scale full   the documented counts and steps: about 5 hours to TRSOXT2 and 2.5 more for
+# --scale full   the documented counts and steps: about 5 hours to TRSOXT2 and 1.5 more for
 #                round 3 on 2 cores, 18 GB peak
 # --scale smoke  the same commands with tiny counts and a few steps: the chain's
 #                plumbing in minutes (its numbers mean nothing)
