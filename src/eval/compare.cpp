@@ -1,6 +1,7 @@
 #include "clap/eval/compare.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -113,7 +114,8 @@ std::vector<TrialResult> read_trials_under(const fs::path& root) {
 
 TrialDigest digest(const std::vector<TrialResult>& trials) {
   TrialDigest d;
-  std::vector<double> first, best, near, near_yaw, taken_again, withdrawal_again, withdrawal_other;
+  std::vector<double> first, best, near, near_yaw, near_along, near_across, taken_again, withdrawal_again,
+      withdrawal_other;
   for (const TrialResult& t : trials) {
     ++d.trials;
     d.aborts += t.aborts;
@@ -151,6 +153,10 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
       if (x < kNearSetDownMm) {
         near.push_back(x);
         if (has_yaw) near_yaw.push_back(yaw);
+        if (i < t.set_down_along_pad_mm.size() && i < t.set_down_across_pad_mm.size()) {
+          near_along.push_back(std::fabs(t.set_down_along_pad_mm[i]));
+          near_across.push_back(std::fabs(t.set_down_across_pad_mm[i]));
+        }
       }
       if (x < kCloseSetDownMm && has_yaw && yaw < kCloseSetDownDeg) ++d.close_set_downs;
     }
@@ -180,6 +186,8 @@ TrialDigest digest(const std::vector<TrialResult>& trials) {
   d.best_press_median_mm = median(std::move(best));
   d.near_set_down_median_mm = median(std::move(near));
   d.near_set_down_yaw_median_deg = median(std::move(near_yaw));
+  d.near_set_down_along_pad_median_mm = median(std::move(near_along));
+  d.near_set_down_across_pad_median_mm = median(std::move(near_across));
   d.taken_again_median_s = median(std::move(taken_again));
   d.withdrawal_taken_again_median_mm = median(std::move(withdrawal_again));
   d.withdrawal_other_median_mm = median(std::move(withdrawal_other));
@@ -254,6 +262,18 @@ std::string comparison_markdown(const std::vector<RunDigest>& runs) {
     for (const auto& [task, d] : r.by_task) digest_row(md, task, d);
     if (r.by_task.size() > 1) digest_row(md, "all", r.all);
     md << "\n";
+    {
+      std::string along;
+      for (const auto& [task, d] : r.by_task)
+        if (d.near_set_down_along_pad_median_mm && d.near_set_down_across_pad_median_mm)
+          along += (along.empty() ? " " : "; ") + task + " " + fixed(d.near_set_down_along_pad_median_mm, 1) +
+                   " and " + fixed(d.near_set_down_across_pad_median_mm, 1) + " mm";
+      if (!along.empty())
+        md << "Set-downs within " << static_cast<int>(kNearSetDownMm)
+           << " mm in the pad's frame (tasks::SetDownGeometry::along_pad_mm, across_pad_mm), the median miss along "
+              "the pad's long side and across it:"
+           << along << ".\n\n";
+    }
     if (!r.all.slots_lost.empty()) {
       md << "Slots lost, by what took the block out (tasks::slot_losses):";
       const char* sep = " ";

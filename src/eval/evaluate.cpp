@@ -70,6 +70,9 @@ nlohmann::json to_json(const TrialResult& t) {
   j["set_down_lateral_mm"] = t.set_down_lateral_mm;
   j["set_down_radial_mm"] = t.set_down_radial_mm;
   j["set_down_tangential_mm"] = t.set_down_tangential_mm;
+  j["set_down_along_pad_mm"] = t.set_down_along_pad_mm;
+  j["set_down_across_pad_mm"] = t.set_down_across_pad_mm;
+  j["set_down_slot"] = t.set_down_slot;
   j["set_down_height_mm"] = t.set_down_height_mm;
   j["set_down_yaw_deg"] = t.set_down_yaw_deg;
   j["set_down_grasp_yaw_deg"] = t.set_down_grasp_yaw_deg;
@@ -127,6 +130,9 @@ TrialResult trial_from_json(const nlohmann::json& j) {
   t.set_down_lateral_mm = j.value("set_down_lateral_mm", std::vector<double>{});
   t.set_down_radial_mm = j.value("set_down_radial_mm", std::vector<double>{});
   t.set_down_tangential_mm = j.value("set_down_tangential_mm", std::vector<double>{});
+  t.set_down_along_pad_mm = j.value("set_down_along_pad_mm", std::vector<double>{});
+  t.set_down_across_pad_mm = j.value("set_down_across_pad_mm", std::vector<double>{});
+  t.set_down_slot = j.value("set_down_slot", std::vector<int>{});
   t.set_down_height_mm = j.value("set_down_height_mm", std::vector<double>{});
   t.set_down_yaw_deg = j.value("set_down_yaw_deg", std::vector<double>{});
   t.set_down_grasp_yaw_deg = j.value("set_down_grasp_yaw_deg", std::vector<double>{});

@@ -163,6 +163,9 @@ TrialOutcome run_trial(const PolicyProvider& provider, const sim::SceneSpec& sce
     r.set_down_lateral_mm.push_back(s.lateral_mm);
     r.set_down_radial_mm.push_back(s.radial_mm);
     r.set_down_tangential_mm.push_back(s.tangential_mm);
+    r.set_down_along_pad_mm.push_back(s.along_pad_mm);
+    r.set_down_across_pad_mm.push_back(s.across_pad_mm);
+    r.set_down_slot.push_back(s.slot);
     r.set_down_height_mm.push_back(s.height_mm);
     r.set_down_yaw_deg.push_back(s.yaw_deg);
     r.set_down_grasp_yaw_deg.push_back(s.grasp_yaw_deg);

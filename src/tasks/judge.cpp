@@ -344,15 +344,20 @@ std::vector<SetDownGeometry> set_down_geometry(const TrialRecord& r) {
                                            std::atan2(from.position.y, from.position.x)) * 180.0 / geom::kPi;
     }
     double nearest = std::numeric_limits<double>::infinity();
-    for (const Pose& g : goals) {  // stacked slots share x, y: the nearest in 3-D
+    for (std::size_t slot = 0; slot < goals.size(); ++slot) {  // stacked slots share x, y: the nearest in 3-D
+      const Pose& g = goals[slot];
       const double d = geom::dist(centre, g.position);
       if (d < nearest) {
         nearest = d;
         const double dx = centre.x - g.position.x, dy = centre.y - g.position.y;
         const double azimuth = std::atan2(g.position.y, g.position.x);
+        const double pad_yaw = yaw_of(g);  // a slot is posed at the pad's yaw (goal_poses)
+        s.slot = static_cast<int>(slot);
         s.lateral_mm = 1000.0 * std::hypot(dx, dy);
         s.radial_mm = 1000.0 * (dx * std::cos(azimuth) + dy * std::sin(azimuth));
         s.tangential_mm = 1000.0 * (-dx * std::sin(azimuth) + dy * std::cos(azimuth));
+        s.along_pad_mm = 1000.0 * (dx * std::cos(pad_yaw) + dy * std::sin(pad_yaw));
+        s.across_pad_mm = 1000.0 * (-dx * std::sin(pad_yaw) + dy * std::cos(pad_yaw));
         s.height_mm = 1000.0 * (centre.z - g.position.z);
         s.yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(block), yaw_of(g), 4)) * 180.0 / geom::kPi;
         s.grasp_yaw_deg = std::fabs(symmetric_yaw_residual(yaw_of(grasped), yaw_of(g), 4)) * 180.0 / geom::kPi;

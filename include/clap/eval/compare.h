@@ -46,6 +46,10 @@ struct TrialDigest {
   int set_downs = 0, near_set_downs = 0;        // near: within kNearSetDownMm of a slot
   std::optional<double> near_set_down_median_mm;
   std::optional<double> near_set_down_yaw_median_deg;  // their yaw off the slot's (0..45)
+  // Their miss in the pad's frame, median of its size along the pad's long
+  // side and across it, over those whose trial recorded it
+  // (TrialResult::set_down_along_pad_mm, set_down_across_pad_mm).
+  std::optional<double> near_set_down_along_pad_median_mm, near_set_down_across_pad_median_mm;
   int close_set_downs = 0;  // within kCloseSetDownMm and kCloseSetDownDeg
   // Set-downs the cup took again where the block lay (TrialResult::
   // set_down_taken_again_s >= 0), of those whose trial recorded it (trials

@@ -60,6 +60,8 @@ struct TrialResult {
   // many carried blocks were lost under suction instead.
   std::vector<double> set_down_lateral_mm, set_down_height_mm, set_down_yaw_deg;
   std::vector<double> set_down_radial_mm, set_down_tangential_mm;  // the lateral offset about the base
+  std::vector<double> set_down_along_pad_mm, set_down_across_pad_mm;  // ... and in the pad's frame
+  std::vector<int> set_down_slot;                                     // the nearest slot's index
   std::vector<double> set_down_grasp_yaw_deg;  // ... and the yaw it had when picked up
   // ... and what the carry turned it, signed: its yaw, and its azimuth about the base
   std::vector<double> set_down_carry_turn_deg, set_down_carry_azimuth_deg;

@@ -205,6 +205,12 @@ struct SetDownGeometry {
   double radial_mm = 0.0;
   double tangential_mm = 0.0;
   double height_mm = 0.0;  // block centre above the slot centre
+  // ... and in the pad's own frame: along its first size entry (the long side
+  // of P4's pad, the line its two stacks stand on) and across it. Of two
+  // slots side by side, which one is nearest, by index into goal_poses.
+  double along_pad_mm = 0.0;
+  double across_pad_mm = 0.0;
+  int slot = -1;
   double yaw_deg = 0.0;    // block yaw against the slot's, either way (four-fold symmetric: 0..45)
   // The same on the first tick of this hold: what the carry had to turn. A
   // carry that never turns the wrist lets go at the yaw it picked up.

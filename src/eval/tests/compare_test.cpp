@@ -267,6 +267,30 @@ TEST(CompareRuns, WhatTheCupDidAfterTheLetGoIsCountedAndTested) {
   EXPECT_EQ(back.set_down_suck_again_s, (std::vector<double>{0.3}));
 }
 
+// The near set-downs' miss in the pad's frame: medians of its size along the
+// pad and across, per task, over the trials that recorded it; a far set-down
+// and a trial written before it was recorded are left out.
+TEST(CompareRuns, NearSetDownsAreSplitAlongAndAcrossThePad) {
+  auto in_pad = [](TrialResult t, std::vector<double> along, std::vector<double> across) {
+    t.set_down_along_pad_mm = std::move(along);
+    t.set_down_across_pad_mm = std::move(across);
+    return t;
+  };
+  const RunDigest r = digest_run("A", {in_pad(trial("P4", 'E', 5.0, {20.0, 200.0}), {-18.0, 150.0}, {9.0, 120.0}),
+                                       in_pad(trial("P4", 'C', 5.0, {10.0}), {6.0}, {-8.0}),
+                                       in_pad(trial("P4", 'C', 5.0, {12.0}), {-10.0}, {4.0}),
+                                       trial("P4", 'C', 5.0, {30.0})});  // written before: not counted
+  const TrialDigest& d = r.by_task.at("P4");
+  EXPECT_DOUBLE_EQ(*d.near_set_down_along_pad_median_mm, 10.0);
+  EXPECT_DOUBLE_EQ(*d.near_set_down_across_pad_median_mm, 8.0);
+  const std::string md = comparison_markdown({r});
+  EXPECT_NE(md.find("the median miss along the pad's long side and across it: P4 10.0 and 8.0 mm."), std::string::npos)
+      << md;
+  const RunDigest old = digest_run("B", {trial("P1", 'C', 5.0, {9.0})});
+  EXPECT_FALSE(old.by_task.at("P1").near_set_down_along_pad_median_mm.has_value());
+  EXPECT_EQ(comparison_markdown({old}).find("in the pad's frame"), std::string::npos);
+}
+
 // A folder with no trials, and a corrupt line, are errors that say where:
 // neither may read as a run that simply failed every trial.
 TEST(CompareRuns, EmptyFoldersAndCorruptLinesAreNamedErrors) {

@@ -496,6 +496,9 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   t.set_down_lateral_mm = {48.0, 3.5};
   t.set_down_radial_mm = {-40.0, 3.0};
   t.set_down_tangential_mm = {26.5, -1.8};
+  t.set_down_along_pad_mm = {12.0, -3.5};
+  t.set_down_across_pad_mm = {-7.0, 0.5};
+  t.set_down_slot = {1, 0};
   t.set_down_height_mm = {12.0, 0.5};
   t.set_down_yaw_deg = {20.0, 1.0};
   t.set_down_grasp_yaw_deg = {21.0, 30.0};
@@ -522,6 +525,9 @@ TEST(TrialJson, PressFieldsRoundTripAndOldLinesReadWithout) {
   EXPECT_EQ(back.set_down_lateral_mm, t.set_down_lateral_mm);
   EXPECT_EQ(back.set_down_radial_mm, t.set_down_radial_mm);
   EXPECT_EQ(back.set_down_tangential_mm, t.set_down_tangential_mm);
+  EXPECT_EQ(back.set_down_along_pad_mm, t.set_down_along_pad_mm);
+  EXPECT_EQ(back.set_down_across_pad_mm, t.set_down_across_pad_mm);
+  EXPECT_EQ(back.set_down_slot, t.set_down_slot);
   EXPECT_EQ(back.set_down_height_mm, t.set_down_height_mm);
   EXPECT_EQ(back.set_down_yaw_deg, t.set_down_yaw_deg);
   EXPECT_EQ(back.set_down_grasp_yaw_deg, t.set_down_grasp_yaw_deg);

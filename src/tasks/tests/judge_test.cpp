@@ -312,6 +312,32 @@ TEST(SetDownGeometry, EachLetGoIsMeasuredFromTheNearestSlot) {
   EXPECT_EQ(set_downs[1].taken_again_s, -1.0);
 }
 
+// P4 with its pad turned a quarter turn (its long side along +y): a block let
+// go 10 mm beyond the second slot in x and 3 mm past it in y is 3 mm along the
+// pad and 10 mm across it (to the pad's right), from slot 1.
+TEST(SetDownGeometry, TheOffsetIsAlsoGivenInThePadsFrameFromTheNearestSlot) {
+  auto s = scene_with_pad(Task::kP4, Colours::kMono, 0.35, 0.0, 0.5 * 3.14159265358979323846);
+  const auto goals = goal_poses(s);
+  ASSERT_EQ(goals.size(), 4u);
+  TrialRecord r;
+  r.scene = s;
+  const Pose aside = pose_from_xyz_yaw(0.3, 0.25, kHalfEdgeM, 0.0);
+  for (int t = 0; t < 20; ++t) {
+    TrialStep st;
+    st.time_s = t / 30.0;
+    st.blocks = {shifted(goals[1], 0.010, 0.003), aside, aside, aside};
+    st.suction = t < 10 ? SuctionCode::kSuck : SuctionCode::kRelease;
+    st.held_block = t < 10 ? 0 : -1;
+    r.steps.push_back(st);
+  }
+  const std::vector<SetDownGeometry> set_downs = set_down_geometry(r);
+  ASSERT_EQ(set_downs.size(), 1u);
+  EXPECT_EQ(set_downs[0].slot, 1);
+  EXPECT_NEAR(set_downs[0].along_pad_mm, 3.0, 1e-6);
+  EXPECT_NEAR(set_downs[0].across_pad_mm, -10.0, 1e-6);
+  EXPECT_NEAR(set_downs[0].lateral_mm, std::hypot(10.0, 3.0), 1e-6);
+}
+
 // P1: the block is let go on the pad and taken again where it lies 0.5 s
 // later; set down again, it is pushed 20 mm before the cup takes it a third
 // time, which is a pick of a moved block, not the same set-down taken again.
