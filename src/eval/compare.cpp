@@ -222,19 +222,19 @@ std::vector<CountComparison> compare_counts(const RunDigest& a, const RunDigest&
   if (a.all.set_downs + b.all.set_downs > 0)
     add_out_of("close set-downs", a.all.close_set_downs, a.all.set_downs, b.all.close_set_downs, b.all.set_downs);
   // Only where both runs recorded it: an older run's none is not a count of 0.
-  if (a.all.set_downs_checked_taken_again > 0 && b.all.set_downs_checked_taken_again > 0 &&
-      a.all.set_downs_taken_again + b.all.set_downs_taken_again > 0)
-    add_out_of("set-downs taken again", a.all.set_downs_taken_again, a.all.set_downs_checked_taken_again,
-               b.all.set_downs_taken_again, b.all.set_downs_checked_taken_again);
-  if (a.all.set_downs_checked_after_let_go > 0 && b.all.set_downs_checked_after_let_go > 0 &&
-      a.all.set_downs_sucked_again + b.all.set_downs_sucked_again > 0)
-    add_out_of("set-downs sucked again within " + fixed(tasks::kAfterLetGoS, 0) + " s", a.all.set_downs_sucked_again, a.all.set_downs_checked_after_let_go,
-               b.all.set_downs_sucked_again, b.all.set_downs_checked_after_let_go);
-  if (a.all.near_set_downs_checked_after_let_go > 0 && b.all.near_set_downs_checked_after_let_go > 0 &&
-      a.all.near_set_downs_sucked_again + b.all.near_set_downs_sucked_again > 0)
-    add_out_of("near set-downs sucked again within " + fixed(tasks::kAfterLetGoS, 0) + " s",
-               a.all.near_set_downs_sucked_again, a.all.near_set_downs_checked_after_let_go,
-               b.all.near_set_downs_sucked_again, b.all.near_set_downs_checked_after_let_go);
+  auto add_where_both_recorded = [&](const std::string& what, int ca, int of_a, int cb, int of_b) {
+    if (of_a > 0 && of_b > 0 && ca + cb > 0) add_out_of(what, ca, of_a, cb, of_b);
+  };
+  const TrialDigest &all_a = a.all, &all_b = b.all;
+  add_where_both_recorded("set-downs taken again", all_a.set_downs_taken_again, all_a.set_downs_checked_taken_again,
+                          all_b.set_downs_taken_again, all_b.set_downs_checked_taken_again);
+  const std::string within = " within " + fixed(tasks::kAfterLetGoS, 0) + " s";
+  add_where_both_recorded("set-downs sucked again" + within, all_a.set_downs_sucked_again,
+                          all_a.set_downs_checked_after_let_go, all_b.set_downs_sucked_again,
+                          all_b.set_downs_checked_after_let_go);
+  add_where_both_recorded("near set-downs sucked again" + within, all_a.near_set_downs_sucked_again,
+                          all_a.near_set_downs_checked_after_let_go, all_b.near_set_downs_sucked_again,
+                          all_b.near_set_downs_checked_after_let_go);
   // Only over the tasks both runs recorded slots for: a P1 slot fills far more
   // often than a P4 one, so pooling one run's P1 with the other's none would
   // compare the task mixes, not the runs.
