@@ -610,7 +610,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
                   "the cup tip in the arm's base frame, from the simulator's ground truth");
   train->add_flag("--true-goal-slots", args->true_goal_slots,
                   "Diagnostic, simulation only: the state token also gets where each of the task's goal slots is "
-                  "from the cup tip and whether a block fills it, from the simulator's ground truth");
+                  "from the cup tip and whether a block fills it, from the simulator's ground truth; with "
+                  "--init-from, added to the checkpoint's model through inputs that start at zero");
   train->add_option("--threads", args->threads, "Torch threads");
   train->add_option("--seed", args->seed, "Root seed");
   train->add_flag("--fp32", args->fp32, "Train in float32 instead of bf16 autocast");
@@ -618,7 +619,8 @@ CLAP_REGISTER_COMMANDS(policy, [](CLI::App& app) {
   train->add_option("--init-from", args->init_from,
                     "Fine-tune: start from this checkpoint's weights (file or training folder), with its model, "
                     "variant, encoder, tokenizer and normalisers, and a fresh optimiser and schedule "
-                    "(--steps, --lr); a pretrained encoder is not pretrained again");
+                    "(--steps, --lr); a pretrained encoder is not pretrained again. Only --true-goal-slots may "
+                    "add to the model");
   train->callback([args] { run_train(*args); });
 
   auto* pol = app.add_subcommand("policy", "Inspect and run native policy checkpoints");

@@ -931,11 +931,27 @@ void write_loss_png(const std::filesystem::path& path, const std::vector<LossRow
   plot.save_png(path);
 }
 
-// Copies every parameter and buffer of `from` into `to`, of the same build.
+// Copies every parameter and buffer of `from` into `to`, of the same build
+// but for one difference allowed: a state token that reads more (the goal
+// slots added to a fine-tune, appended last to its input row). Its new input
+// columns start at zero, so before its first step the model acts as the one
+// it came from, and the gradient teaches it what the new inputs say.
 void copy_weights(const PolicyModel& from, PolicyModel& to) {
   torch::NoGradGuard no_grad;
   const auto src = from->named_parameters(), dst = to->named_parameters();
-  for (const auto& p : src) dst[p.key()].copy_(p.value());
+  for (const auto& p : src) {
+    auto target = dst[p.key()];
+    if (target.sizes() == p.value().sizes()) {
+      target.copy_(p.value());
+      continue;
+    }
+    const bool wider_state_input = p.key() == "state_proj.weight" && target.dim() == 2 &&
+                                   target.size(0) == p.value().size(0) && target.size(1) > p.value().size(1);
+    if (!wider_state_input)
+      throw std::invalid_argument("copy_weights: " + p.key() + " differs in shape between the two models");
+    target.zero_();
+    target.narrow(1, 0, p.value().size(1)).copy_(p.value());
+  }
   const auto src_buffers = from->named_buffers(), dst_buffers = to->named_buffers();
   for (const auto& b : src_buffers) dst_buffers[b.key()].copy_(b.value());
 }
@@ -980,7 +996,9 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
     cfg.fovea_zoom = built.fovea_zoom;
     cfg.true_object_positions = built.true_object_positions;
     cfg.true_object_offsets = built.true_object_offsets;
-    cfg.true_goal_slots = built.true_goal_slots;
+    // The one input a fine-tune may add: the goal slots (a diagnostic),
+    // read through new zeroed columns of the state token (copy_weights).
+    cfg.true_goal_slots = built.true_goal_slots || opt.config.true_goal_slots;
     cfg.wrist_keypoints = built.wrist_keypoints;
     cfg.action_normalisation = built.action_normalisation;
   }
@@ -1009,6 +1027,11 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (!inherited) mc.true_object_positions = cfg.true_object_positions;
   if (!inherited) mc.true_object_offsets = cfg.true_object_offsets;
   if (!inherited) mc.true_goal_slots = cfg.true_goal_slots;
+  const bool adding_goal_slots = initialising && cfg.true_goal_slots && !mc.true_goal_slots;
+  if (adding_goal_slots) {
+    mc.true_goal_slots = true;
+    std::fprintf(stderr, "train: the state token also reads the goal slots; their inputs start at zero\n");
+  }
   validate(mc);
   if (planned_samples > 0) {
     const std::uint64_t per_sample = static_cast<std::uint64_t>(mc.fovea_zoom > 0 ? 3 : 2) *
@@ -1055,9 +1078,11 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
   if (initialising) {
     meta["initialised_from"] = opt.init_from.string();
     meta["initialised_from_step"] = init_meta.value("step", std::int64_t{0});
+    if (adding_goal_slots) meta["goal_slots_added"] = true;
   } else if (opt.resume && resume_meta.contains("initialised_from")) {
     meta["initialised_from"] = resume_meta.at("initialised_from");
     meta["initialised_from_step"] = resume_meta.value("initialised_from_step", std::int64_t{0});
+    if (resume_meta.value("goal_slots_added", false)) meta["goal_slots_added"] = true;
   }
 
   torch::manual_seed(derive_seed(cfg.seed, "init"));
@@ -1127,6 +1152,7 @@ TrainReport train_impl(const TrainOptions& opt, const std::function<void(ChunkDa
                           {"resumed_from_step", start},
                           {"initialised_from", meta.value("initialised_from", "")},
                           {"initialised_from_step", meta.value("initialised_from_step", std::int64_t{0})},
+                          {"goal_slots_added_at_init", meta.value("goal_slots_added", false)},
                           {"encoder_pretrain_seconds", report.encoder_pretrain_seconds},
                           {"encoder_pretrain_label_loss", report.encoder_pretrain_loss},
                           {"encoder_block_rmse_mm_held_out_episodes", report.encoder_block_rmse_mm_held_out},

@@ -1569,6 +1569,41 @@ TEST(Training, InitFromStartsWhereTheCheckpointEndedWithItsModel) {
   fs::remove_all(fresh);
 }
 
+// A fine-tune may add the goal slots to the state token: the new inputs
+// start at zero, so it begins as the checkpoint's model, and then learns them.
+TEST(Training, InitFromCanAddTheGoalSlotsThroughInputsThatStartAtZero) {
+  const auto eps = std::vector<data::Episode>{synthetic_episode(81), synthetic_episode(82)};
+  const auto held_out = std::vector<data::Episode>{synthetic_episode(83)};
+  const auto first = temp_dir("slots-first"), tuned = temp_dir("slots-tuned");
+  auto o = smoke_options(first);
+  o.config.steps = 6;
+  (void)train_on_episodes(o, eps, held_out);
+  const double first_last_probe = csv_rows(first / "validation.csv").back().at(2);
+
+  auto t = smoke_options(tuned);
+  t.config = o.config;
+  t.config.true_goal_slots = true;
+  t.config.steps = 4;
+  t.init_from = first / "checkpoint.pt";
+  (void)train_on_episodes(t, eps, held_out);
+  EXPECT_TRUE(read_checkpoint_summary(tuned).model.true_goal_slots);
+  const auto config = nlohmann::json::parse(read_text(tuned / "config.json"));
+  EXPECT_TRUE(config.at("goal_slots_added_at_init").get<bool>());
+  EXPECT_TRUE(config.at("model").at("true_goal_slots").get<bool>());
+  EXPECT_NEAR(csv_rows(tuned / "validation.csv").front().at(2), first_last_probe,
+              1e-6 * std::max(1.0, first_last_probe));
+
+  const auto a = detail::load_checkpoint(first / "checkpoint.pt"), b = detail::load_checkpoint(tuned / "checkpoint.pt");
+  const auto wa = a.model->state_proj->weight, wb = b.model->state_proj->weight;
+  ASSERT_EQ(wb.size(1), wa.size(1) + kGoalSlotDim);
+  EXPECT_GT(wb.narrow(1, wa.size(1), kGoalSlotDim).abs().max().item<float>(), 0.0f);  // learned from zero
+
+  // The checkpoint it came from still serves without the slots.
+  EXPECT_FALSE(read_checkpoint_summary(first).model.true_goal_slots);
+  fs::remove_all(first);
+  fs::remove_all(tuned);
+}
+
 // An episode with a fovea recorded at `zoom`: the head frames turned
 // upside down, so that the fovea's pixels differ from the head camera's.
 data::Episode with_fovea(data::Episode ep, double zoom) {
