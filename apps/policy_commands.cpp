@@ -46,16 +46,16 @@ void run_train(const TrainArgs& a) {
   if (!a.init_from.empty()) {
     if (a.resume)
       throw CommandError("--init-from starts a new run from a checkpoint; --resume continues OUT's own: give one");
-    // What builds the model, and what the weights' inputs and outputs mean, come with the checkpoint.
+    // What builds the model, and what the weights' inputs and outputs mean, come with the checkpoint;
+    // only the goal slots may be added (through new inputs that start at zero).
     const bool shapes_model = !a.model.empty() || !a.encoder.empty() || !a.action_norm.empty() ||
                               a.variant != "full" || a.keypoints >= 0 || a.object_tokens >= 0 ||
                               a.tool_state >= 0 || a.object_yaw >= 0 || a.object_turn >= 0 || a.fovea_zoom > 0 ||
-                              a.wrist_keypoints || a.true_object_positions || a.true_object_offsets ||
-                              a.true_goal_slots;
+                              a.wrist_keypoints || a.true_object_positions || a.true_object_offsets;
     if (shapes_model)
       throw CommandError(
           "--init-from: the model, variant, encoder, action normalisation and object-token options come with the "
-          "checkpoint; leave them out");
+          "checkpoint; leave them out (only --true-goal-slots may be added)");
     try {
       o.init_from = clap::policy::checkpoint_file(a.init_from);
     } catch (const std::exception& e) {
